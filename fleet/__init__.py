@@ -1,0 +1,1 @@
+"""fleet: the offboard side: formation laws (pure), trajectories, scenarios, batch simulation, agents."""

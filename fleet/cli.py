@@ -1,0 +1,47 @@
+"""`fleet`: simulate, benchmark and (later) fly formations. Each subcommand lives in its own module."""
+from __future__ import annotations
+
+import argparse
+
+from sitl.errors import UserError, run_cli
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports bad arguments as a one-line UserError (exit 2, no usage dump)."""
+
+    def error(self, message):
+        raise UserError(f"{self.prog}: {message}")
+
+
+def _not_yet(issue: str):
+    def run(args) -> int:
+        raise UserError(f"{args.command}: not yet implemented ({issue})")
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from fleet import bench_cli, sim_cli
+    p = Parser(prog="fleet", description=__doc__)
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    sim = sub.add_parser("sim", help="run a scenario in-process (the paper's comparisons)")
+    sim_cli.add_arguments(sim)
+    sim.set_defaults(func=sim_cli.run)
+    bench = sub.add_parser("bench", help="benchmarks that print figures")
+    bench_cli.add_arguments(bench)
+    for name, what, issue in (("up", "start a SITL fleet flying in formation", "fleet-up issue"),
+                              ("down", "stop a detached fleet", "fleet-up issue"),
+                              ("status", "show a running fleet", "fleet-up issue"),
+                              ("report", "summarise a fleet log directory", "fleet-up issue"),
+                              ("agent", "run one vehicle's agent", "fleet-up issue")):
+        s = sub.add_parser(name, help=f"{what} (not yet)")
+        s.add_argument("rest", nargs=argparse.REMAINDER)
+        s.set_defaults(func=_not_yet(issue))
+    return p
+
+
+def main(argv=None) -> int:
+    def _main(args_list):
+        args = build_parser().parse_args(args_list)
+        return args.func(args)
+    return run_cli("fleet", _main, argv)

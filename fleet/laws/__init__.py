@@ -1,0 +1,1 @@
+"""Position/formation laws, pure functions: STT (the paper's), SAA backstepping, PID with SAA."""

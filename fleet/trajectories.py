@@ -1,0 +1,83 @@
+"""Leader reference trajectories. Pure: `sample(t)` returns a Flat (position .. snap) in ENU.
+
+* AscendingCircle: the paper's reference (sec. 4): a circle climbing at a constant rate, passing
+  through `start` at t = 0 (its north point).
+* Waypoints: hover at each point, minimum-jerk transitions between them (Hover is one point).
+* FigureEight: a Gerono lemniscate through `start`, optionally climbing.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from fleet.flat import Flat
+from fleet.minjerk import MinJerk
+
+
+@dataclass(frozen=True)
+class AscendingCircle:
+    """Centre at start - (0, radius): the vehicle starts at the circle's north point."""
+
+    radius_m: float
+    period_s: float
+    climb_rate_m_s: float
+    start: tuple
+    clockwise: bool = False          # seen from above; default anticlockwise
+
+    def sample(self, t: float) -> Flat:
+        r = self.radius_m
+        w = (-1.0 if self.clockwise else 1.0) * 2.0 * math.pi / self.period_s
+        cx, cy = self.start[0], self.start[1] - r
+        a = 0.5 * math.pi + w * t
+        ca, sa = math.cos(a), math.sin(a)
+        w2 = w * w
+        w3, w4 = w2 * w, w2 * w2
+        return Flat((cx + r * ca, cy + r * sa, self.start[2] + self.climb_rate_m_s * t),
+                    (-r * w * sa, r * w * ca, self.climb_rate_m_s),
+                    (-r * w2 * ca, -r * w2 * sa, 0.0),
+                    (r * w3 * sa, -r * w3 * ca, 0.0),
+                    (r * w4 * ca, r * w4 * sa, 0.0))
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """Hold `hold_s` at each point, then a minimum-jerk move of `transition_s` to the next."""
+
+    points: tuple          # ((x, y, z), ...)
+    hold_s: float = 0.0
+    transition_s: float = 1.0
+
+    def sample(self, t: float) -> Flat:
+        period = self.hold_s + self.transition_s
+        for i in range(len(self.points) - 1):
+            t0 = i * period + self.hold_s
+            if t < t0 + self.transition_s:
+                return MinJerk(self.points[i], self.points[i + 1], t0, self.transition_s).sample(t)
+        return Flat(tuple(self.points[-1]))
+
+
+def Hover(point) -> Waypoints:
+    """Hold one point forever."""
+    return Waypoints((tuple(point),))
+
+
+@dataclass(frozen=True)
+class FigureEight:
+    """x = x0 + A sin(w t), y = y0 + (A/2) sin(2 w t), z = z0 + climb t; one figure per period."""
+
+    size_m: float
+    period_s: float
+    climb_rate_m_s: float
+    start: tuple
+
+    def sample(self, t: float) -> Flat:
+        a, w = self.size_m, 2.0 * math.pi / self.period_s
+        b = 0.5 * a
+        s1, c1 = math.sin(w * t), math.cos(w * t)
+        s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
+        x0, y0, z0 = self.start
+        return Flat((x0 + a * s1, y0 + b * s2, z0 + self.climb_rate_m_s * t),
+                    (a * w * c1, 2 * b * w * c2, self.climb_rate_m_s),
+                    (-a * w ** 2 * s1, -4 * b * w ** 2 * s2, 0.0),
+                    (-a * w ** 3 * c1, -8 * b * w ** 3 * c2, 0.0),
+                    (a * w ** 4 * s1, 16 * b * w ** 4 * s2, 0.0))

@@ -1,0 +1,71 @@
+"""`fleet sim` and `fleet bench batch` as a user runs them: output, files, exit codes, errors."""
+import json
+import subprocess
+
+import pytest
+
+
+def run(args, env, timeout=120):
+    return subprocess.run(args, capture_output=True, text=True, env=env, timeout=timeout)
+
+
+def test_sim_json_is_one_document_with_the_schema(cli_env):
+    r = run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "all", "--json"], cli_env)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)          # exactly one document: json.loads rejects trailing data
+    assert doc["scenario"] == "paper-6pi-10s" and doc["duration_s"] == 10.0 and doc["dt_s"] == 0.001
+    assert set(doc["laws"]) == {"stt", "saa", "pid"}
+    f = doc["laws"]["stt"]["followers"]["uav1"]
+    assert set(f) >= {"rms_m", "final_rms_m", "final_max_m", "recovery_s"}
+    assert f["recovery_s"] is None and f["final_max_m"] < 0.005
+    assert doc["laws"]["stt"]["diverged"] is False and doc["laws"]["stt"]["max_tilt_deg"] > 30
+
+
+def test_sim_table_and_out_dir(cli_env, tmp_path):
+    out = tmp_path / "out"
+    r = run(["fleet", "sim", "--scenario", "paper-disturbance", "--law", "stt", "--out", str(out)], cli_env)
+    assert r.returncode == 0, r.stderr
+    assert "stt" in r.stdout and "uav2" in r.stdout and "recovery" in r.stdout
+    names = {p.name for p in out.iterdir()}
+    assert {"trajectories_3d.png", "formation_errors.png", "attitude_stt.png", "inputs_stt.png",
+            "summary.json", "timeseries.csv"} <= names
+    assert (out / "trajectories_3d.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    lines = (out / "timeseries.csv").read_text().splitlines()
+    assert lines[0].startswith("law,t_s,uav0_x") and len(lines) == 1 + 1001    # 100 Hz over 10 s
+    assert json.loads((out / "summary.json").read_text())["laws"]["stt"]["followers"]["uav1"]["recovery_s"] <= 2.5
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--scenario", "nope"], "no scenario named 'nope'"),
+    (["--scenario", "paper-6pi-10s", "--law", "lqr"], "invalid choice: 'lqr'"),
+    (["--law", "stt"], "--scenario"),
+])
+def test_sim_bad_arguments_are_one_line_without_traceback(cli_env, args, needle):
+    r = run(["fleet", "sim"] + args, cli_env)
+    assert r.returncode != 0
+    assert needle in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bad_scenario_file_names_file_and_key(cli_env, tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('duration = 5.0\n[trajectory]\nkind = "ascending_circle"\nradius = -1.0\nturns = 1\nstart = [0, 0, 0]\n')
+    r = run(["fleet", "sim", "--scenario", str(p)], cli_env)
+    assert r.returncode == 2
+    assert r.stderr.strip() == f"fleet: error: {p}.trajectory.radius: must be positive, got -1.0"
+    r = run(["fleet", "--debug", "sim", "--scenario", str(p)], cli_env)
+    assert r.returncode != 0 and "Traceback" in r.stderr
+
+
+def test_bench_batch_prints_figures(cli_env):
+    r = run(["fleet", "bench", "batch", "--drones", "100", "--seconds", "0.3", "--json"], cli_env)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["drones"] == 100
+    assert doc["closed_loop_drone_steps_per_s"] > 0 and doc["plant_only_drone_steps_per_s"] > 0
+
+
+def test_console_scripts_have_help(cli_env):
+    for prog in (["fleet", "--help"], ["gcs", "--help"], ["sitl", "--help"], ["fleet", "sim", "--help"]):
+        r = run(prog, cli_env)
+        assert r.returncode == 0 and "usage" in r.stdout.lower()

@@ -1,0 +1,31 @@
+"""The two batch engines run the same closed loop (model + attitude + STT) to 1e-12."""
+import numpy as np
+
+from fleet.batch import NumpyEngine, ScalarEngine, grid_offsets, initial_states, plant_only_numpy
+
+
+def test_scalar_and_numpy_closed_loops_agree_to_1e12():
+    offsets = grid_offsets(9)
+    chi0 = initial_states(offsets, perturbation=0.3, seed=2)
+    a, b = ScalarEngine(chi0, offsets, 0.001), NumpyEngine(chi0, offsets, 0.001)
+    for _ in range(1500):
+        a.step()
+        b.step()
+    assert np.max(np.abs(a.chi - b.chi)) < 1e-12
+    # and the loop did something: the vehicles moved towards their slots on the circle
+    assert np.max(np.abs(a.chi - chi0)) > 0.5
+
+
+def test_closed_loop_tracks_each_slot():
+    offsets = grid_offsets(4)
+    e = NumpyEngine(initial_states(offsets), offsets, 0.001)
+    for _ in range(6000):
+        e.step()
+    ref = np.array(e.trajectory.sample(e.t).pos)
+    err = np.linalg.norm(e.chi[[0, 2, 4]] - (ref[:, None] + offsets), axis=0)
+    assert err.max() < 0.01
+
+
+def test_plant_only_holds_hover():
+    chi0 = initial_states(grid_offsets(5))
+    assert np.allclose(plant_only_numpy(chi0, 0.001, 100), chi0, atol=1e-12)

@@ -1,0 +1,90 @@
+"""Scenario files: the shipped ones load; every kind of bad input is one line naming file and key."""
+import pytest
+
+from fleet.scenario import list_scenarios, load_scenario, parse_scenario
+from sitl.errors import ConfigError
+
+GOOD = """
+duration = 10.0
+[trajectory]
+kind = "ascending_circle"
+radius = 2.0
+turns = 3
+climb_rate = 0.1
+start = [0.0, 1.0, 0.0]
+[formation]
+offsets = [[1.0, 1.0, 0.2], [-1.0, -1.0, 0.4]]
+[[disturbance]]
+at = 3.0
+duration = 0.5
+force = [5.0, 5.0, 0.0]
+vehicles = "followers"
+"""
+
+
+def write(tmp_path, text):
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return str(p)
+
+
+def test_shipped_paper_scenarios_load():
+    names = list_scenarios()
+    for name in ("paper-4pi-30s", "paper-8pi-30s", "paper-4pi-10s", "paper-6pi-10s", "paper-disturbance"):
+        assert name in names
+        s = load_scenario(name)
+        assert s.start == (0.0, 1.0, 0.0) and s.dt_s == 0.001
+    d = load_scenario("paper-disturbance")
+    assert d.offsets == ((1.0, 1.0, 0.2), (-1.0, -1.0, 0.4))
+    assert d.disturbances[0].force_n == (5.0, 5.0, 0.0) and d.disturbances[0].at_s == 3.0
+    assert load_scenario("paper-6pi-10s").trajectory.period_s == pytest.approx(10.0 / 3)
+
+
+def test_good_file_parses(tmp_path):
+    s = load_scenario(write(tmp_path, GOOD))
+    assert s.trajectory.radius_m == 2.0 and len(s.offsets) == 2
+    assert s.disturbances[0].applies_to(1) and not s.disturbances[0].applies_to(0)
+
+
+@pytest.mark.parametrize("old,new,where", [
+    ("radius = 2.0", "radius = -2.0", "trajectory.radius: must be positive"),
+    ("radius = 2.0", "radius = nan", "trajectory.radius: must be finite"),
+    ("radius = 2.0", 'radius = "two"', "trajectory.radius: expected a number"),
+    ("duration = 10.0", "duration = -1.0", "duration: must be positive"),
+    ("duration = 10.0", "duration = 10.0\nspeed = 3", "speed: unknown key"),
+    ("turns = 3", "turns = 3\nwobble = 1", "trajectory.wobble: unknown key"),
+    ("start = [0.0, 1.0, 0.0]", "start = [0.0, 1.0]", "trajectory.start: expected [x, y, z]"),
+    ("[-1.0, -1.0, 0.4]", "[-1.0, inf, 0.4]", "formation.offsets[1][1]: expected a finite number"),
+    ('kind = "ascending_circle"', 'kind = "spiral"', "trajectory.kind: expected one of"),
+    ('vehicles = "followers"', "vehicles = [7]", "disturbance[0].vehicles: uav7 is not in this scenario"),
+    ("duration = 0.5\nforce", "duration = 0.0\nforce", "disturbance[0].duration: must be positive"),
+])
+def test_bad_values_name_file_and_key(tmp_path, old, new, where):
+    assert old in GOOD
+    path = write(tmp_path, GOOD.replace(old, new, 1))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(path)
+    msg = str(exc.value)
+    assert msg.startswith(path) and where in msg and "\n" not in msg
+
+
+def test_parameter_overrides_are_range_checked(tmp_path):
+    path = write(tmp_path, GOOD + "\n[vehicle.model]\nmass_kg = -1.0\n")
+    with pytest.raises(ConfigError, match=r"vehicle\.model\.mass_kg: -1\.0 is outside"):
+        load_scenario(path)
+    path = write(tmp_path, GOOD + "\n[gains]\nk1 = 2.5\n")
+    assert load_scenario(path).gains.k1 == 2.5
+
+
+def test_missing_file_and_bad_toml(tmp_path):
+    with pytest.raises(ConfigError, match="no such file"):
+        load_scenario(str(tmp_path / "nope.toml"))
+    with pytest.raises(ConfigError, match="invalid TOML"):
+        load_scenario(write(tmp_path, "duration = = 3"))
+    with pytest.raises(ConfigError, match="no scenario named 'paper-9pi'"):
+        load_scenario("paper-9pi")
+
+
+def test_parse_requires_trajectory():
+    with pytest.raises(ConfigError, match=r"x\.trajectory: missing table"):
+        parse_scenario({"duration": 1.0}, "x", "x")

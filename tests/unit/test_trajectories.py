@@ -1,0 +1,52 @@
+"""Trajectories and minimum-jerk transitions: every derivative against central differences."""
+import numpy as np
+import pytest
+
+from fleet.minjerk import MinJerk
+from fleet.trajectories import AscendingCircle, FigureEight, Waypoints
+
+H = 1e-4
+
+
+def check_derivatives(traj, times):
+    for t in times:
+        s0, sp, sm = traj.sample(t), traj.sample(t + H), traj.sample(t - H)
+        for k in range(4):
+            fd = (np.array(sp[k]) - np.array(sm[k])) / (2 * H)
+            assert np.array(s0[k + 1]) == pytest.approx(fd, abs=1e-5 * max(1.0, np.abs(fd).max())), (t, k)
+
+
+def test_ascending_circle_starts_at_start_and_climbs():
+    c = AscendingCircle(2.0, 10.0 / 3.0, 0.1, (0.0, 1.0, 0.0))
+    s = c.sample(0.0)
+    assert s.pos == pytest.approx((0.0, 1.0, 0.0))
+    # anticlockwise from the north point: heading West at r w
+    assert s.vel == pytest.approx((-2.0 * 2 * np.pi * 0.3, 0.0, 0.1))
+    assert c.sample(10.0 / 3.0).pos == pytest.approx((0.0, 1.0, 1.0 / 3.0))
+    # centripetal acceleration r w^2 towards the centre (0, -1)
+    assert np.linalg.norm(c.sample(1.0).acc) == pytest.approx(2.0 * (2 * np.pi * 0.3) ** 2)
+    check_derivatives(c, [0.0, 0.7, 2.2])
+    check_derivatives(AscendingCircle(1.0, 5.0, -0.2, (1.0, 2.0, 3.0), clockwise=True), [0.3, 4.1])
+
+
+def test_figure_eight_derivatives():
+    check_derivatives(FigureEight(3.0, 8.0, 0.05, (0.0, 0.0, 2.0)), [0.0, 1.3, 5.9])
+
+
+def test_min_jerk_ends_at_rest_with_zero_acceleration():
+    m = MinJerk((0.0, 0.0, 1.0), (2.0, -1.0, 1.5), 1.0, 2.0)
+    assert m.sample(0.5).pos == (0.0, 0.0, 1.0) and m.sample(3.5).pos == pytest.approx((2.0, -1.0, 1.5))
+    for t in (1.0, 3.0):
+        s = m.sample(t)
+        assert s.vel == pytest.approx((0, 0, 0), abs=1e-12) and s.acc == pytest.approx((0, 0, 0), abs=1e-12)
+    # peak speed 1.875 * distance / duration at the midpoint
+    assert np.linalg.norm(m.sample(2.0).vel) == pytest.approx(1.875 * np.linalg.norm((2, -1, 0.5)) / 2.0)
+    check_derivatives(m, [1.3, 2.0, 2.7])
+
+
+def test_waypoints_hold_then_move():
+    w = Waypoints(((0, 0, 1), (1, 0, 1), (1, 1, 2)), hold_s=1.0, transition_s=2.0)
+    assert w.sample(0.5).pos == (0, 0, 1)
+    assert w.sample(3.5).pos == pytest.approx((1, 0, 1))
+    assert w.sample(100.0).pos == (1, 1, 2)
+    check_derivatives(w, [1.5, 2.2, 4.7])
