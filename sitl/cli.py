@@ -1,16 +1,123 @@
-"""`sitl --instance I`: one PX4-style simulated vehicle (the MAVLink process comes with the sitl issue)."""
+"""`sitl --instance I`: one PX4-style simulated quadrotor with PX4 SITL's MAVLink links.
+
+    GCS link  UDP 18570+I -> 127.0.0.1:14550     (QGroundControl, MAVProxy)
+    API link  UDP 14580+I -> 127.0.0.1:14540+I   (MAVSDK, offboard companions)
+    system id I+1, component 1, MAVLink 2; Zenoh simulator plane on fleet/uav<I>/sim/*
+"""
 from __future__ import annotations
 
 import argparse
+import math
+import signal
+import sys
 
+from fleet.keys import DEFAULT_ROUTER
 from sitl.errors import UserError, run_cli
+from sitl.paramspec import describe
+
+
+def _floats(text: str, n: tuple[int, ...], what: str) -> tuple:
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise UserError(f"{what}: expected {' or '.join(map(str, n))} comma-separated numbers, got {text!r}") from None
+    if len(vals) not in n or not all(math.isfinite(v) for v in vals):
+        raise UserError(f"{what}: expected {' or '.join(map(str, n))} finite comma-separated numbers, got {text!r}")
+    return vals
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UserError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = Parser(prog="sitl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--instance", type=int, default=0, help="instance number I (default 0)")
+    p.add_argument("--config", metavar="PATH", help="vehicle TOML ([model], [mixer], [attitude], [commander], ...)")
+    p.add_argument("--speed", type=float, default=1.0, help="simulation speed factor (default 1.0 = real time)")
+    p.add_argument("--rate", type=float, default=1000.0, help="physics rate in Hz (default 1000)")
+    p.add_argument("--zenoh", default=DEFAULT_ROUTER, metavar="ENDPOINT",
+                   help=f"Zenoh router for the simulator plane (default {DEFAULT_ROUTER}; 'none' to disable)")
+    p.add_argument("--home", metavar="LAT,LON,ALT", help="local-frame origin (default PX4's 47.397742,8.545594,488)")
+    p.add_argument("--spawn", metavar="X,Y,Z[,YAW]", default="0,0,0",
+                   help="start position ENU (m) from the origin, optional yaw (deg, ENU); default 0,0,0")
+    p.add_argument("--mavlink-bind", default="0.0.0.0", metavar="HOST", help="address the links bind (default 0.0.0.0)")
+    p.add_argument("--remote-host", default="127.0.0.1", metavar="HOST",
+                   help="where the links send until a peer talks to them (default 127.0.0.1)")
+    p.add_argument("--list-params", action="store_true", help="print every parameter with unit, range, default")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    return p
+
+
+def list_params() -> int:
+    from dataclasses import fields
+    from sitl.vehicle_config import VehicleConfig
+    cfg = VehicleConfig()
+    for f in fields(cfg):
+        print(f"[{f.name}]")
+        for line in describe(getattr(cfg, f.name)):
+            print("  " + line)
+    return 0
+
+
+def run(args) -> int:
+    from dataclasses import replace
+    from sitl.mav.endpoint import VehicleMavlink, link_ports
+    from sitl.onboard_params import HomeParams
+    from sitl.runtime import RealTimeLoop, Unit
+    from sitl.vehicle import Vehicle
+    from sitl.vehicle_config import load_vehicle_config
+    from sitl.zenoh_plane import ZenohPlane
+
+    if args.instance < 0 or args.instance > 253:
+        raise UserError(f"--instance: must be 0..253 (system id I+1), got {args.instance}")
+    if not (0.01 <= args.speed <= 100.0):
+        raise UserError(f"--speed: must be within 0.01..100, got {args.speed}")
+    if not (50.0 <= args.rate <= 10000.0):
+        raise UserError(f"--rate: must be within 50..10000 Hz, got {args.rate}")
+    cfg = load_vehicle_config(args.config)
+    if args.home:
+        lat, lon, alt = _floats(args.home, (3,), "--home")
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+            raise UserError(f"--home: latitude/longitude out of range: {args.home}")
+        cfg = replace(cfg, home=HomeParams(lat, lon, alt))
+    spawn = _floats(args.spawn, (3, 4), "--spawn")
+    vehicle = Vehicle(args.instance, cfg, spawn[:3], math.radians(spawn[3]) if len(spawn) == 4 else 0.0)
+    try:
+        mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host)
+    except OSError as exc:
+        raise UserError(f"{exc.strerror} (is another sitl --instance {args.instance} running?)") from None
+    plane = None if args.zenoh.lower() == "none" else ZenohPlane(args.instance, args.zenoh)
+    loop = RealTimeLoop([Unit(vehicle, mav, plane)], args.rate, args.speed)
+
+    def stop(signum, frame):
+        loop.stop.set()
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    ports = link_ports(args.instance)
+    print(f"sitl uav{args.instance}: sysid {vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
+          f"API {ports['api_local']}->{ports['api_remote']}, {args.rate:g} Hz x{args.speed:g}, "
+          f"zenoh {args.zenoh}", flush=True)
+    try:
+        loop.run()
+    finally:
+        mav.close()
+        if plane is not None:
+            plane.close()
+    print(f"sitl uav{args.instance}: stopped at t = {vehicle.t:.1f} s, rtf {loop.rtf:.3f}, stalls {loop.stalls}",
+          flush=True)
+    return 0
 
 
 def main(argv=None) -> int:
     def _main(args_list):
-        p = argparse.ArgumentParser(prog="sitl", description=__doc__)
-        p.add_argument("--instance", type=int, default=0, help="instance number I (ports 18570+I, 14580+I)")
-        p.add_argument("--debug", action="store_true", help="show tracebacks")
-        p.parse_known_args(args_list)
-        raise UserError("the MAVLink vehicle process is not yet implemented (sitl issue)")
+        args = build_parser().parse_args(args_list)
+        if args.list_params:
+            return list_params()
+        return run(args)
     return run_cli("sitl", _main, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -50,12 +50,6 @@ def realised_inputs(u_cmd, plant: Plant):
     return result.u, result.omega_r, result.saturated
 
 
-def wind_drag_force(vel_enu, wind_enu, plant: Plant):
-    """Linear drag F = -c (v - v_wind), N, world frame."""
-    k = plant.model.linear_drag_n_s_m
-    return tuple(-k * (v - w) for v, w in zip(vel_enu, wind_enu))
-
-
 def plant_step(state: PlantState, u_cmd, force_n, dt: float, plant: Plant) -> tuple[PlantState, StepEvents]:
     """Advance one vehicle by dt with commanded inputs u_cmd and external world force force_n."""
     u, omega_r, saturated = realised_inputs(u_cmd, plant)                          # mixer

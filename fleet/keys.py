@@ -1,0 +1,42 @@
+"""The Zenoh key space, in one place (DESIGN.md). <vid> is uav<instance>."""
+from __future__ import annotations
+
+import re
+
+DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
+VID = re.compile(r"^uav(\d+)$")
+
+
+def vid(instance: int) -> str:
+    return f"uav{instance}"
+
+
+def instance_of(vehicle_id: str) -> int | None:
+    m = VID.match(vehicle_id)
+    return int(m.group(1)) if m else None
+
+
+def state(v: str) -> str:            # the vehicle's agent publishes its state
+    return f"fleet/{v}/state"
+
+
+def offset(v: str) -> str:           # queryable on the manager: get/set d_i
+    return f"fleet/{v}/offset"
+
+
+FORMATION = "fleet/formation"        # queryable on the manager: leader, offsets, trajectory
+
+
+def wind(v: str) -> str:             # gcs -> sitl: disturbances
+    return f"fleet/{v}/sim/wind"
+
+
+def sim_status(v: str) -> str:       # sitl -> anyone: rtf, counters (1 Hz)
+    return f"fleet/{v}/sim/status"
+
+
+def alive(role: str, v: str) -> str:  # liveliness tokens of sitl and agent processes
+    return f"fleet/alive/{role}/{v}"
+
+
+ALIVE_ALL = "fleet/alive/**"

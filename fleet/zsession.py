@@ -1,0 +1,80 @@
+"""Opening Zenoh sessions the way every process of the fleet does: client mode (or router for the
+embedded router of `fleet up`), multicast scouting off, explicit endpoints. The only place that
+builds a zenoh.Config."""
+from __future__ import annotations
+
+import json
+import threading
+import time
+from typing import Callable
+
+import zenoh
+
+
+def config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
+           config_file: str | None = None) -> zenoh.Config:
+    c = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    if connect:
+        c.insert_json5("connect/endpoints", json.dumps(connect))
+    if listen:
+        c.insert_json5("listen/endpoints", json.dumps(listen))
+    return c
+
+
+def open_client(endpoint: str, config_file: str | None = None) -> zenoh.Session:
+    """A client session to the router at `endpoint`; raises zenoh.ZError when it is unreachable."""
+    return zenoh.open(config("client", connect=[endpoint], config_file=config_file))
+
+
+def open_router(listen: str, config_file: str | None = None) -> zenoh.Session:
+    return zenoh.open(config("router", listen=[listen], config_file=config_file))
+
+
+class BackgroundClient:
+    """Keeps trying to open a client session in a thread; `on_open(session)` runs once it is up.
+    For processes that must work without a router (a lone sitl flies over MAVLink alone)."""
+
+    def __init__(self, endpoint: str, on_open: Callable[[zenoh.Session], None], retry_s: float = 2.0,
+                 config_file: str | None = None):
+        self.endpoint, self.on_open, self.retry_s, self.config_file = endpoint, on_open, retry_s, config_file
+        self.session: zenoh.Session | None = None
+        self.error: str | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="zenoh-connect", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                session = open_client(self.endpoint, self.config_file)
+            except Exception as exc:     # unreachable router, bad config: retry, remember why
+                self.error = str(exc).split(" at ")[0]
+                self._stop.wait(self.retry_s)
+                continue
+            if self._stop.is_set():
+                session.close()
+                return
+            self.session, self.error = session, None
+            self.on_open(session)
+            return
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        if self.session is not None:
+            try:
+                self.session.close()
+            except Exception:
+                pass
+            self.session = None
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, poll_s: float = 0.02) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(poll_s)
+    return predicate()

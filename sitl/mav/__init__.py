@@ -1,0 +1,1 @@
+"""MAVLink adapters of the vehicle: the only sitl modules that import pymavlink."""

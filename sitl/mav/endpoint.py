@@ -1,0 +1,284 @@
+"""A vehicle's MAVLink side: its GCS and API links, telemetry streams, commands with COMMAND_ACK,
+offboard setpoints, parameters, TIMESYNC, PING, FTP NAK, mission count, STATUSTEXT.
+
+Behaves as PX4 SITL: sysid I+1 / compid 1; commands must target our sysid (0 only for 519/520);
+setpoints may target 0; messages for other systems are ignored and counted.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl import commander as cm
+from sitl import setpoints
+from sitl import snapshot as snap
+from sitl.mav import telemetry
+from sitl.mav.link import UdpLink
+from sitl.mav.params import ParamServer, ftp_nak
+from sitl.px4modes import CUSTOM_MODE_ENABLED, Mode, mode_from_px4
+from sitl.streams import Scheduler, default_rates
+
+CMD = mavlink
+RETRY_WINDOW_S = 3.0            # an accepted command repeated within this window is answered, not re-run
+MAX_STATUSTEXT = 50
+GCS_PORT, API_REMOTE_PORT, GCS_LOCAL_PORT, API_LOCAL_PORT = 14550, 14540, 18570, 14580
+
+
+def link_ports(instance: int) -> dict:
+    return {"gcs_local": GCS_LOCAL_PORT + instance, "gcs_remote": GCS_PORT,
+            "api_local": API_LOCAL_PORT + instance, "api_remote": API_REMOTE_PORT + instance}
+
+
+class VehicleMavlink:
+    def __init__(self, vehicle, bind_host: str = "0.0.0.0", remote_host: str = "127.0.0.1"):
+        self.vehicle = vehicle
+        p = link_ports(vehicle.instance)
+        sysid = vehicle.sysid
+        self.gcs = UdpLink("GCS", (bind_host, p["gcs_local"]), (remote_host, p["gcs_remote"]), sysid)
+        try:
+            self.api = UdpLink("API", (bind_host, p["api_local"]), (remote_host, p["api_remote"]), sysid)
+        except OSError:
+            self.gcs.close()
+            raise
+        self.links = (self.gcs, self.api)
+        self.schedulers = {self.gcs: Scheduler(default_rates(vehicle.config.streams, "gcs")),
+                           self.api: Scheduler(default_rates(vehicle.config.streams, "api"))}
+        self.params = ParamServer(vehicle)
+        self.recent_commands: dict = {}
+        self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
+        self.handlers = {
+            "COMMAND_LONG": self._command_long, "COMMAND_INT": self._command_int,
+            "SET_ATTITUDE_TARGET": self._attitude_target, "SET_POSITION_TARGET_LOCAL_NED": self._position_target,
+            "PARAM_REQUEST_LIST": self._param_list, "PARAM_REQUEST_READ": self._param_read,
+            "PARAM_SET": self._param_set, "TIMESYNC": self._timesync, "PING": self._ping,
+            "FILE_TRANSFER_PROTOCOL": self._ftp, "MISSION_REQUEST_LIST": self._mission_list,
+            "SET_MODE": self._set_mode_msg, "HEARTBEAT": lambda link, m: None,
+        }
+
+    def fileno_list(self) -> list[int]:
+        return [link.fileno() for link in self.links]
+
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+
+    # -- inbound --------------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        for link in self.links:
+            for msg in link.poll():
+                if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
+                    continue          # our own messages echoed back by a forwarder
+                handler = self.handlers.get(msg.get_type())
+                if handler is None:
+                    self.counters["ignored"] += 1
+                    continue
+                try:
+                    handler(link, msg)
+                except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
+                    self.counters["ignored"] += 1       # a malformed field: drop it, keep flying
+
+    def _for_us(self, msg, allow_broadcast: bool) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        ok = ts == self.vehicle.sysid or (allow_broadcast and ts == 0)
+        if ok:
+            tc = getattr(msg, "target_component", 0)
+            ok = tc in (0, 1)
+        if not ok:
+            self.counters["other_system"] += 1
+        return ok
+
+    def _attitude_target(self, link, msg) -> None:
+        if not self._for_us(msg, allow_broadcast=True):
+            return
+        sp = setpoints.attitude_setpoint(tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
+                                         msg.thrust, msg.type_mask, self.vehicle.config.thrust.max_thrust_n,
+                                         getattr(msg, "thrust_body", None))
+        self.vehicle.handle_attitude_setpoint(sp)
+
+    def _position_target(self, link, msg) -> None:
+        if not self._for_us(msg, allow_broadcast=True):
+            return
+        yaw_ned = math.pi / 2 - self.vehicle.chi[10]
+        sp = setpoints.position_setpoint(msg.coordinate_frame, msg.type_mask, (msg.x, msg.y, msg.z),
+                                         (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz), msg.yaw,
+                                         msg.yaw_rate, yaw_ned)
+        self.vehicle.handle_position_setpoint(sp)
+
+    # -- commands -------------------------------------------------------------------------------
+
+    def _command_long(self, link, msg) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        self._command(link, msg, msg.command, params)
+
+    def _command_int(self, link, msg) -> None:
+        params = (msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z)
+        self._command(link, msg, msg.command, params)
+
+    def _command(self, link, msg, command: int, params: tuple) -> None:
+        broadcast_ok = command in (CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, CMD.MAV_CMD_REQUEST_PROTOCOL_VERSION)
+        if not self._for_us(msg, allow_broadcast=broadcast_ok):
+            return
+        self.counters["commands"] += 1
+        key = (msg.get_srcSystem(), msg.get_srcComponent(), command,
+               tuple(None if isinstance(p, float) and math.isnan(p) else p for p in params))
+        now = time.monotonic()
+        cached = self.recent_commands.get(key)
+        if cached is not None and now - cached[0] < RETRY_WINDOW_S and command not in _REPEATABLE:
+            result = cached[1]       # a retry of an accepted command (its ACK was lost): answer, do not re-run
+        else:
+            result = self._execute(link, command, params)
+            if result == cm.ACCEPTED:
+                self.recent_commands[key] = (now, result)
+            if len(self.recent_commands) > 256:
+                self.recent_commands = {k: v for k, v in self.recent_commands.items() if now - v[0] < RETRY_WINDOW_S}
+        link.send(link.mav.command_ack_encode(command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+        if command in (CMD.MAV_CMD_DO_SET_MODE, CMD.MAV_CMD_COMPONENT_ARM_DISARM, CMD.MAV_CMD_NAV_TAKEOFF,
+                       CMD.MAV_CMD_NAV_LAND) and result == cm.ACCEPTED:
+            self.send_heartbeat_now()        # clients see the new mode right after the ACK
+
+    def _execute(self, link, command: int, p: tuple) -> int:
+        v = self.vehicle
+        if command == CMD.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not math.isfinite(p[0]) or round(p[0]) not in (0, 1):
+                return cm.DENIED
+            force = math.isfinite(p[1]) and round(p[1]) == cm.FORCE_MAGIC
+            return v.arm(round(p[0]) == 1, force)
+        if command == CMD.MAV_CMD_DO_SET_MODE:
+            if not all(math.isfinite(x) for x in p[:3]) or not int(p[0]) & CUSTOM_MODE_ENABLED:
+                return cm.DENIED
+            mode = mode_from_px4(int(p[1]), int(p[2]))
+            return cm.DENIED if mode is None else v.set_mode(mode)
+        if command == CMD.MAV_CMD_NAV_TAKEOFF:
+            alt = None if not math.isfinite(p[6]) else p[6] - v.config.home.alt_m   # param7: AMSL
+            if alt is not None and not 0.5 <= alt <= 1000.0:
+                return cm.DENIED
+            return v.takeoff(alt)
+        if command == CMD.MAV_CMD_NAV_LAND:
+            return v.land()
+        if command == CMD.MAV_CMD_NAV_LOITER_UNLIM:
+            return v.set_mode(Mode.HOLD)
+        if command == CMD.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(link, p[0], p[1])
+        if command in (CMD.MAV_CMD_REQUEST_MESSAGE, CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                       CMD.MAV_CMD_GET_HOME_POSITION):
+            msg_id = {CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: CMD.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                      CMD.MAV_CMD_GET_HOME_POSITION: CMD.MAVLINK_MSG_ID_HOME_POSITION}.get(command, p[0])
+            return self._send_once(link, msg_id)
+        self.counters["unsupported_commands"] += 1
+        return cm.UNSUPPORTED
+
+    def _set_interval(self, link, msg_id: float, interval_us: float) -> int:
+        if not (math.isfinite(msg_id) and math.isfinite(interval_us)):
+            return cm.DENIED
+        name = telemetry.NAMES_BY_ID.get(int(msg_id))
+        if name is None or name == "HEARTBEAT":
+            return cm.FAILED
+        sched = self.schedulers[link]
+        if interval_us < 0:
+            hz = 0.0
+        elif interval_us == 0:
+            hz = default_rates(self.vehicle.config.streams, "gcs" if link is self.gcs else "api")[name]
+        else:
+            hz = min(1e6 / interval_us, 1000.0)
+        sched.set_rate(name, hz, self.vehicle.t)
+        return cm.ACCEPTED
+
+    def _send_once(self, link, msg_id: float) -> int:
+        if not math.isfinite(msg_id):
+            return cm.DENIED
+        msg_id = int(msg_id)
+        if msg_id == CMD.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            link.send(autopilot_version(link, self.vehicle))
+            return cm.ACCEPTED
+        name = telemetry.NAMES_BY_ID.get(msg_id)
+        if name is None:
+            return cm.DENIED
+        link.send(telemetry.ENCODERS[name](link.mav, snap.take(self.vehicle)))
+        return cm.ACCEPTED
+
+    def _set_mode_msg(self, link, msg) -> None:
+        if msg.target_system != self.vehicle.sysid:
+            self.counters["other_system"] += 1
+            return
+        if msg.base_mode & CUSTOM_MODE_ENABLED:
+            mode = mode_from_px4((msg.custom_mode >> 16) & 0xFF, (msg.custom_mode >> 24) & 0xFF)
+            if mode is not None:
+                self.vehicle.set_mode(mode)
+
+    # -- parameters, time, misc -------------------------------------------------------------------
+
+    def _param_list(self, link, msg) -> None:
+        if self._for_us(msg, allow_broadcast=True):
+            self.params.request_list(link)
+
+    def _param_read(self, link, msg) -> None:
+        if self._for_us(msg, allow_broadcast=True):
+            self.params.request_read(link, msg)
+
+    def _param_set(self, link, msg) -> None:
+        if self._for_us(msg, allow_broadcast=False):
+            self.params.set(link, msg, self._param_changed)
+
+    def _param_changed(self, name: str) -> None:
+        if name.startswith("SR"):
+            for link, which in ((self.gcs, "gcs"), (self.api, "api")):
+                for stream, hz in default_rates(self.vehicle.config.streams, which).items():
+                    if hz != self.schedulers[link].rates_hz.get(stream):
+                        self.schedulers[link].set_rate(stream, hz, self.vehicle.t)
+
+    def _timesync(self, link, msg) -> None:
+        if msg.tc1 == 0:          # a request: answer with our clock (ns) and their stamp
+            link.send(link.mav.timesync_encode(int(self.vehicle.t * 1e9), msg.ts1))
+
+    def _ping(self, link, msg) -> None:
+        if msg.target_system == 0 and msg.target_component == 0:
+            link.send(link.mav.ping_encode(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _ftp(self, link, msg) -> None:
+        if msg.target_system in (0, self.vehicle.sysid):
+            reply = ftp_nak(link, msg)
+            if reply is not None:
+                link.send(reply)
+
+    def _mission_list(self, link, msg) -> None:
+        if self._for_us(msg, allow_broadcast=False):
+            link.send(link.mav.mission_count_encode(msg.get_srcSystem(), msg.get_srcComponent(), 0,
+                                                    getattr(msg, "mission_type", 0)))
+
+    # -- outbound -------------------------------------------------------------------------------
+
+    def send_heartbeat_now(self) -> None:
+        s = snap.take(self.vehicle)
+        for link in self.links:
+            link.send(telemetry.heartbeat(link.mav, s))
+
+    def send_due(self) -> None:
+        """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst."""
+        now = self.vehicle.t
+        s = None
+        for link in self.links:
+            for name in self.schedulers[link].due(now):
+                if s is None:
+                    s = snap.take(self.vehicle)
+                link.send(telemetry.ENCODERS[name](link.mav, s))
+        texts, self.vehicle.texts = self.vehicle.texts, []
+        for severity, text in texts:
+            for link in self.links:
+                link.send(link.mav.statustext_encode(severity, text[:MAX_STATUSTEXT].encode(), 0, 0))
+        self.params.pump()
+
+
+_REPEATABLE = {CMD.MAV_CMD_REQUEST_MESSAGE, CMD.MAV_CMD_SET_MESSAGE_INTERVAL,
+               CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, CMD.MAV_CMD_GET_HOME_POSITION}
+
+
+def autopilot_version(link, vehicle):
+    caps = (CMD.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | CMD.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
+            CMD.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | CMD.MAV_PROTOCOL_CAPABILITY_COMMAND_INT |
+            CMD.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
+    version = (1 << 24) | (15 << 16) | (0 << 8) | 255     # reported as PX4 v1.15.0 (official)
+    return link.mav.autopilot_version_encode(caps, version, version, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x3185, 0x5740,
+                                             0x5354540000000000 | vehicle.sysid, [0] * 18)

@@ -1,0 +1,86 @@
+"""A MAVLink 2 link over UDP, as PX4 SITL opens them: bound locally, sending to a default remote
+until a peer talks to it, then answering that peer. Non-blocking; never raises on bad input.
+
+As in PX4 the link locks onto its first peer; only a valid MAVLink message counts, and another
+sender takes the link over only after the peer has been silent for PEER_TIMEOUT_S (a restarted
+client on a new port), so garbage from a third party cannot steal the telemetry.
+"""
+from __future__ import annotations
+
+import socket
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+MAX_DATAGRAMS_PER_POLL = 64     # bounded work per tick, so a flood cannot stall the physics
+PEER_TIMEOUT_S = 5.0
+
+
+class UdpLink:
+    def __init__(self, name: str, bind: tuple[str, int], remote: tuple[str, int], sysid: int, compid: int = 1):
+        self.name, self.default_remote, self.remote = name, remote, remote
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.bind(bind)
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(exc.errno, f"{name} link: cannot bind UDP {bind[0]}:{bind[1]}: {exc.strerror}") from None
+        self.sock.setblocking(False)
+        self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.peer_seen = False
+        self.peer_heard = 0.0
+        self.counters = {"rx_packets": 0, "rx_messages": 0, "rx_bad": 0, "rx_mavlink1": 0,
+                         "tx_messages": 0, "tx_errors": 0}
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def poll(self) -> list:
+        """Read what is waiting (bounded); returns the parsed messages. Garbage is counted, dropped."""
+        out = []
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:       # e.g. ICMP port unreachable reported on a connected path
+                break
+            self.counters["rx_packets"] += 1
+            try:
+                msgs = self.mav.parse_buffer(data) or []
+            except Exception:     # pymavlink raises on some malformed frames even when robust
+                self.counters["rx_bad"] += 1
+                self.mav.buf = bytearray()
+                self.mav.buf_index = 0
+                continue
+            for m in msgs:
+                if m.get_type() == "BAD_DATA":
+                    self.counters["rx_bad"] += 1
+                    continue
+                if m.get_msgbuf()[:1] == b"\xfe":       # MAVLink 1 frame: accepted, counted
+                    self.counters["rx_mavlink1"] += 1
+                self.counters["rx_messages"] += 1
+                self._note_peer(addr)
+                out.append(m)
+        return out
+
+    def _note_peer(self, addr) -> None:
+        now = time.monotonic()
+        if addr == self.remote:
+            self.peer_seen, self.peer_heard = True, now
+        elif not self.peer_seen or now - self.peer_heard > PEER_TIMEOUT_S:
+            self.remote, self.peer_seen, self.peer_heard = addr, True, now
+
+    def send(self, msg) -> None:
+        try:
+            data = msg.pack(self.mav)
+            self.mav.seq = (self.mav.seq + 1) % 256      # pack() does not advance the sequence
+            self.sock.sendto(data, self.remote)
+            self.counters["tx_messages"] += 1
+        except OSError:           # nobody listening (ECONNREFUSED), buffer full: drop, count
+            self.counters["tx_errors"] += 1
+
+    def close(self) -> None:
+        self.sock.close()

@@ -1,0 +1,87 @@
+"""The PARAM protocol (list, read by index or name, set with range check) and a MAVLink FTP NAK,
+so MAVProxy and QGroundControl fall back to PARAM_REQUEST_LIST at once."""
+from __future__ import annotations
+
+import struct
+from collections import deque
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.commander import SEV_WARNING
+from sitl.errors import ConfigError
+from sitl.vehicle_config import parameter_table
+
+PARAMS_PER_TICK = 10          # PARAM_VALUE burst bound: a full list never stalls the physics
+FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 129, 10
+
+
+def _name(raw) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.split("\x00", 1)[0]
+
+
+class ParamServer:
+    def __init__(self, vehicle):
+        self.vehicle = vehicle
+        self.queue: deque = deque()        # (link, index) still to send
+
+    def table(self):
+        return parameter_table(self.vehicle.config)
+
+    def _value_msg(self, link, index: int):
+        rows = self.table()
+        name, value, _spec = rows[index]
+        return link.mav.param_value_encode(name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32, len(rows), index)
+
+    def request_list(self, link) -> None:
+        self.queue.extend((link, i) for i in range(len(self.table())))
+
+    def request_read(self, link, msg) -> None:
+        rows = self.table()
+        if msg.param_index >= 0:
+            if msg.param_index < len(rows):
+                link.send(self._value_msg(link, msg.param_index))
+            return
+        name = _name(msg.param_id)
+        for i, row in enumerate(rows):
+            if row[0] == name:
+                link.send(self._value_msg(link, i))
+                return
+
+    def set(self, link, msg, on_change) -> None:
+        """PARAM_SET: apply if in range, else refuse with a STATUSTEXT; answer the value in force."""
+        name = _name(msg.param_id)
+        rows = self.table()
+        index = next((i for i, r in enumerate(rows) if r[0] == name), None)
+        if index is None:
+            self.vehicle.texts.append((SEV_WARNING, f"Parameter {name} unknown"))
+            return
+        try:
+            new_cfg = self.vehicle.config.with_param(name, float(msg.param_value))
+        except ConfigError as exc:
+            spec = rows[index][2]
+            self.vehicle.texts.append((SEV_WARNING, f"{name} refused: range [{spec.lo:g}, {spec.hi:g}]"))
+            del exc
+        else:
+            self.vehicle.configure(new_cfg)
+            on_change(name)
+        link.send(self._value_msg(link, index))
+
+    def pump(self) -> None:
+        for _ in range(min(PARAMS_PER_TICK, len(self.queue))):
+            link, index = self.queue.popleft()
+            link.send(self._value_msg(link, index))
+
+
+def ftp_nak(link, msg):
+    """Answer any FILE_TRANSFER_PROTOCOL request with NAK FileNotFound (we serve no files)."""
+    payload = bytes(msg.payload)
+    if len(payload) < 12:
+        return None
+    seq, session, opcode = struct.unpack_from("<HBB", payload)
+    if opcode in (128, 129):         # an ACK/NAK is not a request
+        return None
+    reply = struct.pack("<HBBBBBBI", (seq + 1) & 0xFFFF, session, FTP_NAK, 1, opcode, 0, 0, 0) + bytes([FTP_ERR_FILE_NOT_FOUND])
+    reply = list(reply) + [0] * (251 - len(reply))
+    return link.mav.file_transfer_protocol_encode(0, msg.get_srcSystem(), msg.get_srcComponent(), reply)

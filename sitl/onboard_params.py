@@ -1,0 +1,50 @@
+"""The onboard autopilot's tunables (commander, thrust mapping, home, battery), PX4 names where PX4
+has them. Physical constants stay in sitl/vehicle_params.py."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sitl.paramspec import param
+
+
+@dataclass(frozen=True)
+class CommanderParams:
+    offboard_loss_timeout_s: float = param(1.0, "s", 0.1, 60.0,
+                                           "no offboard setpoint for this long -> Hold (failsafe)", px4="COM_OF_LOSS_T")
+    offboard_loss_land_after_s: float = param(10.0, "s", 0.0, 3600.0,
+                                              "after an offboard loss, hold this long, then land", px4="COM_OBL_LAND_T")
+    disarm_after_land_s: float = param(2.0, "s", 0.0, 60.0, "auto-disarm this long after landing (0: never)",
+                                       px4="COM_DISARM_LAND")
+    disarm_preflight_s: float = param(10.0, "s", 0.0, 600.0,
+                                      "auto-disarm if armed on the ground this long without taking off (0: never)",
+                                      px4="COM_DISARM_PRFLT")
+    takeoff_altitude_m: float = param(2.5, "m", 0.5, 100.0, "takeoff altitude above home", px4="MIS_TAKEOFF_ALT")
+    takeoff_speed_m_s: float = param(1.5, "m/s", 0.1, 10.0, "climb speed in takeoff", px4="MPC_TKO_SPEED")
+    land_speed_m_s: float = param(0.7, "m/s", 0.1, 5.0, "descent speed in land", px4="MPC_LAND_SPEED")
+    max_speed_m_s: float = param(5.0, "m/s", 0.1, 30.0, "fastest horizontal move of hold/goto references",
+                                 px4="MPC_XY_VEL_MAX")
+
+
+@dataclass(frozen=True)
+class ThrustParams:
+    max_thrust_n: float = param(25.3, "N", 1.0, 500.0,
+                                "thrust of a normalized 1.0 in SET_ATTITUDE_TARGET (4 b Omega_max^2 by default)",
+                                px4="SIM_THR_MAX_N")
+
+
+@dataclass(frozen=True)
+class HomeParams:
+    lat_deg: float = param(47.397742, "deg", -90.0, 90.0, "home latitude (PX4 SITL default)", px4="SIM_HOME_LAT")
+    lon_deg: float = param(8.545594, "deg", -180.0, 180.0, "home longitude", px4="SIM_HOME_LON")
+    alt_m: float = param(488.0, "m", -500.0, 9000.0, "home altitude AMSL", px4="SIM_HOME_ALT")
+
+
+@dataclass(frozen=True)
+class BatteryParams:
+    cells: int = param(4, "", 1, 14, "cells in series", px4="BAT1_N_CELLS")
+    capacity_mah: float = param(5000.0, "mAh", 100.0, 100000.0, "capacity", px4="BAT1_CAPACITY")
+    cell_full_v: float = param(4.2, "V", 3.0, 4.5, "cell voltage when full", px4="BAT1_V_CHARGED")
+    cell_empty_v: float = param(3.5, "V", 2.5, 4.0, "cell voltage when empty", px4="BAT1_V_EMPTY")
+    internal_resistance_ohm: float = param(0.02, "ohm", 0.0, 1.0, "pack internal resistance", px4="BAT1_R_INTERNAL")
+    hover_current_a: float = param(12.0, "A", 0.0, 500.0, "current drawn at hover thrust", px4="SIM_BAT_HOVER_A")
+    idle_current_a: float = param(0.5, "A", 0.0, 50.0, "current drawn disarmed", px4="SIM_BAT_IDLE_A")

@@ -1,0 +1,107 @@
+"""The real-time loop of a sitl process: physics at a fixed rate paced to wall clock x speed.
+
+Each wake-up: read what arrived (bounded per link), run the physics steps that are due (bounded,
+so a stall cannot spiral), send the telemetry that is due, then sleep in select() until the next
+step is due or a packet arrives. Nothing blocks on I/O. The loop measures its own real-time
+factor (simulated seconds per wall second) over a sliding window.
+"""
+from __future__ import annotations
+
+import select
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass
+
+MAX_STEPS_PER_WAKE = 20        # at most 20 ms of sim time per wake-up at 1 kHz
+MAX_LAG_S = 0.25               # further behind than this: drop the backlog (the RTF shows it)
+RTF_WINDOW_S = 2.0
+
+
+@dataclass
+class Unit:
+    """One vehicle and its adapters."""
+
+    vehicle: object
+    mavlink: object
+    zenoh: object | None = None
+
+
+class RtfMeter:
+    def __init__(self):
+        self.samples: deque = deque()
+
+    def add(self, wall: float, sim: float) -> None:
+        self.samples.append((wall, sim))
+        while len(self.samples) > 2 and wall - self.samples[0][0] > RTF_WINDOW_S:
+            self.samples.popleft()
+
+    @property
+    def rtf(self) -> float:
+        if len(self.samples) < 2:
+            return 0.0
+        (w0, s0), (w1, s1) = self.samples[0], self.samples[-1]
+        return (s1 - s0) / (w1 - w0) if w1 > w0 else 0.0
+
+
+class RealTimeLoop:
+    def __init__(self, units: list[Unit], rate_hz: float = 1000.0, speed: float = 1.0):
+        self.units, self.dt, self.speed = units, 1.0 / rate_hz, speed
+        self.meter = RtfMeter()
+        self.steps = 0
+        self.stalls = 0
+        self.stop = threading.Event()
+
+    @property
+    def rtf(self) -> float:
+        return self.meter.rtf
+
+    def counters(self, unit: Unit) -> dict:
+        out = {"stalls": self.stalls}
+        for link in unit.mavlink.links:
+            for k, v in link.counters.items():
+                out[f"{link.name.lower()}_{k}"] = v
+        out.update(unit.mavlink.counters)
+        out.update(unit.vehicle.counters)
+        if unit.zenoh is not None:
+            out.update(unit.zenoh.counters)
+        return out
+
+    def run(self) -> None:
+        fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
+        dt, speed = self.dt, self.speed
+        start = time.monotonic()
+        base_steps = 0
+        next_status = start
+        while not self.stop.is_set():
+            now = time.monotonic()
+            due = int((now - start) * speed / dt) + base_steps + 1    # steps whose start time has come
+            if (due - self.steps) * dt > MAX_LAG_S:                     # a stall: do not try to catch up
+                self.stalls += 1
+                base_steps, start = self.steps, now
+                due = self.steps + 1
+            n = 0
+            while self.steps < due and n < MAX_STEPS_PER_WAKE:
+                for u in self.units:
+                    u.mavlink.poll()
+                    if u.zenoh is not None:
+                        u.zenoh.apply_commands(u.vehicle)
+                    u.vehicle.step(dt)
+                self.steps += 1
+                n += 1
+            for u in self.units:
+                u.mavlink.send_due()
+            now = time.monotonic()
+            self.meter.add(now, self.steps * dt)
+            if now >= next_status:
+                next_status = now + 1.0
+                for u in self.units:
+                    if u.zenoh is not None:
+                        u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+            wake = start + (self.steps - base_steps) * dt / speed
+            timeout = wake - time.monotonic()
+            if timeout > 0:
+                try:
+                    select.select(fds, [], [], timeout)
+                except InterruptedError:
+                    pass

@@ -1,0 +1,186 @@
+"""One simulated vehicle: physics, commander, onboard controllers, offboard setpoints, wind, battery.
+
+No sockets here: the MAVLink and Zenoh adapters call the `handle_*` methods and read `snapshot()`.
+`step(dt)` is one tick of the onboard loop:
+
+    commander.tick -> control (offboard attitude | onboard STT position control | idle)
+                   -> attitude control (36)-(44) -> forces (wind) -> plant step (mixer, RK4, ground)
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from fleet.flat import REST
+from fleet.laws.stt import OwnState, stt_law
+from sitl import commander as cm
+from sitl import flight_tasks as ft
+from sitl.attitude import AttitudeReference, attitude_control
+from sitl.plant import Plant, PlantState, plant_step
+from sitl.px4modes import Mode
+from sitl.refderiv import EstimatorState, add_sample, estimate
+from sitl.sensors import BatteryState, battery_step
+from sitl.setpoints import AttitudeSetpoint, PositionSetpoint, Rejected
+from sitl.vehicle_config import VehicleConfig
+from sitl.wind import WindState, disturbance_force, expire
+
+REJECT_BURST_S = 1.0    # one STATUSTEXT per burst of rejected setpoints
+
+
+class Vehicle:
+    def __init__(self, instance: int, config: VehicleConfig, spawn_enu=(0.0, 0.0, 0.0), yaw_enu: float = 0.0):
+        self.instance = instance
+        self.sysid = instance + 1
+        self.t = 0.0
+        self.configure(config)
+        x, y, z = spawn_enu
+        self.home_enu = (float(x), float(y), float(z))     # home: where it spawned
+        chi = (x, 0.0, y, 0.0, z, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_enu, 0.0)
+        self.plant_state = PlantState(chi, landed=z <= 0.0)
+        self.commander = cm.CommanderState(task=None)
+        self.estimator = EstimatorState()
+        self.attitude_sp: AttitudeSetpoint | None = None
+        self.thrust_sp_n = 0.0
+        self.last_offboard_s: float | None = None
+        self.offboard_is_position = False
+        self._position_task = None
+        self.wind = WindState()
+        self.battery = BatteryState()
+        self.reference = AttitudeReference((0.0, 0.0, yaw_enu))   # last attitude reference flown
+        self.thrust_cmd_n = 0.0
+        self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
+        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0}
+        self._last_reject_text_s = -math.inf
+        self.touchdowns: list[float] = []
+
+    # -- configuration ------------------------------------------------------------------------
+
+    def configure(self, config: VehicleConfig) -> None:
+        self.config = config
+        self.plant = Plant.create(config.model, config.mixer, ground=True)
+        self.c = self.plant.coefficients
+        self.hover_thrust_n = self.c.mass_kg * self.c.gravity
+
+    # -- situation ----------------------------------------------------------------------------
+
+    @property
+    def chi(self):
+        return self.plant_state.chi
+
+    @property
+    def pos(self):
+        chi = self.plant_state.chi
+        return (chi[0], chi[2], chi[4])
+
+    @property
+    def vel(self):
+        chi = self.plant_state.chi
+        return (chi[1], chi[3], chi[5])
+
+    def situation(self) -> cm.Situation:
+        return cm.Situation(self.t, self.pos, self.chi[10], self.plant_state.landed, self.last_offboard_s,
+                            self.offboard_is_position)
+
+    def _apply(self, outcome: cm.Outcome) -> int:
+        prev = self.commander
+        self.commander = outcome.state
+        self.texts.extend(outcome.texts)
+        if prev.mode is Mode.OFFBOARD and outcome.state.mode is not Mode.OFFBOARD:
+            self.estimator = EstimatorState()
+        return outcome.result
+
+    # -- commands (from MAVLink) ----------------------------------------------------------------
+
+    def arm(self, arm_it: bool, force: bool = False) -> int:
+        return self._apply(cm.arm(self.commander, self.situation(), arm_it, force, self.config.commander))
+
+    def set_mode(self, mode: Mode) -> int:
+        result = self._apply(cm.set_mode(self.commander, self.situation(), mode, self.config.commander))
+        if result == cm.ACCEPTED and mode is Mode.OFFBOARD and self.offboard_is_position:
+            self.commander = replace(self.commander, task=self._position_task)
+        return result
+
+    def takeoff(self, altitude_m: float | None) -> int:
+        return self._apply(cm.takeoff(self.commander, self.situation(), altitude_m, self.config.commander))
+
+    def land(self) -> int:
+        return self._apply(cm.land(self.commander, self.situation(), self.config.commander))
+
+    # -- offboard setpoints -----------------------------------------------------------------------
+
+    def reject(self, why: Rejected) -> None:
+        self.counters["setpoints_rejected"] += 1
+        if self.t - self._last_reject_text_s >= REJECT_BURST_S:
+            self.texts.append((cm.SEV_WARNING, f"Offboard setpoint rejected: {why.reason}"))
+        self._last_reject_text_s = self.t
+
+    def handle_attitude_setpoint(self, sp: AttitudeSetpoint | Rejected) -> bool:
+        if isinstance(sp, Rejected):
+            self.reject(sp)
+            return False
+        prev = self.estimator.fitted
+        angles = sp.angles
+        if angles is None:      # rates only: integrate the rates from the last reference
+            base = prev.angles if prev is not None else (self.chi[6], self.chi[8], self.chi[10])
+            dt = self.t - self.estimator.samples[-1].t if self.estimator.samples else 0.0
+            angles = tuple(a + r * dt for a, r in zip(base, sp.euler_rates))
+        self.estimator = add_sample(self.estimator, self.t, angles, sp.euler_rates)
+        if sp.thrust_n is not None:
+            self.thrust_sp_n = sp.thrust_n
+        self.attitude_sp = sp
+        self.last_offboard_s = self.t
+        self.offboard_is_position = False
+        self.counters["setpoints_accepted"] += 1
+        return True
+
+    def handle_position_setpoint(self, sp: PositionSetpoint | Rejected) -> bool:
+        if isinstance(sp, Rejected):
+            self.reject(sp)
+            return False
+        yaw = sp.yaw if sp.yaw is not None else self.chi[10]
+        self._position_task = ft.Track(self.pos, self.t, sp.pos, sp.vel, sp.acc, yaw, sp.yaw_rate or 0.0)
+        self.commander = cm.offboard_task_update(self.commander, self._position_task)
+        self.last_offboard_s = self.t
+        self.offboard_is_position = True
+        self.counters["setpoints_accepted"] += 1
+        return True
+
+    # -- the onboard loop -------------------------------------------------------------------------
+
+    def _control(self):
+        """Inputs (u1..u4) for this tick and the attitude reference they track."""
+        state = self.commander
+        ps = self.plant_state
+        if not state.armed:
+            return (0.0, 0.0, 0.0, 0.0), None
+        if state.mode is Mode.OFFBOARD and not self.offboard_is_position:
+            ref = estimate(self.estimator, self.t)
+            if ref is None:
+                return (0.0, 0.0, 0.0, 0.0), None
+            u1 = self.thrust_sp_n
+        else:
+            task = state.task
+            if task is None or (ps.landed and isinstance(task, (ft.Hold, ft.Descend))):
+                return (0.0, 0.0, 0.0, 0.0), None       # armed on the ground: rotors idle
+            flat, yaw = ft.reference(task, self.t)
+            cmd = stt_law(flat, REST, OwnState(ps.chi, ps.acc), yaw, self.config.position, self.c)
+            ref, u1 = cmd.attitude, cmd.u1
+        u1 = min(max(u1, 0.0), self.config.thrust.max_thrust_n)
+        torques = attitude_control(ps.chi, ref, ps.omega_r, self.config.attitude, self.c)
+        return (u1,) + torques, ref
+
+    def step(self, dt: float) -> None:
+        self._apply(cm.tick(self.commander, self.situation(), self.config.commander))
+        u, ref = self._control()
+        if ref is not None:
+            self.reference = ref
+        self.thrust_cmd_n = u[0]
+        force = disturbance_force(self.wind, self.t, self.vel, self.config.model.linear_drag_n_s_m)
+        self.plant_state, events = plant_step(self.plant_state, u, force, dt, self.plant)
+        if events.touchdown_speed_m_s is not None:
+            self.touchdowns.append(events.touchdown_speed_m_s)
+        self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n,
+                                    self.commander.armed, dt, self.config.battery)
+        self.t += dt
+        if self.wind.pulses:
+            self.wind = expire(self.wind, self.t)

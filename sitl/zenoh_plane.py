@@ -1,0 +1,75 @@
+"""The simulator plane of one vehicle over Zenoh: wind/disturbance commands in, liveliness and a
+1 Hz status out. Optional: without a reachable router the vehicle flies over MAVLink alone, and the
+connection is retried in the background.
+
+Zenoh callbacks run on Zenoh's threads; they only append raw payloads to a deque, which the
+vehicle's loop drains (bounded) and validates, so a bad payload is counted, never fatal.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+from fleet import keys
+from fleet.wire import SimStatus, WindCommand, WireError, encode
+from fleet.zsession import BackgroundClient
+from sitl import wind as wind_model
+
+MAX_PAYLOADS_PER_TICK = 32
+
+
+class ZenohPlane:
+    def __init__(self, instance: int, endpoint: str | None, config_file: str | None = None):
+        self.vid = keys.vid(instance)
+        self.inbox: deque = deque(maxlen=1024)
+        self.counters = {"wind_accepted": 0, "wind_rejected": 0}
+        self._entities = []
+        self._status_pub = None
+        self.client = BackgroundClient(endpoint, self._on_open, config_file=config_file) if endpoint else None
+
+    def _on_open(self, session) -> None:
+        self._entities.append(session.declare_subscriber(keys.wind(self.vid),
+                                                         lambda s: self.inbox.append(s.payload.to_bytes())))
+        self._entities.append(session.liveliness().declare_token(keys.alive("sitl", self.vid)))
+        self._status_pub = session.declare_publisher(keys.sim_status(self.vid))
+
+    @property
+    def connected(self) -> bool:
+        return self.client is not None and self.client.session is not None
+
+    def apply_commands(self, vehicle) -> None:
+        for _ in range(min(len(self.inbox), MAX_PAYLOADS_PER_TICK)):
+            payload = self.inbox.popleft()
+            try:
+                cmd = WindCommand.decode(payload)
+            except WireError:
+                self.counters["wind_rejected"] += 1
+                continue
+            self.counters["wind_accepted"] += 1
+            if cmd.kind == "pulse":
+                vehicle.wind = wind_model.add_pulse(vehicle.wind, vehicle.t, cmd.force_n, cmd.duration_s)
+            elif cmd.kind == "wind":
+                vehicle.wind = wind_model.set_wind(vehicle.wind, cmd.velocity_m_s, cmd.gust_amplitude_m_s,
+                                                   cmd.gust_period_s)
+            else:
+                vehicle.wind = wind_model.clear(vehicle.wind)
+
+    def publish_status(self, vehicle, rtf: float, counters: dict) -> None:
+        if self._status_pub is None:
+            return
+        w = vehicle.wind
+        msg = SimStatus(self.vid, round(vehicle.t, 3), round(rtf, 4), w.velocity_m_s,
+                        any(p.start_s <= vehicle.t < p.end_s for p in w.pulses), counters)
+        try:
+            self._status_pub.put(encode(msg))
+        except Exception:
+            pass
+
+    def close(self) -> None:
+        for e in self._entities:
+            try:
+                e.undeclare()
+            except Exception:
+                pass
+        self._entities.clear()
+        if self.client is not None:
+            self.client.close()
