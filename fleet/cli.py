@@ -20,7 +20,7 @@ def _not_yet(issue: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from fleet import bench_cli, sim_cli
+    from fleet import bench_cli, sim_cli, up_cli
     p = Parser(prog="fleet", description=__doc__)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
@@ -29,11 +29,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=sim_cli.run)
     bench = sub.add_parser("bench", help="benchmarks that print figures")
     bench_cli.add_arguments(bench)
-    for name, what, issue in (("up", "start a SITL fleet flying in formation", "fleet-up issue"),
-                              ("down", "stop a detached fleet", "fleet-up issue"),
-                              ("status", "show a running fleet", "fleet-up issue"),
-                              ("report", "summarise a fleet log directory", "fleet-up issue"),
-                              ("agent", "run one vehicle's agent", "fleet-up issue")):
+    up_cli.add_up(sub.add_parser("up", help="start N SITL vehicles and fly them in formation"))
+    up_cli.add_down(sub.add_parser("down", help="stop a detached fleet (lands it first)"))
+    up_cli.add_status(sub.add_parser("status", help="a running fleet's vehicles and processes"))
+    up_cli.add_agent(sub.add_parser("agent", help="run one vehicle's agent in its own process"))
+    for name, what, issue in (("report", "summarise a fleet log directory", "fleet-up issue"),):
         s = sub.add_parser(name, help=f"{what} (not yet)")
         s.add_argument("rest", nargs=argparse.REMAINDER)
         s.set_defaults(func=_not_yet(issue))
@@ -45,3 +45,8 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(args_list)
         return args.func(args)
     return run_cli("fleet", _main, argv)
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main())

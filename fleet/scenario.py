@@ -75,6 +75,7 @@ class Scenario:
     gains: BacksteppingGains = field(default_factory=BacksteppingGains)
     pid: PidGains = field(default_factory=PidGains)
     description: str = ""
+    trajectory_table: dict = field(default_factory=dict)   # as written, for agents (over Zenoh)
 
     @property
     def follower_ids(self) -> list[str]:
@@ -138,7 +139,10 @@ def _vehicle_id(value: Any, where: str) -> int:
 
 # -- sections --------------------------------------------------------------------------------
 
-def _trajectory(t: dict, duration: float, where: str):
+def trajectory_from_table(t: dict, duration: float, where: str = "trajectory"):
+    """A [trajectory] table -> (trajectory, start); also used by agents receiving it over Zenoh."""
+    if not isinstance(t, dict):
+        raise ConfigError(f"{where}: expected a table")
     kind = t.get("kind")
     start = _vector3(t["start"], f"{where}.start") if "start" in t else None
     if start is None:
@@ -213,8 +217,8 @@ def parse_scenario(doc: dict, source: str, name: str) -> Scenario:
     description = doc.get("description", "")
     if not isinstance(description, str):
         raise ConfigError(f"{source}.description: expected a string")
-    trajectory, start = _trajectory(_table(doc, "trajectory", source, required=True), duration,
-                                    f"{source}.trajectory")
+    trajectory_table = _table(doc, "trajectory", source, required=True)
+    trajectory, start = trajectory_from_table(trajectory_table, duration, f"{source}.trajectory")
     formation = _table(doc, "formation", source)
     _only(formation, {"offsets"}, f"{source}.formation")
     raw = formation.get("offsets", [])
@@ -239,7 +243,7 @@ def parse_scenario(doc: dict, source: str, name: str) -> Scenario:
         attitude=load_group(AttitudeGains, vehicle.get("attitude"), f"{source}.vehicle.attitude"),
         gains=load_group(BacksteppingGains, doc.get("gains"), f"{source}.gains"),
         pid=load_group(PidGains, doc.get("pid"), f"{source}.pid"),
-        description=description)
+        description=description, trajectory_table=dict(trajectory_table))
 
 
 def resolve_scenario_path(name_or_path: str) -> Path:

@@ -6,8 +6,8 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, fields
-from typing import Any, ClassVar
+from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 SCHEMA = 1
 
@@ -116,9 +116,58 @@ class SimStatus:
             raise WireError(f"missing {exc}") from None
 
 
-def field_names(cls) -> list[str]:
-    return [f.name for f in fields(cls)]
+# -- fleet/<vid>/state : the vehicle's agent -> everyone (at the telemetry rate) ------------------
+
+@dataclass(frozen=True)
+class VehicleState:
+    """What an agent knows of its vehicle, world ENU / body FLU. jerk and snap are the agent's
+    commanded ones (the leader's feed-forward for its followers, Assumption 1)."""
+
+    vehicle: str
+    seq: int
+    stamp_unix_s: float            # wall time of the telemetry sample (latency reference)
+    sim_time_s: float              # the vehicle's clock
+    pos_enu_m: tuple
+    vel_enu_m_s: tuple
+    acc_enu_m_s2: tuple            # from the specific force, as a companion measures it
+    jerk_enu_m_s3: tuple
+    snap_enu_m_s4: tuple
+    euler_enu_rad: tuple           # phi, theta, psi (ZYX, FLU in ENU)
+    rates_flu_rad_s: tuple
+    armed: bool
+    mode: str
+    role: str                      # "leader" | "follower" | "idle"
+    offset_m: tuple | None = None  # current d_i(t) (followers)
+    formation_error_m: float | None = None
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "VehicleState":
+        d = _load(payload)
+        try:
+            offset = None if d.get("offset_m") is None else _vec(d, "offset_m")
+            err = d.get("formation_error_m")
+            if err is not None:
+                err = _num(d, "formation_error_m", 0.0)
+            role, mode, vehicle = d["role"], d["mode"], d["vehicle"]
+            if not all(isinstance(x, str) for x in (role, mode, vehicle)) or not isinstance(d["armed"], bool):
+                raise WireError("vehicle, mode, role must be strings and armed a boolean")
+            seq = d["seq"]
+            if isinstance(seq, bool) or not isinstance(seq, int):
+                raise WireError("seq: expected an integer")
+            return cls(vehicle, seq, _num(d, "stamp_unix_s"), _num(d, "sim_time_s"),
+                       _vec(d, "pos_enu_m"), _vec(d, "vel_enu_m_s"), _vec(d, "acc_enu_m_s2"),
+                       _vec(d, "jerk_enu_m_s3"), _vec(d, "snap_enu_m_s4"), _vec(d, "euler_enu_rad"),
+                       _vec(d, "rates_flu_rad_s"), d["armed"], mode, role, offset, err)
+        except KeyError as exc:
+            raise WireError(f"missing {exc}") from None
 
 
-def as_dict(msg) -> dict[str, Any]:
-    return json.loads(encode(msg))
+def decode_json_object(payload: bytes) -> dict:
+    """A schema-checked JSON object (for requests whose fields the receiver validates itself)."""
+    return _load(payload)
+
+
+def encode_json(d: dict) -> bytes:
+    out = {"schema": SCHEMA}
+    out.update(d)
+    return json.dumps(out, separators=(",", ":")).encode()

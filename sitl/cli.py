@@ -105,7 +105,8 @@ def run(args) -> int:
         mav.close()
         if plane is not None:
             plane.close()
-    print(f"sitl uav{args.instance}: stopped at t = {vehicle.t:.1f} s, rtf {loop.rtf:.3f}, stalls {loop.stalls}",
+    print(f"sitl uav{args.instance}: stopped at t = {vehicle.t:.1f} s, rtf {loop.rtf:.3f}, stalls {loop.stalls}, "
+          f"wake-ups >5 ms late {loop.late_over_5ms}",
           flush=True)
     return 0
 

@@ -1,8 +1,8 @@
 """The real-time loop of a sitl process: physics at a fixed rate paced to wall clock x speed.
 
-Each wake-up: read what arrived (bounded per link), run the physics steps that are due (bounded,
-so a stall cannot spiral), send the telemetry that is due, then sleep in select() until the next
-step is due or a packet arrives. Nothing blocks on I/O. The loop measures its own real-time
+Each wake-up: read what arrived on the sockets select() found readable (bounded per link), then
+for every physics step that is due (bounded, so a stall cannot spiral) step and send the telemetry
+due at that step's time; then sleep in select() until the next step is due or a packet arrives. Nothing blocks on I/O. The loop measures its own real-time
 factor (simulated seconds per wall second) over a sliding window.
 """
 from __future__ import annotations
@@ -50,6 +50,8 @@ class RealTimeLoop:
         self.meter = RtfMeter()
         self.steps = 0
         self.stalls = 0
+        self.late_max_s = 0.0          # how far the loop fell behind its schedule (max, this status period)
+        self.late_over_5ms = 0         # wake-ups more than 5 ms late
         self.stop = threading.Event()
 
     @property
@@ -57,7 +59,8 @@ class RealTimeLoop:
         return self.meter.rtf
 
     def counters(self, unit: Unit) -> dict:
-        out = {"stalls": self.stalls}
+        out = {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
+               "late_over_5ms": self.late_over_5ms}
         for link in unit.mavlink.links:
             for k, v in link.counters.items():
                 out[f"{link.name.lower()}_{k}"] = v
@@ -69,6 +72,7 @@ class RealTimeLoop:
 
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
+        readable = set(fds)
         dt, speed = self.dt, self.speed
         start = time.monotonic()
         base_steps = 0
@@ -76,6 +80,11 @@ class RealTimeLoop:
         while not self.stop.is_set():
             now = time.monotonic()
             due = int((now - start) * speed / dt) + base_steps + 1    # steps whose start time has come
+            late = (now - start) * speed - (self.steps - base_steps) * dt
+            if late > self.late_max_s:
+                self.late_max_s = late
+            if late > 0.005:
+                self.late_over_5ms += 1
             if (due - self.steps) * dt > MAX_LAG_S:                     # a stall: do not try to catch up
                 self.stalls += 1
                 base_steps, start = self.steps, now
@@ -83,14 +92,15 @@ class RealTimeLoop:
             n = 0
             while self.steps < due and n < MAX_STEPS_PER_WAKE:
                 for u in self.units:
-                    u.mavlink.poll()
+                    if readable:
+                        u.mavlink.poll(readable)
                     if u.zenoh is not None:
                         u.zenoh.apply_commands(u.vehicle)
                     u.vehicle.step(dt)
+                    u.mavlink.send_due()      # per step: stream rates hold in sim time even after a late wake
                 self.steps += 1
                 n += 1
-            for u in self.units:
-                u.mavlink.send_due()
+                readable = ()
             now = time.monotonic()
             self.meter.add(now, self.steps * dt)
             if now >= next_status:
@@ -98,10 +108,10 @@ class RealTimeLoop:
                 for u in self.units:
                     if u.zenoh is not None:
                         u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+                self.late_max_s = 0.0
             wake = start + (self.steps - base_steps) * dt / speed
             timeout = wake - time.monotonic()
-            if timeout > 0:
-                try:
-                    select.select(fds, [], [], timeout)
-                except InterruptedError:
-                    pass
+            try:
+                readable = set(select.select(fds, [], [], max(0.0, timeout))[0])
+            except InterruptedError:
+                readable = set(fds)

@@ -114,17 +114,26 @@ class Vehicle:
             self.texts.append((cm.SEV_WARNING, f"Offboard setpoint rejected: {why.reason}"))
         self._last_reject_text_s = self.t
 
-    def handle_attitude_setpoint(self, sp: AttitudeSetpoint | Rejected) -> bool:
+    def setpoint_time(self, sender_time_s: float | None) -> float:
+        """When a setpoint applies: the sender's time_boot_ms if it runs on our clock (an agent fills
+        it from our telemetry), so a burst of late setpoints keeps its spacing; else arrival time."""
+        last = self.estimator.samples[-1].t if self.estimator.samples else -math.inf
+        if sender_time_s is not None and self.t - 0.2 <= sender_time_s <= self.t + 0.05 and sender_time_s > last:
+            return sender_time_s
+        return self.t
+
+    def handle_attitude_setpoint(self, sp: AttitudeSetpoint | Rejected, sender_time_s: float | None = None) -> bool:
         if isinstance(sp, Rejected):
             self.reject(sp)
             return False
+        t = self.setpoint_time(sender_time_s)
         prev = self.estimator.fitted
         angles = sp.angles
         if angles is None:      # rates only: integrate the rates from the last reference
             base = prev.angles if prev is not None else (self.chi[6], self.chi[8], self.chi[10])
-            dt = self.t - self.estimator.samples[-1].t if self.estimator.samples else 0.0
+            dt = t - self.estimator.samples[-1].t if self.estimator.samples else 0.0
             angles = tuple(a + r * dt for a, r in zip(base, sp.euler_rates))
-        self.estimator = add_sample(self.estimator, self.t, angles, sp.euler_rates)
+        self.estimator = add_sample(self.estimator, t, angles, sp.euler_rates)
         if sp.thrust_n is not None:
             self.thrust_sp_n = sp.thrust_n
         self.attitude_sp = sp

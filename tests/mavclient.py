@@ -89,11 +89,17 @@ class MavClient:
         self.sock.sendto(data, self.peer)
 
     def command(self, command: int, *params, timeout: float = 2.0, target=None):
+        """Send a COMMAND_LONG, resending every 0.5 s as MAVSDK does; the ACK's result or None."""
         p = list(params) + [0.0] * (7 - len(params))
         mark = len(self.log)
-        self.send(self.mav.command_long_encode(self.target if target is None else target, 1, command, 0, *p))
         end = time.monotonic() + timeout
+        resend = 0.0
+        confirmation = 0
         while time.monotonic() < end:
+            if time.monotonic() >= resend:
+                self.send(self.mav.command_long_encode(self.target if target is None else target, 1, command,
+                                                       confirmation, *p))
+                confirmation, resend = confirmation + 1, time.monotonic() + 0.5
             self.pump(0.02)
             for i, (_, m) in enumerate(self.log[mark:]):
                 if m.get_type() == "COMMAND_ACK" and m.command == command:

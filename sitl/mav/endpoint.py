@@ -66,8 +66,11 @@ class VehicleMavlink:
 
     # -- inbound --------------------------------------------------------------------------------
 
-    def poll(self) -> None:
+    def poll(self, readable=None) -> None:
+        """Handle what arrived on the links (those whose fd is in `readable`, or all)."""
         for link in self.links:
+            if readable is not None and link.fileno() not in readable:
+                continue
             for msg in link.poll():
                 if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
                     continue          # our own messages echoed back by a forwarder
@@ -96,7 +99,7 @@ class VehicleMavlink:
         sp = setpoints.attitude_setpoint(tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
                                          msg.thrust, msg.type_mask, self.vehicle.config.thrust.max_thrust_n,
                                          getattr(msg, "thrust_body", None))
-        self.vehicle.handle_attitude_setpoint(sp)
+        self.vehicle.handle_attitude_setpoint(sp, msg.time_boot_ms / 1000.0)
 
     def _position_target(self, link, msg) -> None:
         if not self._for_us(msg, allow_broadcast=True):

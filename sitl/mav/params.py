@@ -3,6 +3,7 @@ so MAVProxy and QGroundControl fall back to PARAM_REQUEST_LIST at once."""
 from __future__ import annotations
 
 import struct
+import time
 from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -25,6 +26,8 @@ class ParamServer:
     def __init__(self, vehicle):
         self.vehicle = vehicle
         self.queue: deque = deque()        # (link, index) still to send
+        self.unknown = 0
+        self._last_refusal_text = -1e9
 
     def table(self):
         return parameter_table(self.vehicle.config)
@@ -54,14 +57,17 @@ class ParamServer:
         name = _name(msg.param_id)
         rows = self.table()
         index = next((i for i, r in enumerate(rows) if r[0] == name), None)
-        if index is None:
-            self.vehicle.texts.append((SEV_WARNING, f"Parameter {name} unknown"))
+        if index is None:            # as PX4: ignored (no STATUSTEXT, which a flood could abuse)
+            self.unknown += 1
             return
         try:
             new_cfg = self.vehicle.config.with_param(name, float(msg.param_value))
         except ConfigError as exc:
             spec = rows[index][2]
-            self.vehicle.texts.append((SEV_WARNING, f"{name} refused: range [{spec.lo:g}, {spec.hi:g}]"))
+            now = time.monotonic()
+            if now - self._last_refusal_text >= 1.0:   # one STATUSTEXT per burst of refusals
+                self.vehicle.texts.append((SEV_WARNING, f"{name} refused: range [{spec.lo:g}, {spec.hi:g}]"))
+            self._last_refusal_text = now
             del exc
         else:
             self.vehicle.configure(new_cfg)

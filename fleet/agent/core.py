@@ -1,0 +1,148 @@
+"""The agent's decisions, without I/O: what to fly, given its role, phase, own state and the
+leader's state. The same STT law as `fleet sim` (fleet/laws/stt.py).
+
+Roles: the leader tracks the trajectory (d = 0); a follower tracks the leader's state received
+over Zenoh with its offset d_i(t) (minimum-jerk transitions, derivatives fed to (12), (27)).
+Phases: idle (no setpoints) -> formup (offboard, moving into the slot) -> fly (leader on the
+trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost).
+Times: the leader's trajectory runs on its vehicle's clock; offsets and staleness on the wall clock.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from fleet.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
+from fleet.flat import Flat, REST, shifted
+from fleet.gains import BacksteppingGains
+from fleet.laws.stt import Command, OwnState, stt_law
+from fleet.minjerk import MinJerk, min_jerk_duration
+from sitl.model import Coefficients
+from sitl.vehicle_params import ModelParams
+
+LEADER_TIMEOUT_S = 0.5
+FORMUP_SPEED_M_S = 1.0      # peak speed of formation transitions
+
+
+@dataclass
+class AgentCore:
+    vid: str
+    gains: BacksteppingGains = field(default_factory=BacksteppingGains)
+    model: ModelParams = field(default_factory=ModelParams)
+    yaw_rad: float = 0.0
+    role: str = "idle"                     # "leader" | "follower" | "idle"
+    phase: str = "idle"                    # "idle" | "formup" | "fly" | "hold"
+    leader: str | None = None              # follower: the leader's vid
+    slot_offset: tuple | None = None       # follower: d_i it should hold
+    trajectory: object = None              # leader: trajectory (sample(t) -> Flat), in mission time
+    lift: tuple = (0.0, 0.0, 0.0)          # leader: added to the trajectory (live altitude)
+    own: OwnEstimate | None = None
+    leader_state: object = None            # latest VehicleState of the leader
+    leader_rx_wall: float = -math.inf
+    offset_path: MinJerk | None = None     # follower: d(t), wall-clock time base
+    reference: object = None               # leader / hold: a MinJerk or Flat in vehicle time
+    mission_t0_sim: float | None = None
+    last_command: Command | None = None
+    last_error_m: tuple | None = None
+    last_latency_s: float | None = None
+    last_leader_stamp: float | None = None
+    last_reference_pos: tuple | None = None
+
+    def __post_init__(self):
+        self.c = Coefficients.from_params(self.model)
+
+    # -- configuration and phases -----------------------------------------------------------
+
+    def configure_leader(self, trajectory, lift=(0.0, 0.0, 0.0)) -> None:
+        self.role, self.trajectory, self.lift, self.leader = "leader", trajectory, tuple(lift), None
+
+    def configure_follower(self, leader: str, offset) -> None:
+        self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
+
+    def start_point(self) -> tuple:
+        return tuple(a + b for a, b in zip(self.trajectory.sample(0.0).pos, self.lift))
+
+    def formup(self, now_wall: float) -> None:
+        """Start flying into the slot from wherever the vehicle is (smoothly)."""
+        own = self.own
+        pos = (own.chi[0], own.chi[2], own.chi[4])
+        if self.role == "leader":
+            target = self.start_point()
+            self.reference = MinJerk(pos, target, own.sim_time_s,
+                                     min_jerk_duration(math.dist(pos, target), FORMUP_SPEED_M_S, 0.5))
+        elif self.role == "follower" and self.leader_fresh(now_wall):
+            self.set_offset(self.slot_offset, now_wall, start_from_current=True)
+        else:
+            self.hold_here()
+            return
+        self.phase = "formup"
+
+    def fly(self) -> None:
+        if self.role == "leader":
+            self.mission_t0_sim = self.own.sim_time_s
+        self.phase = "fly"
+
+    def hold_here(self) -> None:
+        own = self.own
+        self.reference = Flat((own.chi[0], own.chi[2], own.chi[4]))
+        self.phase = "hold"
+
+    def set_offset(self, offset, now_wall: float, duration_s: float | None = None,
+                   start_from_current: bool = False) -> float:
+        """A minimum-jerk d(t) to `offset`; from the measured relative position or the current d(t)."""
+        if start_from_current and self.leader_state is not None and self.own is not None:
+            lp = self.leader_state.pos_enu_m
+            start = (lp[0] - self.own.chi[0], lp[1] - self.own.chi[2], lp[2] - self.own.chi[4])
+        else:
+            start = self.current_offset(now_wall).pos if self.offset_path is not None else tuple(offset)
+        if duration_s is None:
+            duration_s = min_jerk_duration(math.dist(start, offset), FORMUP_SPEED_M_S, 0.5)
+        self.slot_offset = tuple(offset)
+        self.offset_path = MinJerk(tuple(start), tuple(offset), now_wall, duration_s)
+        return duration_s
+
+    def current_offset(self, now_wall: float) -> Flat:
+        if self.offset_path is None:
+            return Flat(self.slot_offset or (0.0, 0.0, 0.0))
+        return self.offset_path.sample(now_wall)
+
+    # -- inputs ----------------------------------------------------------------------------------
+
+    def leader_fresh(self, now_wall: float) -> bool:
+        return self.leader_state is not None and now_wall - self.leader_rx_wall <= LEADER_TIMEOUT_S
+
+    def on_leader_state(self, state, now_wall: float) -> None:
+        self.leader_state, self.leader_rx_wall = state, now_wall
+
+    # -- the law -------------------------------------------------------------------------------------
+
+    def _reference_at(self, t_sim: float) -> Flat:
+        if self.phase == "fly" and self.role == "leader":
+            return shifted(self.trajectory.sample(t_sim - self.mission_t0_sim), self.lift)
+        ref = self.reference
+        return ref.sample(t_sim) if isinstance(ref, MinJerk) else ref
+
+    def command(self, now_wall: float) -> Command | None:
+        """The command to send now, or None when not flying offboard."""
+        if self.own is None or self.phase == "idle":
+            return None
+        tau = max(0.0, now_wall - self.own.stamp_unix_s)
+        chi, acc = own_now(self.own, tau)
+        own = OwnState(chi, acc)
+        yaw = (self.yaw_rad, 0.0, 0.0)
+        if self.role == "follower" and self.phase in ("formup", "fly"):
+            ls = self.leader_state
+            lt = max(0.0, now_wall - ls.stamp_unix_s)
+            leader = flat_now(leader_flat(ls), lt)
+            offset = self.current_offset(now_wall)
+            cmd = stt_law(leader, offset, own, yaw, self.gains, self.c)
+            self.last_latency_s, self.last_leader_stamp = now_wall - ls.stamp_unix_s, ls.stamp_unix_s
+            self.last_reference_pos = tuple(p - d for p, d in zip(leader.pos, offset.pos))
+        else:
+            ref = self._reference_at(self.own.sim_time_s + tau)
+            cmd = stt_law(ref, REST, own, yaw, self.gains, self.c)
+            self.last_latency_s = self.last_leader_stamp = None
+            self.last_reference_pos = ref.pos
+        self.last_command = cmd
+        self.last_error_m = cmd.e1
+        return cmd

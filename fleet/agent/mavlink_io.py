@@ -1,0 +1,166 @@
+"""The agent's MAVLink side: it listens on UDP 14540+I as MAVSDK would, reads its vehicle's
+telemetry, sends setpoints and commands back to the vehicle's API link, and writes a tlog.
+"""
+from __future__ import annotations
+
+import socket
+import struct
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fleet.agent.estimate import from_telemetry
+from sitl.px4modes import decode_custom_mode
+
+AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
+NAN = float("nan")
+MAX_DATAGRAMS = 256
+
+
+class VehicleLink:
+    def __init__(self, instance: int, rate_hz: float, gravity: float, bind_host: str = "127.0.0.1",
+                 tlog_path=None):
+        self.instance, self.sysid, self.rate_hz, self.gravity = instance, instance + 1, rate_hz, gravity
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.bind((bind_host, 14540 + instance))
+        except OSError as exc:
+            self.sock.close()
+            raise OSError(exc.errno, f"uav{instance} agent: cannot bind UDP {bind_host}:{14540 + instance}: "
+                                     f"{exc.strerror}") from None
+        self.sock.setblocking(False)
+        self.mav = mavlink.MAVLink(None, srcSystem=AGENT_SYSID, srcComponent=AGENT_COMPID)
+        self.mav.robust_parsing = True
+        self.peer = None
+        self.heartbeat = None
+        self.imu_frd = (0.0, 0.0, -gravity)
+        self.acks: dict[int, int] = {}
+        self.params: dict[str, float] = {}
+        self.home_alt_m: float | None = None
+        self.texts: list[str] = []
+        self.streams_requested = False
+        self.counters = {"rx": 0, "bad": 0, "setpoints": 0}
+        self.tlog = open(tlog_path, "wb") if tlog_path else None
+        self._next_heartbeat = 0.0
+        self.clock_offset_s: float | None = None     # wall - sim, smallest delay seen (see stamp())
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    def close(self) -> None:
+        self.sock.close()
+        if self.tlog:
+            self.tlog.close()
+
+    # -- receive --------------------------------------------------------------------------------
+
+    def poll(self) -> list:
+        """Read what is waiting; returns the own-state estimates (one per ODOMETRY), oldest first."""
+        estimates = []
+        for _ in range(MAX_DATAGRAMS):
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                break
+            now = time.time()
+            for m in self.mav.parse_buffer(data) or []:
+                if m.get_type() == "BAD_DATA":
+                    self.counters["bad"] += 1
+                    continue
+                if m.get_srcSystem() != self.sysid:
+                    continue
+                self.peer = addr
+                self.counters["rx"] += 1
+                if self.tlog:
+                    self.tlog.write(struct.pack(">Q", int(now * 1e6)) + m.get_msgbuf())
+                est = self._handle(m, now)
+                if est is not None:
+                    estimates.append(est)
+        return estimates
+
+    def stamp(self, sim_time_s: float, arrival_wall_s: float) -> float:
+        """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset, the
+        smallest seen (the least-delayed sample), drifting up slowly so a slower vehicle clock is
+        followed. Samples that arrive in a burst after a stall get their true, older stamps."""
+        offset = arrival_wall_s - sim_time_s
+        if self.clock_offset_s is None or offset < self.clock_offset_s:
+            self.clock_offset_s = offset
+        else:
+            self.clock_offset_s += min(offset - self.clock_offset_s, 1e-4)
+        return sim_time_s + self.clock_offset_s
+
+    def _handle(self, m, now: float):
+        t = m.get_type()
+        if t == "ODOMETRY":
+            sim = m.time_usec * 1e-6
+            return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
+                                  (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_frd, self.gravity,
+                                  sim, self.stamp(sim, now))
+        if t == "HIGHRES_IMU":
+            self.imu_frd = (m.xacc, m.yacc, m.zacc)
+        elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
+            self.heartbeat = m
+        elif t == "COMMAND_ACK":
+            self.acks[m.command] = m.result
+        elif t == "PARAM_VALUE":
+            self.params[m.param_id] = m.param_value
+        elif t == "HOME_POSITION":
+            self.home_alt_m = m.altitude / 1000.0
+        elif t == "STATUSTEXT":
+            self.texts = (self.texts + [m.text])[-20:]
+        return None
+
+    # -- vehicle facts --------------------------------------------------------------------------
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.heartbeat and self.heartbeat.base_mode & 128)
+
+    @property
+    def mode(self) -> str:
+        if self.heartbeat is None:
+            return "UNKNOWN"
+        m = decode_custom_mode(self.heartbeat.custom_mode)
+        return m.px4_name if m is not None else "UNKNOWN"
+
+    # -- send -----------------------------------------------------------------------------------
+
+    def send(self, msg) -> None:
+        if self.peer is None:
+            return
+        try:
+            self.sock.sendto(msg.pack(self.mav), self.peer)
+        except OSError:
+            return
+        self.mav.seq = (self.mav.seq + 1) % 256
+
+    def housekeeping(self) -> None:
+        """1 Hz companion HEARTBEAT; once connected, ask for the streams and parameters it needs."""
+        now = time.monotonic()
+        if self.peer is None or now < self._next_heartbeat:
+            return
+        self._next_heartbeat = now + 1.0
+        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
+                                            0, 0, mavlink.MAV_STATE_ACTIVE, 3))
+        interval = int(1e6 / self.rate_hz)
+        if not self.streams_requested or "SIM_THR_MAX_N" not in self.params:
+            for msg_id in (mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU):
+                self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
+            for name in ("SIM_THR_MAX_N", "SIH_MASS", "SIM_GRAVITY"):
+                self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
+            self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+            self.streams_requested = True
+
+    def command_long(self, command: int, *params) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.acks.pop(command, None)
+        self.send(self.mav.command_long_encode(self.sysid, 1, command, 0, *p))
+
+    def attitude_target(self, target, time_boot_ms: int) -> None:
+        self.send(self.mav.set_attitude_target_encode(time_boot_ms, self.sysid, 1, target.type_mask,
+                                                      list(target.q_ned_frd), *target.body_rates_frd,
+                                                      target.thrust))
+        self.counters["setpoints"] += 1

@@ -1,0 +1,256 @@
+"""One agent's loop: telemetry in -> state out over Zenoh -> the STT law -> SET_ATTITUDE_TARGET.
+
+Setpoints are computed the moment fresh information arrives: the leader on its own telemetry, a
+follower on each leader state (its own state brought to the present), so the delay from the
+leader's sample to the follower's setpoint is the transport alone. The control queryable
+`fleet/<vid>/agent` takes the manager's operations (configure, takeoff, formup, fly, hold, land,
+offset, leader, status). Many agents run in one process (one thread each) or one per process.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import select
+import threading
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fleet.agent.core import AgentCore
+from fleet.agent.estimate import own_now
+from fleet.agent.mavlink_io import NAN, VehicleLink
+from fleet.agent.setpoint import attitude_target
+from fleet.agent.zenoh_io import AgentBus
+from fleet.keys import vid as vid_of
+from fleet.scenario import trajectory_from_table
+from fleet.wire import VehicleState, WireError, decode_json_object, encode_json
+from sitl.vehicle_params import ModelParams
+
+CSV_COLUMNS = ("wall_s", "sim_s", "mission_t_s", "phase", "role", "x", "vx", "y", "vy", "z", "vz", "phi",
+               "phi_rate", "theta", "theta_rate", "psi", "psi_rate", "phi_d", "theta_d", "psi_d", "thrust_n",
+               "ref_x", "ref_y", "ref_z", "ex", "ey", "ez", "dx", "dy", "dz", "latency_ms")
+ACK_TIMEOUT_S = 2.0
+LEADER_GONE = b"__leader_gone__"
+
+
+class Agent:
+    def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
+                 model: ModelParams | None = None):
+        self.instance, self.vid = instance, vid_of(instance)
+        self.core = AgentCore(self.vid, model=model or ModelParams())
+        tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
+        self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog)
+        self.bus = AgentBus(session, self.vid)
+        self.csv_file = open(Path(log_dir) / f"{self.vid}.csv", "w", newline="") if log_dir else None
+        self.csv = csv.writer(self.csv_file) if self.csv_file else None
+        if self.csv:
+            self.csv.writerow(CSV_COLUMNS)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.run, name=f"agent-{self.vid}", daemon=True)
+        self.seq = 0
+        self.held_for_leader = False
+        self.bad_payloads = 0
+        self.max_thrust_n = 25.3
+        self.events: list[str] = []
+
+    def start(self) -> "Agent":
+        self.thread.start()
+        return self
+
+    def close(self) -> None:
+        self.stop.set()
+        if self.thread.is_alive() and threading.current_thread() is not self.thread:
+            self.thread.join(2.0)
+        self.bus.close()
+        self.link.close()
+        if self.csv_file:
+            self.csv_file.close()
+
+    # -- the loop -------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            self._iterate(0.02)
+            query = self.bus.next_query()
+            while query is not None:
+                self._answer(query)
+                query = self.bus.next_query()
+
+    def _iterate(self, timeout: float) -> None:
+        try:
+            select.select([self.link.fileno(), self.bus.wake_r], [], [], timeout)
+        except (InterruptedError, ValueError, OSError):
+            return
+        now = time.time()
+        core = self.core
+        estimates = self.link.poll()
+        if estimates:                         # after a burst only the newest sample matters
+            core.own = estimates[-1]
+            self._learn_vehicle()
+            if core.role == "leader" or core.phase == "hold" or (core.role == "follower" and core.phase != "idle"
+                                                                 and not core.leader_fresh(now)):
+                self._send_setpoint(now)
+            self._publish(core.own)
+        self.bus.drain_wake()
+        fresh = False
+        while self.bus.leader_inbox:
+            payload = self.bus.leader_inbox.popleft()
+            if payload == LEADER_GONE:
+                core.leader_rx_wall = -math.inf
+                continue
+            try:
+                core.on_leader_state(VehicleState.decode(payload), now)
+                fresh = True
+            except WireError:
+                self.bad_payloads += 1
+        if fresh and core.role == "follower" and core.phase in ("formup", "fly"):
+            self._send_setpoint(now)          # at once, with the newest leader sample
+        self._watch_leader(now)
+        self.link.housekeeping()
+
+    def _learn_vehicle(self) -> None:
+        thr = self.link.params.get("SIM_THR_MAX_N")
+        if thr and thr > 0:
+            self.max_thrust_n = thr
+
+    def _watch_leader(self, now: float) -> None:
+        core = self.core
+        if core.role != "follower" or core.own is None:
+            return
+        if core.phase in ("formup", "fly") and not core.leader_fresh(now):
+            core.hold_here()
+            self.held_for_leader = True
+            self.events.append("leader lost: holding")
+        elif self.held_for_leader and core.leader_fresh(now):
+            self.held_for_leader = False
+            core.formup(now)
+            self.events.append("leader back: re-forming")
+
+    def _send_setpoint(self, now: float) -> None:
+        cmd = self.core.command(now)
+        if cmd is None:
+            return
+        target = attitude_target(cmd, self.max_thrust_n)
+        self.link.attitude_target(target, int((self.core.own.sim_time_s + now - self.core.own.stamp_unix_s) * 1000))
+        if self.csv:
+            self._log(now, cmd)
+
+    def _log(self, now: float, cmd) -> None:
+        core = self.core
+        chi, _ = own_now(core.own, max(0.0, now - core.own.stamp_unix_s))
+        sim = core.own.sim_time_s + now - core.own.stamp_unix_s
+        mission = sim - core.mission_t0_sim if core.mission_t0_sim is not None else NAN
+        d = core.current_offset(now).pos if core.role == "follower" else (NAN, NAN, NAN)
+        lat = core.last_latency_s * 1000 if core.last_latency_s is not None else NAN
+        self.csv.writerow([f"{now:.6f}", f"{sim:.6f}", f"{mission:.6f}", core.phase, core.role]
+                          + [f"{v:.7g}" for v in chi] + [f"{v:.7g}" for v in cmd.attitude.angles]
+                          + [f"{cmd.u1:.6g}"] + [f"{v:.7g}" for v in core.last_reference_pos]
+                          + [f"{v:.6g}" for v in cmd.e1] + [f"{v:.6g}" for v in d] + [f"{lat:.4f}"])
+
+    def _publish(self, est) -> None:
+        core = self.core
+        cmd = core.last_command
+        zero = (0.0, 0.0, 0.0)
+        err = None
+        if core.role == "follower" and core.last_error_m is not None and core.phase in ("formup", "fly"):
+            err = math.sqrt(sum(e * e for e in core.last_error_m))
+        offset = core.current_offset(est.stamp_unix_s).pos if core.role == "follower" else None
+        c = est.chi
+        self.seq += 1
+        self.bus.publish(VehicleState(
+            self.vid, self.seq, est.stamp_unix_s, est.sim_time_s, (c[0], c[2], c[4]), (c[1], c[3], c[5]), est.acc,
+            cmd.jerk_cmd if cmd else zero, cmd.snap_cmd if cmd else zero, (c[6], c[8], c[10]), est.rates_flu,
+            self.link.armed, self.link.mode, core.role, offset, err))
+
+    # -- MAVLink commands, waiting for their ACK while the loop keeps running ------------------
+
+    def _command(self, command: int, *params) -> int | None:
+        for attempt in range(4):                       # like MAVSDK: resend every 0.5 s
+            self.link.command_long(command, *params)
+            end = time.monotonic() + ACK_TIMEOUT_S / 4
+            while time.monotonic() < end:
+                self._iterate(0.01)
+                if command in self.link.acks:
+                    return self.link.acks[command]
+        return None
+
+    def _set_mode(self, main: int, sub: int = 0) -> int | None:
+        return self._command(mavlink.MAV_CMD_DO_SET_MODE, 1, main, sub)
+
+    # -- control operations -----------------------------------------------------------------------
+
+    def _answer(self, query) -> None:
+        try:
+            req = decode_json_object(query.payload.to_bytes() if query.payload else b"{}")
+            reply = self._operate(req)
+        except WireError as exc:
+            reply = {"ok": False, "error": f"bad request: {exc}"}
+        except (KeyError, TypeError, ValueError) as exc:
+            reply = {"ok": False, "error": f"bad request: {type(exc).__name__}: {exc}"}
+        try:
+            query.reply(query.key_expr, encode_json(reply))
+        except Exception:
+            pass
+
+    def _operate(self, req: dict) -> dict:
+        op, core, now = req.get("op"), self.core, time.time()
+        if op == "status":
+            return self.status()
+        if op == "configure":
+            if req["role"] == "leader":
+                traj, _ = trajectory_from_table(req["trajectory"], float(req["duration_s"]))
+                core.configure_leader(traj, tuple(req.get("lift_m", (0.0, 0.0, 0.0))))
+                self.bus.follow(None)
+            else:
+                core.configure_follower(req["leader"], tuple(req["offset_m"]))
+                self.bus.follow(req["leader"])
+            core.yaw_rad = float(req.get("yaw_rad", 0.0))
+            return {"ok": True}
+        if core.own is None:
+            return {"ok": False, "error": f"{self.vid}: no telemetry from the vehicle yet"}
+        if op == "takeoff":
+            home = self.link.home_alt_m if self.link.home_alt_m is not None else NAN
+            r = self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, NAN)
+            if r != 0:
+                return {"ok": False, "error": f"{self.vid}: arm refused ({r})"}
+            r = self._command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, home + float(req["altitude_m"]))
+            return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: takeoff refused ({r})"}
+        if op == "formup":
+            core.formup(now)
+            self._send_setpoint(now)
+            r = self._set_mode(6)
+            return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: offboard refused ({r})"}
+        if op == "fly":
+            core.fly()
+            return {"ok": True}
+        if op == "hold":
+            core.hold_here()
+            return {"ok": True}
+        if op == "resume":
+            r = self._set_mode(6) if self.link.mode != "OFFBOARD" else 0
+            core.formup(now)
+            return {"ok": r == 0}
+        if op == "land":
+            core.phase = "idle"
+            r = self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)
+            return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: land refused ({r})"}
+        if op == "offset":
+            if core.role != "follower":
+                return {"ok": False, "error": f"{self.vid} is not a follower"}
+            dur = core.set_offset(tuple(float(v) for v in req["offset_m"]), now, req.get("duration_s"))
+            return {"ok": True, "duration_s": dur}
+        return {"ok": False, "error": f"unknown op {op!r}"}
+
+    def status(self) -> dict:
+        core, est = self.core, self.core.own
+        err = None if core.last_error_m is None or core.role != "follower" or core.phase not in ("formup", "fly") \
+            else math.sqrt(sum(e * e for e in core.last_error_m))
+        return {"ok": True, "vehicle": self.vid, "connected": self.link.peer is not None, "armed": self.link.armed,
+                "mode": self.link.mode, "phase": core.phase, "role": core.role, "leader": core.leader,
+                "pos_enu_m": None if est is None else [est.chi[0], est.chi[2], est.chi[4]],
+                "sim_time_s": None if est is None else est.sim_time_s,
+                "telemetry_age_s": None if est is None else time.time() - est.stamp_unix_s,
+                "offset_m": list(core.current_offset(time.time()).pos) if core.role == "follower" else None,
+                "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
+                "bad_payloads": self.bad_payloads, "events": self.events[-5:]}

@@ -1,0 +1,331 @@
+"""The formation manager behind `fleet up`: an embedded Zenoh router, N sitl processes, one agent
+per vehicle, and the flight: take off -> form up at the scenario's start -> fly -> land.
+
+It talks to its agents only over Zenoh (queries to fleet/<vid>/agent), whether they are threads of
+this process (the default) or processes of their own (`--agent-processes`); followers get the
+leader's state over Zenoh too. A one-line status every second; `fleet/manager/status` answers
+`fleet status`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fleet import formation, keys
+from fleet import processes as procs
+from fleet.scenario import Scenario
+from fleet.wire import SimStatus, VehicleState, WireError, decode_json_object, encode_json
+from fleet.zsession import open_client, open_router
+from sitl.errors import UserError
+
+DIVERGED_M = 25.0
+STATUS_KEY = "fleet/manager/status"
+
+
+class FleetError(UserError):
+    exit_code = 1
+
+
+@dataclass
+class FleetSettings:
+    scenario: Scenario
+    drones: int = 3
+    duration_s: float | None = None
+    log_dir: str | None = None
+    zenoh: str | None = None              # join this router instead of embedding one
+    router_listen: str = keys.DEFAULT_ROUTER
+    rate_hz: float = 100.0
+    agent_processes: bool = False
+    min_altitude_m: float = formation.MIN_ALTITUDE_M
+    ready_timeout_s: float = 30.0
+    formup_timeout_s: float = 40.0
+    quiet: bool = False
+    offsets: list = field(default_factory=list)
+
+
+class Manager:
+    def __init__(self, s: FleetSettings):
+        self.s = s
+        self.endpoint = s.zenoh or s.router_listen
+        self.vids = [keys.vid(i) for i in range(s.drones)]
+        sc = s.scenario
+        self.offsets = formation.follower_offsets(sc.offsets, s.drones - 1)
+        self.lift = formation.lift(sc.start, self.offsets, s.min_altitude_m)
+        self.spawns = formation.spawn_points(sc.start, self.offsets)
+        self.altitudes = formation.slot_altitudes(sc.start, self.offsets, self.lift)
+        self.children: list[procs.Child] = []
+        self.agents = []
+        self.states: dict[str, VehicleState] = {}
+        self.sim: dict[str, SimStatus] = {}
+        self.alive: set[str] = set()
+        self.phase = "starting"
+        self.stop = threading.Event()
+        self.t_fly: float | None = None
+        self.router = self.session = None
+        self._entities = []
+
+    # -- plumbing -----------------------------------------------------------------------------
+
+    def _say(self, text: str) -> None:
+        if not self.s.quiet:
+            print(text, flush=True)
+
+    def _open_zenoh(self) -> None:
+        if self.s.zenoh is None:
+            try:
+                self.router = open_router(self.s.router_listen)
+            except Exception as exc:
+                raise FleetError(f"cannot start the Zenoh router on {self.s.router_listen}: "
+                                 f"{str(exc).split(' at ')[0]} (is another fleet running? try --router)") from None
+        try:
+            self.session = open_client(self.endpoint)
+        except Exception as exc:
+            raise FleetError(f"cannot reach the Zenoh router {self.endpoint}: {str(exc).split(' at ')[0]}") from None
+        ses = self.session
+        self._entities += [
+            ses.declare_subscriber("fleet/*/state", self._on_state),
+            ses.declare_subscriber("fleet/*/sim/status", self._on_sim),
+            ses.liveliness().declare_subscriber(keys.ALIVE_ALL, self._on_alive, history=True),
+            ses.declare_queryable(STATUS_KEY, self._on_status_query)]
+
+    def _on_state(self, sample) -> None:
+        try:
+            st = VehicleState.decode(sample.payload.to_bytes())
+        except WireError:
+            return
+        self.states[st.vehicle] = st
+
+    def _on_sim(self, sample) -> None:
+        try:
+            st = SimStatus.decode(sample.payload.to_bytes())
+        except WireError:
+            return
+        self.sim[st.vehicle] = st
+
+    def _on_alive(self, sample) -> None:
+        key = str(sample.key_expr)
+        if str(sample.kind).endswith("PUT"):
+            self.alive.add(key)
+        else:
+            self.alive.discard(key)
+
+    def _on_status_query(self, query) -> None:
+        try:
+            query.reply(query.key_expr, json.dumps(self.status()))
+        except Exception:
+            pass
+
+    def call(self, vid: str, op: str, timeout: float = 5.0, **kw) -> dict:
+        replies = list(self.session.get(f"fleet/{vid}/agent", payload=encode_json({"op": op, **kw}), timeout=timeout))
+        for r in replies:
+            if r.ok is not None:
+                try:
+                    return decode_json_object(r.ok.payload.to_bytes())
+                except WireError:
+                    break
+        raise FleetError(f"{vid}: the agent did not answer {op!r} within {timeout:.0f} s")
+
+    # -- start ----------------------------------------------------------------------------------
+
+    def _spawn(self) -> None:
+        log = Path(self.s.log_dir) if self.s.log_dir else None
+        for i, vid in enumerate(self.vids):
+            x, y, z = self.spawns[i]
+            argv = procs.python_module("sitl.cli", "--instance", i, "--zenoh", self.endpoint,
+                                       f"--spawn={x},{y},{z},{math.degrees(self.s.scenario.yaw_rad)}")
+            self.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None))
+        if self.s.agent_processes:
+            for i, vid in enumerate(self.vids):
+                argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", self.endpoint,
+                                           "--rate", self.s.rate_hz, *(["--log-dir", self.s.log_dir] if log else []))
+                self.children.append(procs.start("agent", vid, argv, log / f"{vid}-agent.log" if log else None))
+        else:
+            from fleet.agent.runner import Agent
+            for i in range(self.s.drones):
+                try:
+                    self.agents.append(Agent(i, self.session, self.s.rate_hz, self.s.log_dir).start())
+                except OSError as exc:
+                    raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
+
+    def _check_children(self) -> None:
+        for c in self.children:
+            if not c.alive():
+                hint = f"; see {c.log_path}" if c.log_path else ""
+                raise FleetError(f"{c.vehicle}: {c.role} exited with code {c.popen.returncode}{hint}")
+
+    def _wait(self, what: str, cond, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while not cond():
+            self._check_children()
+            if self.stop.is_set():
+                raise KeyboardInterrupt
+            if time.monotonic() > end:
+                raise FleetError(f"timed out after {timeout:.0f} s waiting for {what}")
+            time.sleep(0.1)
+
+    def _statuses(self) -> dict:
+        return {vid: self.call(vid, "status", timeout=2.0) for vid in self.vids}
+
+    # -- the flight -----------------------------------------------------------------------------
+
+    def fly(self) -> None:
+        s, sc = self.s, self.s.scenario
+        self._open_zenoh()
+        self._spawn()
+        self.phase = "connecting"
+        self._wait("every vehicle's sitl and agent", lambda: all(
+            keys.alive("sitl", v) in self.alive and keys.alive("agent", v) in self.alive for v in self.vids),
+            s.ready_timeout_s)
+        self._wait("telemetry from every vehicle", lambda: all(
+            st.get("connected") and st.get("pos_enu_m") for st in self._statuses().values()), s.ready_timeout_s)
+        for i, vid in enumerate(self.vids):
+            if i == 0:
+                r = self.call(vid, "configure", role="leader", trajectory=sc.trajectory_table,
+                              duration_s=sc.duration_s, lift_m=list(self.lift), yaw_rad=sc.yaw_rad)
+            else:
+                r = self.call(vid, "configure", role="follower", leader=self.vids[0],
+                              offset_m=list(self.offsets[i - 1]), yaw_rad=sc.yaw_rad)
+            self._ok(r)
+        self.phase = "takeoff"
+        self._say(f"fleet: {s.drones} vehicles up; taking off to {', '.join(f'{a:.1f}' for a in self.altitudes)} m")
+        for i, vid in enumerate(self.vids):
+            self._ok(self.call(vid, "takeoff", altitude_m=self.altitudes[i]))
+        self._wait("every vehicle to finish its takeoff", lambda: all(
+            st["mode"] == "AUTO.LOITER" and abs(st["pos_enu_m"][2] - self.altitudes[i]) < 0.25
+            for i, st in enumerate(self._statuses().values())), 30.0)
+        self.phase = "formup"
+        for vid in self.vids:
+            self._ok(self.call(vid, "formup"))
+        self._say("fleet: forming up")
+        self._wait("the formation to converge (5 cm)", self._formed, s.formup_timeout_s)
+        for vid in self.vids:
+            self._ok(self.call(vid, "fly"))
+        self.phase, self.t_fly = "fly", time.monotonic()
+        self._say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
+        next_line = time.monotonic()
+        while not self.stop.is_set():
+            self._check_children()
+            self._check_divergence()
+            if s.duration_s is not None and time.monotonic() - self.t_fly >= s.duration_s:
+                break
+            if time.monotonic() >= next_line:
+                next_line += 1.0
+                self._say(self.status_line())
+            time.sleep(0.05)
+
+    def _ok(self, reply: dict) -> None:
+        if not reply.get("ok"):
+            raise FleetError(reply.get("error") or "an agent refused")
+
+    def _formed(self) -> bool:
+        now = time.time()
+        for vid in self.vids[1:]:
+            st = self.states.get(vid)
+            if st is None or st.formation_error_m is None or st.formation_error_m > 0.05 or now - st.stamp_unix_s > 0.5:
+                return False
+        lead = self.states.get(self.vids[0])
+        target = tuple(a + b for a, b in zip(self.s.scenario.start, self.lift))
+        return lead is not None and math.dist(lead.pos_enu_m, target) < 0.05
+
+    def _check_divergence(self) -> None:
+        for vid in self.vids[1:]:
+            st = self.states.get(vid)
+            if st is not None and st.formation_error_m is not None and not st.formation_error_m < DIVERGED_M:
+                raise FleetError(f"{vid} diverged: formation error {st.formation_error_m:.1f} m")
+
+    def status_line(self) -> str:
+        t = time.monotonic() - self.t_fly if self.t_fly else 0.0
+        rtfs = [s.rtf for s in self.sim.values()]
+        rtf = min(rtfs) if rtfs else float("nan")
+        errs = " ".join(f"{v} {st.formation_error_m:.3f} m" if (st := self.states.get(v)) and
+                        st.formation_error_m is not None else f"{v} -" for v in self.vids[1:])
+        return f"t {t:6.1f} s  rtf {rtf:.2f}  {errs}"
+
+    def land_all(self) -> None:
+        self.phase = "landing"
+        for vid in self.vids:            # freeze the formation first: followers stop tracking the leader
+            try:
+                self.call(vid, "hold", timeout=3.0)
+            except FleetError:
+                pass
+        for vid in self.vids:
+            try:
+                self.call(vid, "land", timeout=3.0)
+            except FleetError:
+                pass
+        end = time.monotonic() + 30.0
+        while time.monotonic() < end and any(st.armed for v, st in self.states.items() if v in self.vids):
+            if not any(c.alive() for c in self.children if c.role == "sitl"):
+                break
+            time.sleep(0.2)
+
+    def status(self) -> dict:
+        vehicles = {}
+        for i, vid in enumerate(self.vids):
+            st, sim = self.states.get(vid), self.sim.get(vid)
+            vehicles[vid] = {
+                "sysid": i + 1, "ports": {"gcs": [18570 + i, 14550], "api": [14580 + i, 14540 + i]},
+                "role": "leader" if i == 0 else "follower",
+                "mode": st.mode if st else None, "armed": st.armed if st else None,
+                "position_enu_m": list(st.pos_enu_m) if st else None,
+                "offset_m": list(st.offset_m) if st and st.offset_m else None,
+                "formation_error_m": st.formation_error_m if st else None,
+                "link": {"telemetry_age_s": round(time.time() - st.stamp_unix_s, 3) if st else None,
+                         "sitl_alive": keys.alive("sitl", vid) in self.alive,
+                         "agent_alive": keys.alive("agent", vid) in self.alive,
+                         "rtf": sim.rtf if sim else None}}
+        me = os.getpid()
+        processes = [{"role": "manager", "pid": me, "vehicle": None}]
+        if self.router is not None:
+            processes.append({"role": "router", "pid": me, "vehicle": None})
+        processes += [{"role": c.role, "pid": c.pid, "vehicle": c.vehicle} for c in self.children]
+        processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in self.agents]
+        return {"manager_pid": me, "router": self.endpoint, "phase": self.phase, "scenario": self.s.scenario.name,
+                "leader": self.vids[0], "log_dir": self.s.log_dir, "vehicles": vehicles, "processes": processes}
+
+    # -- run --------------------------------------------------------------------------------------
+
+    def run(self) -> int:
+        signal.signal(signal.SIGTERM, lambda *a: self.stop.set())
+        signal.signal(signal.SIGINT, lambda *a: self.stop.set())
+        code, error = 0, None
+        try:
+            procs.write_run_file(self.endpoint, {"pid": os.getpid(), "endpoint": self.endpoint})
+            self.fly()
+        except KeyboardInterrupt:
+            pass
+        except FleetError as exc:
+            code, error = 1, exc
+        finally:
+            try:
+                if self.session is not None and self.phase not in ("starting", "connecting"):
+                    self.land_all()
+            finally:
+                self.shutdown()
+        if error is not None:
+            raise error
+        self._say("fleet: landed, every process stopped")
+        return code
+
+    def shutdown(self) -> None:
+        for a in self.agents:
+            a.close()
+        procs.stop_all(self.children)
+        for e in self._entities:
+            try:
+                e.undeclare()
+            except Exception:
+                pass
+        for z in (self.session, self.router):
+            if z is not None:
+                try:
+                    z.close()
+                except Exception:
+                    pass
+        procs.remove_run_file(self.endpoint, os.getpid())

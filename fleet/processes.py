@@ -1,0 +1,106 @@
+"""Child processes of a fleet (sitl vehicles, separate agents) and the run file that lets
+`fleet down` / `fleet status` find a detached fleet."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass
+class Child:
+    role: str
+    vehicle: str | None
+    popen: subprocess.Popen
+    log_path: Path | None
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+
+def python_module(module: str, *args) -> list[str]:
+    return [sys.executable, "-m", module, *map(str, args)]
+
+
+def start(role: str, vehicle: str | None, argv: list[str], log_path: Path | None) -> Child:
+    out = open(log_path, "w") if log_path else subprocess.DEVNULL
+    try:
+        p = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                             start_new_session=True)
+    finally:
+        if log_path:
+            out.close()
+    return Child(role, vehicle, p, log_path)
+
+
+def stop_all(children: list[Child], timeout_s: float = 3.0) -> None:
+    """SIGTERM every child's process group, then SIGKILL what is left: no orphans."""
+    for c in children:
+        if c.alive():
+            _signal(c, signal.SIGTERM)
+    end = time.monotonic() + timeout_s
+    for c in children:
+        try:
+            c.popen.wait(max(0.05, end - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            _signal(c, signal.SIGKILL)
+            c.popen.wait(5)
+
+
+def _signal(c: Child, sig) -> None:
+    try:
+        os.killpg(c.popen.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def run_dir() -> Path:
+    d = Path(os.environ.get("XDG_RUNTIME_DIR") or tempfile.gettempdir()) / f"stt-fleet-{os.getuid()}"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def run_file(endpoint: str) -> Path:
+    safe = "".join(ch if ch.isalnum() else "_" for ch in endpoint)
+    return run_dir() / f"fleet-{safe}.json"
+
+
+def write_run_file(endpoint: str, info: dict) -> Path:
+    path = run_file(endpoint)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(info))
+    tmp.replace(path)
+    return path
+
+
+def read_run_file(endpoint: str) -> dict | None:
+    try:
+        return json.loads(run_file(endpoint).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def remove_run_file(endpoint: str, pid: int) -> None:
+    info = read_run_file(endpoint)
+    if info is not None and info.get("pid") == pid:
+        run_file(endpoint).unlink(missing_ok=True)
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -1,0 +1,167 @@
+"""`fleet up | down | status | agent`: fly a live SITL fleet in formation."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from fleet import keys
+from fleet import processes as procs
+from fleet.manager import STATUS_KEY, FleetError, FleetSettings, Manager
+from fleet.scenario import load_scenario
+from sitl.errors import UserError
+
+DEFAULT_SCENARIO = "live-circle"
+
+
+def add_up(p) -> None:
+    p.add_argument("--drones", type=int, default=3, help="number of vehicles N (uav0 leads); default 3")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|PATH",
+                   help=f"formation and trajectory (default {DEFAULT_SCENARIO})")
+    p.add_argument("--duration", type=float, metavar="S", help="fly S seconds of the trajectory, then land")
+    p.add_argument("--log-dir", metavar="DIR", help="write a tlog and a CSV per vehicle here")
+    p.add_argument("--detach", action="store_true", help="run in the background; stop it with `fleet down`")
+    p.add_argument("--zenoh", metavar="ENDPOINT", help="join this Zenoh router instead of embedding one")
+    p.add_argument("--router", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT",
+                   help=f"where the embedded router listens (default {keys.DEFAULT_ROUTER})")
+    p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
+    p.add_argument("--agent-processes", action="store_true", help="one process per agent instead of threads")
+    p.set_defaults(func=run_up)
+
+
+def add_down(p) -> None:
+    p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
+    p.set_defaults(func=run_down)
+
+
+def add_status(p) -> None:
+    p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
+    p.add_argument("--json", action="store_true", help="one JSON document")
+    p.set_defaults(func=run_status)
+
+
+def add_agent(p) -> None:
+    p.add_argument("--vehicle", type=int, required=True, metavar="I", help="the vehicle's instance number")
+    p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
+    p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
+    p.add_argument("--log-dir", metavar="DIR", help="write the vehicle's tlog and CSV here")
+    p.set_defaults(func=run_agent)
+
+
+def run_up(args) -> int:
+    if args.drones < 1 or args.drones > 200:
+        raise UserError(f"--drones: must be 1..200, got {args.drones}")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration: must be positive, got {args.duration}")
+    if not 10.0 <= args.rate <= 1000.0:
+        raise UserError(f"--rate: must be 10..1000 Hz, got {args.rate}")
+    scenario = load_scenario(args.scenario)
+    if args.log_dir:
+        os.makedirs(args.log_dir, exist_ok=True)
+    if args.detach:
+        return _detach(args)
+    settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
+                             args.rate, args.agent_processes)
+    return Manager(settings).run()
+
+
+def _detach(args) -> int:
+    argv = [a for a in sys.argv[1:] if a != "--detach"]
+    log = os.path.join(args.log_dir, "fleet.log") if args.log_dir else str(procs.run_dir() / "fleet.log")
+    with open(log, "w") as out:
+        p = subprocess.Popen([sys.executable, "-m", "fleet.cli"] + argv, stdout=out, stderr=subprocess.STDOUT,
+                             stdin=subprocess.DEVNULL, start_new_session=True)
+    endpoint = args.zenoh or args.router
+    end = time.monotonic() + 60.0
+    while time.monotonic() < end:
+        if p.poll() is not None:
+            raise FleetError(f"the fleet stopped while starting (exit {p.returncode}); see {log}")
+        doc = query_status(endpoint, timeout=1.0)
+        if doc and doc.get("phase") == "fly":
+            print(f"fleet: flying in the background (pid {p.pid}, log {log}); stop it with `fleet down`")
+            return 0
+        time.sleep(0.5)
+    print(f"fleet: started in the background (pid {p.pid}, log {log}); not flying yet", file=sys.stderr)
+    return 0
+
+
+def query_status(endpoint: str, timeout: float = 2.0) -> dict | None:
+    from fleet.zsession import open_client
+    try:
+        session = open_client(endpoint)
+    except Exception:
+        return None
+    try:
+        for r in session.get(STATUS_KEY, timeout=timeout):
+            if r.ok is not None:
+                return json.loads(r.ok.payload.to_bytes())
+    except Exception:
+        return None
+    finally:
+        session.close()
+    return None
+
+
+def _no_fleet(endpoint: str) -> UserError:
+    return UserError(f"no fleet answers on {endpoint}; start one with `fleet up --drones 3`")
+
+
+def run_down(args) -> int:
+    doc = query_status(args.zenoh)
+    info = procs.read_run_file(args.zenoh)
+    pid = doc["manager_pid"] if doc else (info or {}).get("pid")
+    if not pid or not procs.pid_alive(pid):
+        raise _no_fleet(args.zenoh)
+    os.kill(pid, signal.SIGTERM)
+    end = time.monotonic() + 60.0
+    while procs.pid_alive(pid) and time.monotonic() < end:
+        time.sleep(0.2)
+    if procs.pid_alive(pid):
+        raise FleetError(f"the fleet manager (pid {pid}) did not stop within 60 s")
+    print(f"fleet: stopped (manager pid {pid})")
+    return 0
+
+
+def run_status(args) -> int:
+    doc = query_status(args.zenoh)
+    if doc is None:
+        raise _no_fleet(args.zenoh)
+    if args.json:
+        print(json.dumps(doc))
+        return 0
+    print(f"fleet {doc['scenario']} ({doc['phase']}), router {doc['router']}, manager pid {doc['manager_pid']}")
+    print(f"{'vehicle':<8}{'sysid':>6}  {'ports gcs/api':<14}{'mode':<13}{'armed':<6}{'position ENU (m)':<26}"
+          f"{'error (m)':>10}  link")
+    for vid, v in doc["vehicles"].items():
+        pos = "-" if v["position_enu_m"] is None else "(" + ", ".join(f"{c:6.2f}" for c in v["position_enu_m"]) + ")"
+        err = "-" if v["formation_error_m"] is None else f"{v['formation_error_m']:.3f}"
+        link = v["link"]
+        health = "ok" if link["sitl_alive"] and link["agent_alive"] and (link["telemetry_age_s"] or 9) < 1 else "LOST"
+        print(f"{vid:<8}{v['sysid']:>6}  {v['ports']['gcs'][0]}/{v['ports']['api'][0]:<8}{v['mode'] or '-':<13}"
+              f"{str(v['armed']):<6}{pos:<26}{err:>10}  {health}")
+    return 0
+
+
+def run_agent(args) -> int:
+    from fleet.agent.runner import Agent
+    from fleet.zsession import open_client
+    try:
+        session = open_client(args.zenoh)
+    except Exception as exc:
+        raise FleetError(f"cannot reach the Zenoh router {args.zenoh}: {str(exc).split(' at ')[0]}") from None
+    try:
+        agent = Agent(args.vehicle, session, args.rate, args.log_dir)
+    except OSError as exc:
+        session.close()
+        raise FleetError(exc.strerror) from None
+    signal.signal(signal.SIGTERM, lambda *a: agent.stop.set())
+    signal.signal(signal.SIGINT, lambda *a: agent.stop.set())
+    try:
+        agent.run()
+    finally:
+        agent.close()
+        session.close()
+    return 0
