@@ -13,14 +13,8 @@ class Parser(argparse.ArgumentParser):
         raise UserError(f"{self.prog}: {message}")
 
 
-def _not_yet(issue: str):
-    def run(args) -> int:
-        raise UserError(f"{args.command}: not yet implemented ({issue})")
-    return run
-
-
 def build_parser() -> argparse.ArgumentParser:
-    from fleet import bench_cli, sim_cli, up_cli
+    from fleet import bench_cli, report_cli, sim_cli, up_cli
     p = Parser(prog="fleet", description=__doc__)
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
@@ -33,10 +27,9 @@ def build_parser() -> argparse.ArgumentParser:
     up_cli.add_down(sub.add_parser("down", help="stop a detached fleet (lands it first)"))
     up_cli.add_status(sub.add_parser("status", help="a running fleet's vehicles and processes"))
     up_cli.add_agent(sub.add_parser("agent", help="run one vehicle's agent in its own process"))
-    for name, what, issue in (("report", "summarise a fleet log directory", "fleet-up issue"),):
-        s = sub.add_parser(name, help=f"{what} (not yet)")
-        s.add_argument("rest", nargs=argparse.REMAINDER)
-        s.set_defaults(func=_not_yet(issue))
+    rep = sub.add_parser("report", help="summarise a fleet log directory (fleet up --log-dir)")
+    report_cli.add_arguments(rep)
+    rep.set_defaults(func=report_cli.run)
     return p
 
 

@@ -174,8 +174,19 @@ class Manager:
 
     # -- the flight -----------------------------------------------------------------------------
 
+    def _write_fleet_json(self) -> None:
+        """LOGDIR/fleet.json: what `fleet report` needs to know about the run."""
+        if not self.s.log_dir:
+            return
+        sc = self.s.scenario
+        doc = {"scenario": sc.name, "scenario_source": sc.source, "drones": self.s.drones, "leader": self.vids[0],
+               "followers": {v: list(d) for v, d in zip(self.vids[1:], self.offsets)}, "lift_m": list(self.lift),
+               "rate_hz": self.s.rate_hz, "started_unix_s": time.time(), "dt_s": 0.001}
+        (Path(self.s.log_dir) / "fleet.json").write_text(json.dumps(doc, indent=2) + "\n")
+
     def fly(self) -> None:
         s, sc = self.s, self.s.scenario
+        self._write_fleet_json()
         self._open_zenoh()
         self._spawn()
         self.phase = "connecting"

@@ -30,7 +30,11 @@ LOG_COLUMNS = ("x", "vx", "y", "vy", "z", "vz", "phi", "phi_rate", "theta", "the
 
 @dataclass
 class Run:
-    """Time series of one run: t (K,), logs (K, n_vehicles, len(LOG_COLUMNS)), offsets (n_f, 3)."""
+    """Time series of one run: t (K,), logs (K, n_vehicles, len(LOG_COLUMNS)), offsets (n_f, 3).
+
+    `errors` (K, n_f, 3), when set, are the formation errors as logged (a live run, whose offsets may
+    vary in time); otherwise they are computed from the positions and the constant offsets.
+    """
 
     law: str
     t: np.ndarray
@@ -39,12 +43,15 @@ class Run:
     diverged: bool
     diverged_at_s: float | None
     reference: np.ndarray          # (K, 3) the leader's reference position
+    errors: np.ndarray | None = None
 
     def positions(self) -> np.ndarray:
         return self.logs[:, :, [0, 2, 4]]
 
     def formation_errors(self) -> np.ndarray:
-        """e = (p_l - p_f) - d for every follower: (K, n_f, 3)."""
+        """e = (p_l - p_f) - d for every follower: (K, n_f, 3); the logged `errors` when set."""
+        if self.errors is not None:
+            return self.errors
         p = self.positions()
         return (p[:, :1, :] - p[:, 1:, :]) - self.offsets[None, :, :]
 

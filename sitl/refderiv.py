@@ -80,12 +80,18 @@ def add_sample(state: EstimatorState, t: float, angles, rates=None) -> Estimator
     return EstimatorState(samples, _fit(samples))
 
 
-def estimate(state: EstimatorState, t_now: float, max_extrapolation_s: float = 0.05) -> AttitudeReference | None:
-    """The reference at t_now, extrapolated from the newest sample; None before the first sample."""
+def estimate(state: EstimatorState, t_now: float, max_extrapolation_s: float = 0.05,
+             max_lookback_s: float = 0.3) -> AttitudeReference | None:
+    """The reference at t_now from the fit at the newest sample; None before the first sample.
+
+    t_now may precede the newest sample (a vehicle catching up after a stall already holds
+    setpoints stamped later than its clock): the fit is then evaluated back in time, so each
+    catch-up step flies the reference of its own instant rather than the newest one.
+    """
     ref = state.fitted
     if ref is None:
         return None
-    tau = min(max(t_now - state.samples[-1].t, 0.0), max_extrapolation_s)
+    tau = min(max(t_now - state.samples[-1].t, -max_lookback_s), max_extrapolation_s)
     angles = [a + r * tau + 0.5 * q * tau * tau for a, r, q in zip(ref.angles, ref.rates, ref.accels)]
     angles[2] = wrap_pi(angles[2])
     return AttitudeReference(tuple(angles), tuple(r + q * tau for r, q in zip(ref.rates, ref.accels)), ref.accels)

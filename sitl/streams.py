@@ -8,6 +8,7 @@ in Hz (0 = off). Clients change a link's rates at run time with SET_MESSAGE_INTE
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from sitl.paramspec import param
 
@@ -57,8 +58,10 @@ class Scheduler:
         self.next_due = {name: 0.0 for name in self.rates_hz}
 
     def set_rate(self, name: str, hz: float, now: float) -> None:
+        """New rate from `now`, phase-aligned to multiples of the period in sim time, so streams of
+        the same rate go out on the same tick (a client pairing them sees one instant)."""
         self.rates_hz[name] = hz
-        self.next_due[name] = now
+        self.next_due[name] = math.ceil(now * hz - 1e-9) / hz if hz > 0 else now
 
     def due(self, now: float) -> list[str]:
         out = []

@@ -116,9 +116,10 @@ class Vehicle:
 
     def setpoint_time(self, sender_time_s: float | None) -> float:
         """When a setpoint applies: the sender's time_boot_ms if it runs on our clock (an agent fills
-        it from our telemetry), so a burst of late setpoints keeps its spacing; else arrival time."""
+        it from our telemetry), so a burst of late setpoints keeps its spacing and a vehicle catching
+        up after a stall replays them at their own instants; else arrival time."""
         last = self.estimator.samples[-1].t if self.estimator.samples else -math.inf
-        if sender_time_s is not None and self.t - 0.2 <= sender_time_s <= self.t + 0.05 and sender_time_s > last:
+        if sender_time_s is not None and self.t - 0.2 <= sender_time_s <= self.t + 0.3 and sender_time_s > last:
             return sender_time_s
         return self.t
 

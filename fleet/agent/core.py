@@ -127,7 +127,7 @@ class AgentCore:
         if self.own is None or self.phase == "idle":
             return None
         tau = max(0.0, now_wall - self.own.stamp_unix_s)
-        chi, acc = own_now(self.own, tau)
+        chi, acc = own_now(self.own, tau, self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0))
         own = OwnState(chi, acc)
         yaw = (self.yaw_rad, 0.0, 0.0)
         if self.role == "follower" and self.phase in ("formup", "fly"):

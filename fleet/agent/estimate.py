@@ -32,14 +32,18 @@ def from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, g
     return OwnEstimate(stamp_unix_s, sim_time_s, chi, acc, w_flu)
 
 
-def own_now(est: OwnEstimate, tau: float) -> tuple[tuple, tuple]:
-    """(chi, acc) extrapolated tau seconds past the sample (constant acceleration / angle rates)."""
-    c, a = est.chi, est.acc
-    h = 0.5 * tau * tau
-    chi = (c[0] + c[1] * tau + a[0] * h, c[1] + a[0] * tau, c[2] + c[3] * tau + a[1] * h, c[3] + a[1] * tau,
-           c[4] + c[5] * tau + a[2] * h, c[5] + a[2] * tau, c[6] + c[7] * tau, c[7], c[8] + c[9] * tau, c[9],
-           c[10] + c[11] * tau, c[11])
-    return chi, a
+def own_now(est: OwnEstimate, tau: float, jerk=(0.0, 0.0, 0.0)) -> tuple[tuple, tuple]:
+    """(chi, acc) extrapolated tau seconds past the sample: translation along jerk (the last
+    commanded one: on a circle the acceleration turns, and the law's feed-forward needs it
+    now, not 10 ms ago), angles along their rates."""
+    c, a, j = est.chi, est.acc, jerk
+    h, g = 0.5 * tau * tau, tau ** 3 / 6.0
+    acc = (a[0] + j[0] * tau, a[1] + j[1] * tau, a[2] + j[2] * tau)
+    chi = (c[0] + c[1] * tau + a[0] * h + j[0] * g, c[1] + a[0] * tau + j[0] * h,
+           c[2] + c[3] * tau + a[1] * h + j[1] * g, c[3] + a[1] * tau + j[1] * h,
+           c[4] + c[5] * tau + a[2] * h + j[2] * g, c[5] + a[2] * tau + j[2] * h,
+           c[6] + c[7] * tau, c[7], c[8] + c[9] * tau, c[9], c[10] + c[11] * tau, c[11])
+    return chi, acc
 
 
 def flat_now(flat: Flat, tau: float) -> Flat:

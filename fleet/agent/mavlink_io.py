@@ -6,6 +6,7 @@ from __future__ import annotations
 import socket
 import struct
 import time
+from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -15,6 +16,7 @@ from sitl.px4modes import decode_custom_mode
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
 NAN = float("nan")
 MAX_DATAGRAMS = 256
+CLOCK_WINDOW_S = 1.0
 
 
 class VehicleLink:
@@ -34,7 +36,8 @@ class VehicleLink:
         self.mav.robust_parsing = True
         self.peer = None
         self.heartbeat = None
-        self.imu_frd = (0.0, 0.0, -gravity)
+        self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
+        self.imu_last: tuple | None = None
         self.acks: dict[int, int] = {}
         self.params: dict[str, float] = {}
         self.home_alt_m: float | None = None
@@ -43,7 +46,8 @@ class VehicleLink:
         self.counters = {"rx": 0, "bad": 0, "setpoints": 0}
         self.tlog = open(tlog_path, "wb") if tlog_path else None
         self._next_heartbeat = 0.0
-        self.clock_offset_s: float | None = None     # wall - sim, smallest delay seen (see stamp())
+        self.clock_offset_s: float | None = None     # wall - sim (see stamp())
+        self._offsets: deque = deque()                # (arrival, offset), increasing offsets: a min-queue
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -81,15 +85,30 @@ class VehicleLink:
                     estimates.append(est)
         return estimates
 
+    def imu_at(self, t: float) -> tuple:
+        """The specific force at time t, interpolated (or extrapolated up to 20 ms) from the two
+        newest HIGHRES_IMU samples: ODOMETRY and HIGHRES_IMU need not share a tick."""
+        if self.imu_last is None:
+            return (0.0, 0.0, -self.gravity)
+        t1, f1 = self.imu_last
+        if self.imu_prev is None or t1 <= self.imu_prev[0]:
+            return f1
+        t0, f0 = self.imu_prev
+        w = max(-1.0, min((t - t1) / (t1 - t0), 0.02 / (t1 - t0)))
+        return tuple(b + w * (b - a) for a, b in zip(f0, f1))
+
     def stamp(self, sim_time_s: float, arrival_wall_s: float) -> float:
-        """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset, the
-        smallest seen (the least-delayed sample), drifting up slowly so a slower vehicle clock is
-        followed. Samples that arrive in a burst after a stall get their true, older stamps."""
+        """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset of the
+        least-delayed sample of the last second. Samples that arrive in a burst after a stall get
+        their true, older stamps; a vehicle clock that jumped (a long stall) is re-learnt in 1 s."""
         offset = arrival_wall_s - sim_time_s
-        if self.clock_offset_s is None or offset < self.clock_offset_s:
-            self.clock_offset_s = offset
-        else:
-            self.clock_offset_s += min(offset - self.clock_offset_s, 1e-4)
+        q = self._offsets
+        while q and q[-1][1] >= offset:
+            q.pop()
+        q.append((arrival_wall_s, offset))
+        while arrival_wall_s - q[0][0] > CLOCK_WINDOW_S:
+            q.popleft()
+        self.clock_offset_s = q[0][1]
         return sim_time_s + self.clock_offset_s
 
     def _handle(self, m, now: float):
@@ -97,10 +116,10 @@ class VehicleLink:
         if t == "ODOMETRY":
             sim = m.time_usec * 1e-6
             return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
-                                  (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_frd, self.gravity,
+                                  (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_at(sim), self.gravity,
                                   sim, self.stamp(sim, now))
         if t == "HIGHRES_IMU":
-            self.imu_frd = (m.xacc, m.yacc, m.zacc)
+            self.imu_prev, self.imu_last = self.imu_last, (m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
         elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.heartbeat = m
         elif t == "COMMAND_ACK":

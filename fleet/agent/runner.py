@@ -138,7 +138,7 @@ class Agent:
 
     def _log(self, now: float, cmd) -> None:
         core = self.core
-        chi, _ = own_now(core.own, max(0.0, now - core.own.stamp_unix_s))
+        chi, _ = own_now(core.own, max(0.0, now - core.own.stamp_unix_s), cmd.jerk_cmd)
         sim = core.own.sim_time_s + now - core.own.stamp_unix_s
         mission = sim - core.mission_t0_sim if core.mission_t0_sim is not None else NAN
         d = core.current_offset(now).pos if core.role == "follower" else (NAN, NAN, NAN)
