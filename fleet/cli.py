@@ -1,4 +1,4 @@
-"""`fleet`: simulate, benchmark and (later) fly formations. Each subcommand lives in its own module."""
+"""`fleet`: simulate, benchmark and fly quadrotor formations (STT law). Each subcommand lives in its own module."""
 from __future__ import annotations
 
 import argparse

@@ -21,7 +21,7 @@ from fleet.agent.core import AgentCore
 from fleet.agent.estimate import own_now
 from fleet.agent.mavlink_io import NAN, VehicleLink
 from fleet.agent.setpoint import attitude_target
-from fleet.agent.zenoh_io import AgentBus
+from fleet.agent.zenoh_io import LEADER_GONE, AgentBus
 from fleet.keys import vid as vid_of
 from fleet.scenario import trajectory_from_table
 from fleet.wire import VehicleState, WireError, decode_json_object, encode_json
@@ -31,7 +31,6 @@ CSV_COLUMNS = ("wall_s", "sim_s", "mission_t_s", "phase", "role", "x", "vx", "y"
                "phi_rate", "theta", "theta_rate", "psi", "psi_rate", "phi_d", "theta_d", "psi_d", "thrust_n",
                "ref_x", "ref_y", "ref_z", "ex", "ey", "ez", "dx", "dy", "dz", "latency_ms")
 ACK_TIMEOUT_S = 2.0
-LEADER_GONE = b"__leader_gone__"
 
 
 class Agent:

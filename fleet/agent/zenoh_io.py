@@ -10,6 +10,8 @@ import zenoh
 from fleet import keys
 from fleet.wire import encode
 
+LEADER_GONE = b"__leader_gone__"     # queued when a leader's liveliness token disappears
+
 
 class AgentBus:
     def __init__(self, session: zenoh.Session, vid: str):
@@ -22,21 +24,33 @@ class AgentBus:
         self.publisher = session.declare_publisher(keys.state(vid), congestion_control=zenoh.CongestionControl.DROP, express=True,
                                                    priority=zenoh.Priority.REAL_TIME)
         self.token = session.liveliness().declare_token(keys.alive("agent", vid))
-        self.leader_sub = None
+        self.leader_sub = self.leader_alive = None
         self.leader = None
 
     def follow(self, leader: str | None) -> None:
+        """Subscribe to the leader's state and watch its liveliness (its sitl's and its agent's)."""
         if leader == self.leader:
             return
-        if self.leader_sub is not None:
-            self.leader_sub.undeclare()
-            self.leader_sub = None
+        for e in (self.leader_sub, self.leader_alive):
+            if e is not None:
+                e.undeclare()
+        self.leader_sub = self.leader_alive = None
         self.leader = leader
         if leader is not None:
             self.leader_sub = self.session.declare_subscriber(keys.state(leader), self._on_leader)
+            self.leader_alive = self.session.liveliness().declare_subscriber(f"fleet/alive/*/{leader}",
+                                                                             self._on_leader_alive)
+
+    def _on_leader_alive(self, sample) -> None:
+        if not str(sample.kind).endswith("PUT"):       # a token went away: the leader is gone
+            self.leader_inbox.append(LEADER_GONE)
+            self._wake()
 
     def _on_leader(self, sample) -> None:
         self.leader_inbox.append(sample.payload.to_bytes())
+        self._wake()
+
+    def _wake(self) -> None:
         try:
             os.write(self.wake_w, b"x")
         except (BlockingIOError, OSError):
@@ -56,7 +70,7 @@ class AgentBus:
         return self.control.try_recv()
 
     def close(self) -> None:
-        for e in (self.leader_sub, self.control, self.publisher, self.token):
+        for e in (self.leader_sub, self.leader_alive, self.control, self.publisher, self.token):
             if e is not None:
                 try:
                     e.undeclare()
