@@ -11,6 +11,9 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
+from sitl.paramspec import param
 
 MIN_ALTITUDE_M = 2.0
 GRID_SPACING_M = 1.5
@@ -52,3 +55,103 @@ def spawn_points(start, offsets) -> list[tuple]:
 def slot_altitudes(start, offsets, lift_vec) -> list[float]:
     z0 = start[2] + lift_vec[2]
     return [z0] + [z0 - d[2] for d in offsets]
+
+
+# -- changing the formation in flight (gcs offset set / gcs formation preset) ----------------------
+
+PRESETS = ("line", "wedge", "triangle", "square", "circle")
+
+
+@dataclass(frozen=True)
+class FormationLimits:
+    """What an operator may command ([formation] keys of a scenario)."""
+
+    min_separation_m: float = param(0.5, "m", 0.1, 50.0, "no two slots, nor their straight paths, closer than this")
+    max_offset_m: float = param(20.0, "m", 0.5, 1000.0, "largest |d_i| a follower may be given")
+
+
+def preset_offsets(name: str, n: int, spacing: float) -> list[tuple]:
+    """Offsets d_i (leader minus follower) of n followers in a named shape around the leader, at the
+    leader's altitude: line (abreast), wedge (a V behind), triangle (filled rows behind), square
+    (rings of a square grid), circle (evenly on a circle, chord >= spacing)."""
+    s = spacing
+    rel = []                      # follower position relative to the leader, p_f - p_l
+    if name == "line":
+        rel = [(0.0, s * (k // 2 + 1) * (1 if k % 2 == 0 else -1)) for k in range(n)]
+    elif name == "wedge":
+        rel = [(-s * (k // 2 + 1), s * (k // 2 + 1) * (1 if k % 2 == 0 else -1)) for k in range(n)]
+    elif name == "triangle":
+        row = 1
+        while len(rel) < n:
+            for j in range(row + 1):
+                rel.append((-s * row, s * (j - row / 2.0)))
+            row += 1
+    elif name == "square":
+        rel = [(c[0], c[1]) for c in follower_offsets([], n, s)]
+    elif name == "circle":
+        r = s if n < 2 else max(s, s / (2.0 * math.sin(math.pi / n)))
+        rel = [(r * math.cos(2 * math.pi * k / n), r * math.sin(2 * math.pi * k / n)) for k in range(n)]
+    else:
+        raise ValueError(f"unknown preset {name!r} (known: {', '.join(PRESETS)})")
+    return [(round(-x, 9) + 0.0, round(-y, 9) + 0.0, 0.0) for x, y in rel[:n]]
+
+
+def assign_slots(current: dict, slots: list) -> dict:
+    """Followers to slots with the least total travel (an optimal assignment), which also keeps
+    their straight paths from crossing."""
+    from scipy.optimize import linear_sum_assignment
+    vids = list(current)
+    cost = [[math.dist(current[v], s) for s in slots] for v in vids]
+    rows, cols = linear_sum_assignment(cost)
+    return {vids[r]: tuple(slots[c]) for r, c in zip(rows, cols)}
+
+
+def _segment_distance(p0, p1, q0, q1) -> float:
+    """Shortest distance between the segments p0-p1 and q0-q1 (3-D): conservative, whatever the
+    two vehicles' timing along them."""
+    u = [b - a for a, b in zip(p0, p1)]
+    v = [b - a for a, b in zip(q0, q1)]
+    w = [a - b for a, b in zip(p0, q0)]
+    dot = lambda x, y: x[0] * y[0] + x[1] * y[1] + x[2] * y[2]
+    a, b, c, d, e = dot(u, u), dot(u, v), dot(v, v), dot(u, w), dot(v, w)
+    den = a * c - b * b
+    candidates = []
+    if den > 1e-12:                       # interior closest points of the two lines, clamped
+        sc = min(max((b * e - c * d) / den, 0.0), 1.0)
+        tc = min(max((a * e - b * d) / den, 0.0), 1.0) if c > 1e-12 else 0.0
+        candidates.append((sc, tc))
+    for t in (0.0, 1.0):                  # ends of one segment against the other
+        sc = min(max(-(d - b * t) / a, 0.0), 1.0) if a > 1e-12 else 0.0
+        candidates.append((sc, t))
+    for sc in (0.0, 1.0):
+        tc = min(max((e + b * sc) / c, 0.0), 1.0) if c > 1e-12 else 0.0
+        candidates.append((sc, tc))
+    return min(math.dist([p + sc * x for p, x in zip(p0, u)], [q + tc * y for q, y in zip(q0, v)])
+               for sc, tc in candidates)
+
+
+def check_moves(moves: dict, others: dict, limits: FormationLimits) -> str | None:
+    """None if every move is allowed, else the reason (one line).
+
+    `moves`: vid -> (current d, new d); `others`: vid -> d of the vehicles that stay (the leader is
+    d = 0). Slots and their straight paths keep the minimum separation from each other (wherever
+    along them, so whatever the timing) and from the slots of the vehicles that stay."""
+    sep = limits.min_separation_m
+    for vid, (_, new) in moves.items():
+        if not all(math.isfinite(v) for v in new):
+            return f"{vid}: offset must be finite"
+        if math.hypot(*new) > limits.max_offset_m:
+            return f"{vid}: offset {math.hypot(*new):.2f} m is beyond the {limits.max_offset_m:g} m maximum"
+    items = list(moves.items())
+    for vid, (cur, new) in items:
+        for other, d in others.items():
+            dist = _segment_distance(cur, new, d, d)
+            if dist < sep:
+                where = "slot" if math.dist(new, d) < sep else "path"
+                return f"{vid}: its {where} comes within {dist:.2f} m of {other} (minimum separation {sep:g} m)"
+    for i, (a, (ca, na)) in enumerate(items):
+        for b, (cb, nb) in items[i + 1:]:
+            dist = _segment_distance(ca, na, cb, nb)
+            if dist < sep:
+                return f"{a} and {b} come within {dist:.2f} m of each other (minimum separation {sep:g} m)"
+    return None

@@ -21,11 +21,11 @@ from fleet import formation, keys
 from fleet import processes as procs
 from fleet.scenario import Scenario
 from fleet.wire import SimStatus, VehicleState, WireError, decode_json_object, encode_json
+from fleet.operator import STATUS_KEY, OperatorDesk
 from fleet.zsession import open_client, open_router
 from sitl.errors import UserError
 
 DIVERGED_M = 25.0
-STATUS_KEY = "fleet/manager/status"
 
 
 class FleetError(UserError):
@@ -67,7 +67,7 @@ class Manager:
         self.phase = "starting"
         self.stop = threading.Event()
         self.t_fly: float | None = None
-        self.router = self.session = None
+        self.router = self.session = self.desk = None
         self._entities = []
 
     # -- plumbing -----------------------------------------------------------------------------
@@ -91,8 +91,8 @@ class Manager:
         self._entities += [
             ses.declare_subscriber("fleet/*/state", self._on_state),
             ses.declare_subscriber("fleet/*/sim/status", self._on_sim),
-            ses.liveliness().declare_subscriber(keys.ALIVE_ALL, self._on_alive, history=True),
-            ses.declare_queryable(STATUS_KEY, self._on_status_query)]
+            ses.liveliness().declare_subscriber(keys.ALIVE_ALL, self._on_alive, history=True)]
+        self.desk = OperatorDesk(self, ses)
 
     def _on_state(self, sample) -> None:
         try:
@@ -114,12 +114,6 @@ class Manager:
             self.alive.add(key)
         else:
             self.alive.discard(key)
-
-    def _on_status_query(self, query) -> None:
-        try:
-            query.reply(query.key_expr, json.dumps(self.status()))
-        except Exception:
-            pass
 
     def call(self, vid: str, op: str, timeout: float = 5.0, **kw) -> dict:
         replies = list(self.session.get(f"fleet/{vid}/agent", payload=encode_json({"op": op, **kw}), timeout=timeout))
@@ -162,6 +156,7 @@ class Manager:
     def _wait(self, what: str, cond, timeout: float) -> None:
         end = time.monotonic() + timeout
         while not cond():
+            self.desk.serve()
             self._check_children()
             if self.stop.is_set():
                 raise KeyboardInterrupt
@@ -221,6 +216,7 @@ class Manager:
         self._say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
         next_line = time.monotonic()
         while not self.stop.is_set():
+            self.desk.serve()
             self._check_children()
             self._check_divergence()
             if s.duration_s is not None and time.monotonic() - self.t_fly >= s.duration_s:
@@ -287,6 +283,8 @@ class Manager:
                 "position_enu_m": list(st.pos_enu_m) if st else None,
                 "offset_m": list(st.offset_m) if st and st.offset_m else None,
                 "formation_error_m": st.formation_error_m if st else None,
+                "wind_m_s": list(sim.wind_m_s) if sim and sim.wind_m_s else None,
+                "pulse_active": sim.pulse_active if sim else False,
                 "link": {"telemetry_age_s": round(time.time() - st.stamp_unix_s, 3) if st else None,
                          "sitl_alive": keys.alive("sitl", vid) in self.alive,
                          "agent_alive": keys.alive("agent", vid) in self.alive,
@@ -325,6 +323,8 @@ class Manager:
         return code
 
     def shutdown(self) -> None:
+        if self.desk is not None:
+            self.desk.close()
         for a in self.agents:
             a.close()
         procs.stop_all(self.children)

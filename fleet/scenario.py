@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from fleet.formation import FormationLimits
 from fleet.gains import BacksteppingGains, PidGains
 from fleet.trajectories import AscendingCircle, FigureEight, Hover, Waypoints
 from sitl.errors import ConfigError
@@ -76,6 +77,7 @@ class Scenario:
     pid: PidGains = field(default_factory=PidGains)
     description: str = ""
     trajectory_table: dict = field(default_factory=dict)   # as written, for agents (over Zenoh)
+    limits: FormationLimits = field(default_factory=FormationLimits)
 
     @property
     def follower_ids(self) -> list[str]:
@@ -219,12 +221,12 @@ def parse_scenario(doc: dict, source: str, name: str) -> Scenario:
         raise ConfigError(f"{source}.description: expected a string")
     trajectory_table = _table(doc, "trajectory", source, required=True)
     trajectory, start = trajectory_from_table(trajectory_table, duration, f"{source}.trajectory")
-    formation = _table(doc, "formation", source)
-    _only(formation, {"offsets"}, f"{source}.formation")
-    raw = formation.get("offsets", [])
+    formation = dict(_table(doc, "formation", source))
+    raw = formation.pop("offsets", [])
     if not isinstance(raw, list):
         raise ConfigError(f"{source}.formation.offsets: expected a list of [dx, dy, dz]")
     offsets = tuple(_vector3(o, f"{source}.formation.offsets[{i}]") for i, o in enumerate(raw))
+    limits = load_group(FormationLimits, formation, f"{source}.formation")
     world = _table(doc, "world", source)
     _only(world, {"ground"}, f"{source}.world")
     ground = world.get("ground", True)
@@ -243,7 +245,7 @@ def parse_scenario(doc: dict, source: str, name: str) -> Scenario:
         attitude=load_group(AttitudeGains, vehicle.get("attitude"), f"{source}.vehicle.attitude"),
         gains=load_group(BacksteppingGains, doc.get("gains"), f"{source}.gains"),
         pid=load_group(PidGains, doc.get("pid"), f"{source}.pid"),
-        description=description, trajectory_table=dict(trajectory_table))
+        description=description, trajectory_table=dict(trajectory_table), limits=limits)
 
 
 def resolve_scenario_path(name_or_path: str) -> Path:

@@ -81,3 +81,56 @@ class FigureEight:
                     (-a * w ** 2 * s1, -4 * b * w ** 2 * s2, 0.0),
                     (-a * w ** 3 * c1, -8 * b * w ** 3 * c2, 0.0),
                     (a * w ** 4 * s1, 16 * b * w ** 4 * s2, 0.0))
+
+
+@dataclass(frozen=True)
+class Delayed:
+    """`inner` started at time t0: sample(t) = inner.sample(t - t0)."""
+
+    inner: object
+    t0: float
+
+    def sample(self, t: float) -> Flat:
+        return self.inner.sample(t - self.t0)
+
+
+@dataclass(frozen=True)
+class Lifted:
+    """`inner` displaced by a constant vector (a live formation flown higher than the paper's)."""
+
+    inner: object
+    offset: tuple
+
+    def sample(self, t: float) -> Flat:
+        f = self.inner.sample(t)
+        return f._replace(pos=tuple(p + o for p, o in zip(f.pos, self.offset)))
+
+
+@dataclass(frozen=True)
+class Blend:
+    """From `old` to `new` over [t0, t0 + duration] with a minimum-jerk weight s(t):
+    ref = (1 - s) old + s new, derivatives by the product rule up to snap, so a change of
+    trajectory is as smooth as the trajectories themselves (s', s'' vanish at both ends)."""
+
+    old: object
+    new: object
+    t0: float
+    duration: float
+
+    def sample(self, t: float) -> Flat:
+        from fleet.minjerk import profile
+        if t >= self.t0 + self.duration:
+            return self.new.sample(t)
+        if t <= self.t0:
+            return self.old.sample(t)
+        s = profile((t - self.t0) / self.duration, self.duration)
+        a, b = self.old.sample(t), self.new.sample(t)
+        d = [tuple(y - x for x, y in zip(av, bv)) for av, bv in zip(a, b)]    # B^(k) - A^(k)
+        binom = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
+        out = []
+        for k in range(5):        # (1-s)A^(k) + s B^(k) + sum_{j>=1} C(k,j) s^(j) (B-A)^(k-j)
+            v = [(1 - s[0]) * x + s[0] * y for x, y in zip(a[k], b[k])]
+            for j in range(1, k + 1):
+                v = [vi + binom[k][j] * s[j] * di for vi, di in zip(v, d[k - j])]
+            out.append(tuple(v))
+        return Flat(*out)

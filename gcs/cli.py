@@ -1,16 +1,254 @@
-"""`gcs`: operator commands for a running fleet (status, offsets, wind, vehicle commands)."""
+"""`gcs`: the operator's CLI for a flying fleet.
+
+  gcs status [--watch] [--json]
+  gcs offset get [VEHICLE] | gcs offset set VEHICLE DX DY DZ [--duration S]
+  gcs formation preset line|wedge|triangle|square|circle [--spacing M] | gcs formation show
+  gcs wind pulse VEHICLE|all --force FX,FY,FZ --duration S
+  gcs wind set VEHICLE|all --velocity VX,VY,VZ [--gust-amplitude A --gust-period T]
+  gcs wind clear [VEHICLE|all]
+  gcs trajectory circle --radius R --period T [--climb-rate C] | hover [X Y Z] | goto X Y Z
+  gcs arm|disarm|takeoff|land|hold [VEHICLE|all]
+
+VEHICLE is the instance number or uav<I>. Zenoh to the formation manager and the vehicles'
+simulator plane; MAVLink to the vehicles' GCS links (never UDP 14550).
+"""
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import sys
+import time
 
+from fleet import keys
+from fleet.formation import PRESETS
+from fleet.operator import FORMATION_KEY, STATUS_KEY
 from sitl.errors import UserError, run_cli
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UserError(f"{self.prog}: {message}")
+
+
+def vehicle_id(text: str) -> str:
+    i = keys.instance_of(text) if text.startswith("uav") else (int(text) if text.isdigit() else None)
+    if i is None:
+        raise UserError(f"VEHICLE: expected an instance number or uav<I>, got {text!r}")
+    return keys.vid(i)
+
+
+def floats(text: str, n: int, what: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != n or not all(math.isfinite(v) for v in vals):
+        raise UserError(f"{what}: expected {n} finite comma-separated numbers, got {text!r}")
+    return vals
+
+
+def finite(value: float, what: str, positive: bool = False) -> float:
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise UserError(f"{what}: expected a finite{' positive' if positive else ''} number, got {value}")
+    return value
+
+
+def emit(args, doc: dict, text: str) -> int:
+    print(json.dumps(doc) if args.json else text)
+    ok = doc.get("ok", True)
+    if not ok and not args.json:
+        raise UserError(doc.get("error") or "refused")
+    return 0 if ok else 1
+
+
+def targets(bus, which: str | None) -> list[str]:
+    return bus.vehicles() if which in (None, "all") else [vehicle_id(which)]
+
+
+# -- commands -------------------------------------------------------------------------------------
+
+def cmd_status(args, bus) -> int:
+    from gcs.render import status_doc, status_table
+    while True:
+        doc = status_doc(bus.query(STATUS_KEY))
+        if not args.watch:
+            return emit(args, doc, status_table(doc))
+        sys.stdout.write("\x1b[H\x1b[2J" + status_table(doc) + "\n")
+        sys.stdout.flush()
+        time.sleep(1.0)
+
+
+def cmd_offset(args, bus) -> int:
+    if args.action == "get":
+        vids = [vehicle_id(args.vehicle)] if args.vehicle else [
+            v for v in bus.query(FORMATION_KEY, {"op": "show"}).get("offsets", {})]
+        docs = {v: bus.query(keys.offset(v), {"op": "get"}) for v in vids}
+        bad = [d for d in docs.values() if not d.get("ok")]
+        if bad:
+            return emit(args, bad[0], "")
+        text = "\n".join(f"{v}: offset {d['offset_m']} m (now {[round(c, 3) for c in d['current_m']]})"
+                         for v, d in docs.items())
+        return emit(args, {"ok": True, "offsets": {v: d["offset_m"] for v, d in docs.items()}}, text)
+    if args.vehicle is None or args.d is None:
+        raise UserError("offset set: expected VEHICLE DX DY DZ")
+    vid = vehicle_id(args.vehicle)
+    d = [finite(v, "offset") for v in args.d]
+    req = {"op": "set", "offset_m": d}
+    if args.duration is not None:
+        req["duration_s"] = finite(args.duration, "--duration", positive=True)
+    doc = bus.query(keys.offset(vid), req, timeout=5.0)
+    return emit(args, doc, f"{vid}: offset {doc.get('offset_m')} m accepted, moving over "
+                           f"{doc.get('duration_s', 0):.1f} s" if doc.get("ok") else "")
+
+
+def cmd_formation(args, bus) -> int:
+    if args.action == "show":
+        doc = bus.query(FORMATION_KEY, {"op": "show"})
+        text = "\n".join([f"leader {doc.get('leader')}, trajectory {doc.get('trajectory')}, "
+                          f"minimum separation {doc.get('min_separation_m')} m"] +
+                         [f"{v}: d = {d}" for v, d in doc.get("offsets", {}).items()])
+        return emit(args, doc, text)
+    if args.name not in PRESETS:
+        raise UserError(f"formation preset: expected one of {', '.join(PRESETS)}, got {args.name!r}")
+    doc = bus.query(FORMATION_KEY, {"op": "preset", "name": args.name,
+                                    "spacing_m": finite(args.spacing, "--spacing", positive=True)}, timeout=10.0)
+    text = "\n".join(f"{v}: offset {a['offset_m']} m over {a['duration_s']:.1f} s"
+                     for v, a in doc.get("vehicles", {}).items()) if doc.get("ok") else ""
+    return emit(args, doc, f"preset {args.name} accepted\n{text}".rstrip())
+
+
+def cmd_wind(args, bus) -> int:
+    if args.action == "pulse":
+        if args.force is None or args.duration is None:
+            raise UserError("wind pulse: --force FX,FY,FZ and --duration S are required")
+        msg = {"kind": "pulse", "force_n": floats(args.force, 3, "--force"),
+               "duration_s": finite(args.duration, "--duration", positive=True)}
+    elif args.action == "set":
+        if args.velocity is None:
+            raise UserError("wind set: --velocity VX,VY,VZ is required")
+        msg = {"kind": "wind", "velocity_m_s": floats(args.velocity, 3, "--velocity"),
+               "gust_amplitude_m_s": finite(args.gust_amplitude, "--gust-amplitude"),
+               "gust_period_s": finite(args.gust_period, "--gust-period", positive=True)}
+    else:
+        msg = {"kind": "clear"}
+    vids = targets(bus, args.vehicle)
+    for vid in vids:
+        bus.put(keys.wind(vid), msg)
+    return emit(args, {"ok": True, "vehicles": vids, "command": msg}, f"wind {args.action} sent to {', '.join(vids)}")
+
+
+def cmd_trajectory(args, bus) -> int:
+    if args.kind == "circle":
+        params = {"radius": finite(args.radius, "--radius", True), "period": finite(args.period, "--period", True),
+                  "climb_rate": finite(args.climb_rate, "--climb-rate")}
+    elif args.kind == "hover":
+        if args.point and len(args.point) != 3:
+            raise UserError("trajectory hover: expected X Y Z or nothing (hover where the leader is)")
+        params = {"point": [finite(v, "point") for v in args.point] if args.point else None}
+    else:
+        if not args.point or len(args.point) != 3:
+            raise UserError("trajectory goto: expected X Y Z")
+        params = {"point": [finite(v, "point") for v in args.point]}
+    doc = bus.query(FORMATION_KEY, {"op": "trajectory", "kind": args.kind, "params": params}, timeout=5.0)
+    return emit(args, doc, f"leader: {args.kind} {params} accepted" if doc.get("ok") else "")
+
+
+def cmd_vehicle(args, bus_factory) -> int:
+    from gcs.vehicle_commands import result_name, send_command
+    if args.vehicle in (None, "all"):
+        bus = bus_factory()
+        vids = bus.vehicles()
+    else:
+        vids = [vehicle_id(args.vehicle)]
+    results = {vid: send_command(keys.instance_of(vid), args.command, force=args.force) for vid in vids}
+    doc = {"ok": all(r == 0 for r in results.values()), "command": args.command,
+           "acks": {v: result_name(r) for v, r in results.items()}}
+    text = "\n".join(f"{v}: {args.command} -> {result_name(r)}" for v, r in results.items())
+    if all(r is None for r in results.values()):
+        raise UserError(f"no vehicle answered {args.command} on its GCS link (UDP 18570+I) within 2 s; "
+                        "start a fleet with `fleet up --drones 3`")
+    print(json.dumps(doc) if args.json else text)
+    return 0 if doc["ok"] else 1
+
+
+# -- parser ---------------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    # --json and --zenoh work before or after the subcommand (SUPPRESS: the subparser does not
+    # overwrite a value given before it)
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--json", action="store_true", default=argparse.SUPPRESS, help="print one JSON document")
+    common.add_argument("--zenoh", default=argparse.SUPPRESS, metavar="ENDPOINT",
+                        help=f"the fleet's Zenoh router (default {keys.DEFAULT_ROUTER})")
+    common.add_argument("--debug", action="store_true", help="show tracebacks")
+    p = Parser(prog="gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+               parents=[common])
+    sub = p.add_subparsers(dest="group", required=True, parser_class=Parser)
+    s = sub.add_parser("status", parents=[common], help="vehicles, offsets, errors, wind, links")
+    s.add_argument("--watch", action="store_true", help="redraw every second")
+    s.set_defaults(func=cmd_status)
+    o = sub.add_parser("offset", parents=[common], help="get or set a follower's offset d_i")
+    o.add_argument("action", choices=("get", "set"))
+    o.add_argument("vehicle", nargs="?")
+    o.add_argument("d", nargs="*", type=float, metavar="D", help="DX DY DZ (m)")
+    o.add_argument("--duration", type=float, metavar="S", help="transition time (default from the distance)")
+    o.set_defaults(func=cmd_offset)
+    f = sub.add_parser("formation", parents=[common], help="presets for all followers, or show")
+    f.add_argument("action", choices=("preset", "show"))
+    f.add_argument("name", nargs="?")
+    f.add_argument("--spacing", type=float, default=1.5, metavar="M", help="spacing (m, default 1.5)")
+    f.set_defaults(func=cmd_formation)
+    w = sub.add_parser("wind", parents=[common], help="disturbances: pulse, steady wind and gusts, clear")
+    w.add_argument("action", choices=("pulse", "set", "clear"))
+    w.add_argument("vehicle", nargs="?", help="VEHICLE or all (default all)")
+    w.add_argument("--force", metavar="FX,FY,FZ", help="pulse force, N, world ENU")
+    w.add_argument("--duration", type=float, metavar="S", help="pulse duration, s")
+    w.add_argument("--velocity", metavar="VX,VY,VZ", help="wind velocity, m/s, world ENU")
+    w.add_argument("--gust-amplitude", type=float, default=0.0, metavar="A", help="gust amplitude, m/s")
+    w.add_argument("--gust-period", type=float, default=1.0, metavar="T", help="gust period, s")
+    w.set_defaults(func=cmd_wind)
+    t = sub.add_parser("trajectory", parents=[common], help="change the leader's reference, smoothly")
+    t.add_argument("kind", choices=("circle", "hover", "goto"))
+    t.add_argument("point", nargs="*", type=float, metavar="X Y Z")
+    t.add_argument("--radius", type=float, default=2.0, help="circle radius, m")
+    t.add_argument("--period", type=float, default=10.0, help="circle period, s")
+    t.add_argument("--climb-rate", type=float, default=0.0, help="circle climb rate, m/s")
+    t.set_defaults(func=cmd_trajectory)
+    for name in ("arm", "disarm", "takeoff", "land", "hold"):
+        v = sub.add_parser(name, parents=[common], help=f"{name} over MAVLink, reporting each COMMAND_ACK")
+        v.add_argument("vehicle", nargs="?", help="VEHICLE or all (default all)")
+        v.add_argument("--force", action="store_true", help="arm/disarm with PX4's force code (21196)")
+        v.set_defaults(func=cmd_vehicle, command=name)
+    return p
 
 
 def main(argv=None) -> int:
     def _main(args_list):
-        p = argparse.ArgumentParser(prog="gcs", description=__doc__)
-        p.add_argument("command", nargs="?", help="status, offset, formation, wind, trajectory, arm, ...")
-        p.add_argument("--debug", action="store_true", help="show tracebacks")
-        p.parse_known_args(args_list)
-        raise UserError("not yet implemented (gcs issue)")
+        args = build_parser().parse_args(args_list)
+        args.json = getattr(args, "json", False)
+        args.zenoh = getattr(args, "zenoh", keys.DEFAULT_ROUTER)
+        from gcs.bus import FleetBus
+        if args.func is cmd_vehicle:
+            made = []
+
+            def factory():
+                made.append(FleetBus(args.zenoh))
+                return made[-1]
+            try:
+                return cmd_vehicle(args, factory)
+            finally:
+                for b in made:
+                    b.close()
+        bus = FleetBus(args.zenoh)
+        try:
+            return args.func(args, bus)
+        except KeyboardInterrupt:
+            return 0
+        finally:
+            bus.close()
     return run_cli("gcs", _main, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

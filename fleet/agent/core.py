@@ -13,15 +13,19 @@ import math
 from dataclasses import dataclass, field
 
 from fleet.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
-from fleet.flat import Flat, REST, shifted
+from fleet.flat import Flat, REST
 from fleet.gains import BacksteppingGains
 from fleet.laws.stt import Command, OwnState, stt_law
 from fleet.minjerk import MinJerk, min_jerk_duration
+from fleet.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted
 from sitl.model import Coefficients
 from sitl.vehicle_params import ModelParams
 
 LEADER_TIMEOUT_S = 0.5
+MAX_OWN_AGE_S = 0.1         # no setpoint from own telemetry older than this (its vehicle stalled)
+MAX_LEADER_EXTRAPOLATION_S = 0.1
 FORMUP_SPEED_M_S = 1.0      # peak speed of formation transitions
+GOTO_SPEED_M_S = 1.5        # peak speed of a leader's goto
 
 
 @dataclass
@@ -35,7 +39,6 @@ class AgentCore:
     leader: str | None = None              # follower: the leader's vid
     slot_offset: tuple | None = None       # follower: d_i it should hold
     trajectory: object = None              # leader: trajectory (sample(t) -> Flat), in mission time
-    lift: tuple = (0.0, 0.0, 0.0)          # leader: added to the trajectory (live altitude)
     own: OwnEstimate | None = None
     leader_state: object = None            # latest VehicleState of the leader
     leader_rx_wall: float = -math.inf
@@ -54,13 +57,34 @@ class AgentCore:
     # -- configuration and phases -----------------------------------------------------------
 
     def configure_leader(self, trajectory, lift=(0.0, 0.0, 0.0)) -> None:
-        self.role, self.trajectory, self.lift, self.leader = "leader", trajectory, tuple(lift), None
+        """The leader flies `trajectory` (mission time) displaced by `lift`, in absolute ENU."""
+        self.role, self.leader = "leader", None
+        self.trajectory = Lifted(trajectory, tuple(lift))
 
     def configure_follower(self, leader: str, offset) -> None:
         self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
 
     def start_point(self) -> tuple:
-        return tuple(a + b for a, b in zip(self.trajectory.sample(0.0).pos, self.lift))
+        return self.trajectory.sample(0.0).pos
+
+    def change_trajectory(self, kind: str, params: dict, blend_s: float = 3.0) -> None:
+        """The leader's new reference from where it is now, blended in over blend_s (smooth up to
+        snap): a circle through the current point, a hover (here or at a point), or a goto."""
+        if self.role != "leader" or self.phase != "fly":
+            raise ValueError(f"{self.vid} is not a leader flying its trajectory (phase {self.phase})")
+        t = self.own.sim_time_s - self.mission_t0_sim
+        here = self.trajectory.sample(t).pos
+        if kind == "circle":
+            new = AscendingCircle(float(params["radius"]), float(params["period"]),
+                                  float(params.get("climb_rate", 0.0)), here, clockwise=bool(params.get("clockwise")))
+        elif kind == "hover":
+            new = Hover(tuple(params["point"]) if params.get("point") else here)
+        elif kind == "goto":
+            target = tuple(float(v) for v in params["point"])
+            new = MinJerk(here, target, 0.0, min_jerk_duration(math.dist(here, target), GOTO_SPEED_M_S, 1.0))
+        else:
+            raise ValueError(f"unknown trajectory {kind!r}")
+        self.trajectory = Blend(self.trajectory, Delayed(new, t), t, blend_s)
 
     def formup(self, now_wall: float) -> None:
         """Start flying into the slot from wherever the vehicle is (smoothly)."""
@@ -118,7 +142,7 @@ class AgentCore:
 
     def _reference_at(self, t_sim: float) -> Flat:
         if self.phase == "fly" and self.role == "leader":
-            return shifted(self.trajectory.sample(t_sim - self.mission_t0_sim), self.lift)
+            return self.trajectory.sample(t_sim - self.mission_t0_sim)
         ref = self.reference
         return ref.sample(t_sim) if isinstance(ref, MinJerk) else ref
 
@@ -127,12 +151,14 @@ class AgentCore:
         if self.own is None or self.phase == "idle":
             return None
         tau = max(0.0, now_wall - self.own.stamp_unix_s)
+        if tau > MAX_OWN_AGE_S:     # extrapolating further would guess; the vehicle holds the last setpoint
+            return None
         chi, acc = own_now(self.own, tau, self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0))
         own = OwnState(chi, acc)
         yaw = (self.yaw_rad, 0.0, 0.0)
         if self.role == "follower" and self.phase in ("formup", "fly"):
             ls = self.leader_state
-            lt = max(0.0, now_wall - ls.stamp_unix_s)
+            lt = min(max(0.0, now_wall - ls.stamp_unix_s), MAX_LEADER_EXTRAPOLATION_S)
             leader = flat_now(leader_flat(ls), lt)
             offset = self.current_offset(now_wall)
             cmd = stt_law(leader, offset, own, yaw, self.gains, self.c)

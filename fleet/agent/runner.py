@@ -234,6 +234,12 @@ class Agent:
             core.phase = "idle"
             r = self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)
             return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: land refused ({r})"}
+        if op == "trajectory":
+            try:
+                core.change_trajectory(req["kind"], req.get("params", {}), float(req.get("blend_s", 3.0)))
+            except ValueError as exc:
+                return {"ok": False, "error": str(exc)}
+            return {"ok": True}
         if op == "offset":
             if core.role != "follower":
                 return {"ok": False, "error": f"{self.vid} is not a follower"}

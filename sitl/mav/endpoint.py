@@ -21,6 +21,22 @@ from sitl.px4modes import CUSTOM_MODE_ENABLED, Mode, mode_from_px4
 from sitl.streams import Scheduler, default_rates
 
 CMD = mavlink
+
+
+class Reply:
+    """A link as seen by one request: `send` answers the request's sender; `mav` packs."""
+
+    __slots__ = ("link", "addr")
+
+    def __init__(self, link, addr):
+        self.link, self.addr = link, addr
+
+    @property
+    def mav(self):
+        return self.link.mav
+
+    def send(self, msg) -> None:
+        self.link.send(msg, self.addr)
 RETRY_WINDOW_S = 3.0            # an accepted command repeated within this window is answered, not re-run
 MAX_STATUSTEXT = 50
 GCS_PORT, API_REMOTE_PORT, GCS_LOCAL_PORT, API_LOCAL_PORT = 14550, 14540, 18570, 14580
@@ -71,7 +87,7 @@ class VehicleMavlink:
         for link in self.links:
             if readable is not None and link.fileno() not in readable:
                 continue
-            for msg in link.poll():
+            for msg, addr in link.poll():
                 if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
                     continue          # our own messages echoed back by a forwarder
                 handler = self.handlers.get(msg.get_type())
@@ -79,7 +95,7 @@ class VehicleMavlink:
                     self.counters["ignored"] += 1
                     continue
                 try:
-                    handler(link, msg)
+                    handler(Reply(link, addr), msg)
                 except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
                     self.counters["ignored"] += 1       # a malformed field: drop it, keep flying
 
@@ -179,11 +195,11 @@ class VehicleMavlink:
         name = telemetry.NAMES_BY_ID.get(int(msg_id))
         if name is None or name == "HEARTBEAT":
             return cm.FAILED
-        sched = self.schedulers[link]
+        sched = self.schedulers[link.link]
         if interval_us < 0:
             hz = 0.0
         elif interval_us == 0:
-            hz = default_rates(self.vehicle.config.streams, "gcs" if link is self.gcs else "api")[name]
+            hz = default_rates(self.vehicle.config.streams, "gcs" if link.link is self.gcs else "api")[name]
         else:
             hz = min(1e6 / interval_us, 1000.0)
         sched.set_rate(name, hz, self.vehicle.t)
@@ -263,6 +279,7 @@ class VehicleMavlink:
         now = self.vehicle.t
         s = None
         for link in self.links:
+            link.expire_peer()
             for name in self.schedulers[link].due(now):
                 if s is None:
                     s = snap.take(self.vehicle)

@@ -1,9 +1,12 @@
 """A MAVLink 2 link over UDP, as PX4 SITL opens them: bound locally, sending to a default remote
 until a peer talks to it, then answering that peer. Non-blocking; never raises on bad input.
 
-As in PX4 the link locks onto its first peer; only a valid MAVLink message counts, and another
-sender takes the link over only after the peer has been silent for PEER_TIMEOUT_S (a restarted
-client on a new port), so garbage from a third party cannot steal the telemetry.
+Telemetry goes to the link's peer: the first sender of a HEARTBEAT (a GCS, MAVSDK, a companion);
+another one takes the link over only after the peer has sent no HEARTBEAT for PEER_TIMEOUT_S, and
+a silent peer is dropped for the default remote again (QGroundControl listening on 14550 gets the
+vehicle back). Replies to requests (COMMAND_ACK, PARAM_VALUE, ...) go to whoever asked, so a CLI
+can command the vehicle while QGroundControl or MAVProxy holds the link, and garbage from a third
+party never steals the telemetry.
 """
 from __future__ import annotations
 
@@ -38,7 +41,8 @@ class UdpLink:
         return self.sock.fileno()
 
     def poll(self) -> list:
-        """Read what is waiting (bounded); returns the parsed messages. Garbage is counted, dropped."""
+        """Read what is waiting (bounded); returns (message, sender address) pairs. Garbage is
+        counted and dropped."""
         out = []
         for _ in range(MAX_DATAGRAMS_PER_POLL):
             try:
@@ -62,8 +66,9 @@ class UdpLink:
                 if m.get_msgbuf()[:1] == b"\xfe":       # MAVLink 1 frame: accepted, counted
                     self.counters["rx_mavlink1"] += 1
                 self.counters["rx_messages"] += 1
-                self._note_peer(addr)
-                out.append(m)
+                if m.get_type() == "HEARTBEAT":
+                    self._note_peer(addr)
+                out.append((m, addr))
         return out
 
     def _note_peer(self, addr) -> None:
@@ -73,11 +78,17 @@ class UdpLink:
         elif not self.peer_seen or now - self.peer_heard > PEER_TIMEOUT_S:
             self.remote, self.peer_seen, self.peer_heard = addr, True, now
 
-    def send(self, msg) -> None:
+    def expire_peer(self) -> None:
+        """A peer silent for PEER_TIMEOUT_S gives the link back to the default remote."""
+        if self.peer_seen and time.monotonic() - self.peer_heard > PEER_TIMEOUT_S:
+            self.remote, self.peer_seen = self.default_remote, False
+
+    def send(self, msg, to=None) -> None:
+        """Send to `to` (a request's sender) or to the link's peer."""
         try:
             data = msg.pack(self.mav)
             self.mav.seq = (self.mav.seq + 1) % 256      # pack() does not advance the sequence
-            self.sock.sendto(data, self.remote)
+            self.sock.sendto(data, to or self.remote)
             self.counters["tx_messages"] += 1
         except OSError:           # nobody listening (ECONNREFUSED), buffer full: drop, count
             self.counters["tx_errors"] += 1

@@ -37,6 +37,7 @@ def test_mavsdk_discovers_arms_and_flies_offboard(spawn):
             await asyncio.sleep(1.5)
             out["health"] = await tel.health()
             await act.arm()
+            await asyncio.sleep(0.3)              # MAVSDK learns armed from the next HEARTBEAT
             out["armed"] = await tel.armed()
             await off.set_attitude(Attitude(0.0, 0.0, 0.0, 0.45))
             await off.start()
@@ -47,6 +48,7 @@ def test_mavsdk_discovers_arms_and_flies_offboard(spawn):
             await asyncio.sleep(8.0)
             out["position"] = (await tel.position_velocity_ned()).position
             await off.stop()
+            await asyncio.sleep(0.3)
             out["mode_after_stop"] = str(await tel.flight_mode())
             await act.land()
             for _ in range(100):
@@ -61,7 +63,8 @@ def test_mavsdk_discovers_arms_and_flies_offboard(spawn):
     assert out["discovery_s"] < 3.0
     assert h.is_gyrometer_calibration_ok and h.is_accelerometer_calibration_ok and h.is_magnetometer_calibration_ok
     assert h.is_local_position_ok and h.is_global_position_ok and h.is_home_position_ok and h.is_armable
-    assert out["armed"] and out["in_air"]
+    assert out["armed"], out
+    assert out["in_air"], out
     assert "OFFBOARD" in out["mode_offboard"].upper() or out["mode_offboard"].endswith("7")
     p = out["position"]
     assert (p.north_m, p.east_m, p.down_m) == pytest.approx((1.0, 2.0, -3.0), abs=0.15)

@@ -1,0 +1,56 @@
+"""Vehicle commands over MAVLink to each vehicle's GCS link (UDP 18570+I), from an ephemeral port:
+the vehicle answers the sender, so QGroundControl or MAVProxy can hold UDP 14550 meanwhile."""
+from __future__ import annotations
+
+import socket
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+NAN = float("nan")
+GCS_SYSID, GCS_COMPID = 255, 191
+RESULTS = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS",
+           6: "CANCELLED"}
+
+COMMANDS = {
+    "arm": (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1, NAN)),
+    "disarm": (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0, NAN)),
+    "takeoff": (mavlink.MAV_CMD_NAV_TAKEOFF, (0, 0, 0, NAN, NAN, NAN, NAN)),
+    "land": (mavlink.MAV_CMD_NAV_LAND, (0, 0, 0, NAN, NAN, NAN, NAN)),
+    "hold": (mavlink.MAV_CMD_DO_SET_MODE, (1, 4, 3)),          # AUTO.LOITER
+}
+
+
+def send_command(instance: int, name: str, host: str = "127.0.0.1", timeout: float = 2.0,
+                 force: bool = False) -> int | None:
+    """COMMAND_LONG `name` to vehicle I, resent every 0.5 s; its COMMAND_ACK result, or None."""
+    command, params = COMMANDS[name]
+    params = list(params) + [0.0] * (7 - len(params))
+    if force and name in ("arm", "disarm"):
+        params[1] = 21196
+    mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+    mav.robust_parsing = True
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(0.05)
+    try:
+        end, resend, confirmation = time.monotonic() + timeout, 0.0, 0
+        while time.monotonic() < end:
+            if time.monotonic() >= resend:
+                msg = mav.command_long_encode(instance + 1, 1, command, confirmation, *params)
+                sock.sendto(msg.pack(mav), (host, 18570 + instance))
+                mav.seq = (mav.seq + 1) % 256
+                confirmation, resend = confirmation + 1, time.monotonic() + 0.5
+            try:
+                data, _ = sock.recvfrom(65536)
+            except (socket.timeout, ConnectionRefusedError, OSError):
+                continue
+            for m in mav.parse_buffer(data) or []:
+                if m.get_type() == "COMMAND_ACK" and m.command == command and m.get_srcSystem() == instance + 1:
+                    return m.result
+        return None
+    finally:
+        sock.close()
+
+
+def result_name(result: int | None) -> str:
+    return "NO ANSWER" if result is None else RESULTS.get(result, str(result))
