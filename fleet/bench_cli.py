@@ -20,9 +20,13 @@ def add_arguments(p) -> None:
                    help=f"auto: scalar for N <= {SCALAR_MAX_N}, numpy above")
     b.add_argument("--json", action="store_true", help="print one JSON document")
     b.set_defaults(func=run_batch)
-    live = sub.add_parser("live", help="live fleet benchmark (not yet)")
-    live.add_argument("rest", nargs="*")
-    live.set_defaults(func=lambda a: (_ for _ in ()).throw(UserError("bench live: not yet implemented")))
+    live = sub.add_parser("live", help="N live vehicles in formation: real-time factor, setpoint rate, latency, CPU")
+    live.add_argument("--drones", type=int, default=30, help="number of vehicles N (default 30)")
+    live.add_argument("--seconds", type=float, default=10.0, help="measurement window (default 10)")
+    live.add_argument("--vehicles-per-sitl", type=int, metavar="K", help="vehicles per sitl process (default auto)")
+    live.add_argument("--router", metavar="ENDPOINT", help="where the embedded router listens")
+    live.add_argument("--json", action="store_true", help="print one JSON document")
+    live.set_defaults(func=run_live)
 
 
 def _timed(step, budget_s: float, min_steps: int = 5) -> tuple[int, float]:
@@ -69,4 +73,25 @@ def run_batch(args) -> int:
               f"({doc['closed_loop_real_time_factor']}x real time per drone)")
         print(f"  plant only (numpy model + RK4):       {plant:,.0f} drone-steps/s")
         print(f"  peak RSS {doc['peak_rss_mb']} MB")
+    return 0
+
+
+def run_live(args) -> int:
+    from fleet.bench_live import measure
+    if not 2 <= args.drones <= 200:
+        raise UserError(f"--drones: must be 2..200, got {args.drones}")
+    if not args.seconds > 0:
+        raise UserError(f"--seconds: must be positive, got {args.seconds}")
+    try:
+        doc = measure(args.drones, args.seconds, router=args.router, vehicles_per_sitl=args.vehicles_per_sitl)
+    except RuntimeError as exc:
+        raise UserError(str(exc)) from None
+    if args.json:
+        print(json.dumps(doc))
+    else:
+        print(f"N = {doc['drones']} live vehicles in {doc['sitl_processes']} sitl processes, {doc['seconds']} s:")
+        print(f"  real-time factor min {doc['rtf_min']}, median {doc['rtf_median']}")
+        print(f"  follower setpoint rate min {doc['setpoint_rate_hz_min']} Hz")
+        print(f"  latency leader sample -> follower setpoint p50 {doc['latency_ms_p50']} ms, p99 {doc['latency_ms_p99']} ms")
+        print(f"  CPU % {doc['cpu_percent']}, RSS MB {doc['rss_mb']}")
     return 0

@@ -46,7 +46,7 @@ class FleetSettings:
     ready_timeout_s: float = 30.0
     formup_timeout_s: float = 40.0
     quiet: bool = False
-    offsets: list = field(default_factory=list)
+    vehicles_per_sitl: int | None = None   # None: auto (1 for small fleets, ~2 processes per core)
 
 
 class Manager:
@@ -61,13 +61,14 @@ class Manager:
         self.altitudes = formation.slot_altitudes(sc.start, self.offsets, self.lift)
         self.children: list[procs.Child] = []
         self.agents = []
-        self.states: dict[str, VehicleState] = {}
+        self._raw_states: dict[str, bytes] = {}
+        self._decoded: dict[str, tuple] = {}
         self.sim: dict[str, SimStatus] = {}
         self.alive: set[str] = set()
         self.phase = "starting"
         self.stop = threading.Event()
         self.t_fly: float | None = None
-        self.router = self.session = self.desk = None
+        self.router = self.session = self.desk = self.hub = None
         self._entities = []
 
     # -- plumbing -----------------------------------------------------------------------------
@@ -95,11 +96,23 @@ class Manager:
         self.desk = OperatorDesk(self, ses)
 
     def _on_state(self, sample) -> None:
-        try:
-            st = VehicleState.decode(sample.payload.to_bytes())
-        except WireError:
-            return
-        self.states[st.vehicle] = st
+        # keep the bytes; decode when someone looks (100 Hz x N vehicles would cost a core share)
+        self._raw_states[str(sample.key_expr).split("/")[1]] = sample.payload.to_bytes()
+
+    @property
+    def states(self) -> dict:
+        """The latest VehicleState of every vehicle, decoded on demand (cached per payload)."""
+        out = {}
+        for vid, raw in list(self._raw_states.items()):
+            cached = self._decoded.get(vid)
+            if cached is None or cached[0] is not raw:
+                try:
+                    cached = (raw, VehicleState.decode(raw))
+                except WireError:
+                    continue
+                self._decoded[vid] = cached
+            out[vid] = cached[1]
+        return out
 
     def _on_sim(self, sample) -> None:
         try:
@@ -127,25 +140,40 @@ class Manager:
 
     # -- start ----------------------------------------------------------------------------------
 
+    def vehicles_per_sitl(self) -> int:
+        """Vehicles hosted by each sitl process: one each for a handful, else about two processes
+        per core (one Python process per vehicle cannot hold dozens in real time on a laptop)."""
+        if self.s.vehicles_per_sitl:
+            return self.s.vehicles_per_sitl
+        n = self.s.drones
+        return 1 if n <= 4 else math.ceil(n / (2 * (os.cpu_count() or 2)))
+
     def _spawn(self) -> None:
         log = Path(self.s.log_dir) if self.s.log_dir else None
-        for i, vid in enumerate(self.vids):
-            x, y, z = self.spawns[i]
-            argv = procs.python_module("sitl.cli", "--instance", i, "--zenoh", self.endpoint,
-                                       f"--spawn={x},{y},{z},{math.degrees(self.s.scenario.yaw_rad)}")
-            self.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None))
+        k = self.vehicles_per_sitl()
+        yaw = math.degrees(self.s.scenario.yaw_rad)
+        for first in range(0, self.s.drones, k):
+            count = min(k, self.s.drones - first)
+            spawns = [f"--spawn={x},{y},{z},{yaw}" for x, y, z in self.spawns[first:first + count]]
+            argv = procs.python_module("sitl.cli", "--instance", first, "--count", count, "--zenoh", self.endpoint,
+                                       *spawns)
+            vid = self.vids[first] if count == 1 else f"{self.vids[first]}-{self.vids[first + count - 1]}"
+            self.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None,
+                                             self.vids[first:first + count]))
         if self.s.agent_processes:
             for i, vid in enumerate(self.vids):
                 argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", self.endpoint,
                                            "--rate", self.s.rate_hz, *(["--log-dir", self.s.log_dir] if log else []))
                 self.children.append(procs.start("agent", vid, argv, log / f"{vid}-agent.log" if log else None))
         else:
-            from fleet.agent.runner import Agent
+            from fleet.agent.runner import Agent, AgentHub
+            self.hub = AgentHub()
             for i in range(self.s.drones):
                 try:
-                    self.agents.append(Agent(i, self.session, self.s.rate_hz, self.s.log_dir).start())
+                    self.agents.append(Agent(i, self.session, self.s.rate_hz, self.s.log_dir, hub=self.hub))
                 except OSError as exc:
                     raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
+            self.hub.start()
 
     def _check_children(self) -> None:
         for c in self.children:
@@ -214,11 +242,13 @@ class Manager:
             self._ok(self.call(vid, "fly"))
         self.phase, self.t_fly = "fly", time.monotonic()
         self._say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
-        next_line = time.monotonic()
+        next_line = next_check = time.monotonic()
         while not self.stop.is_set():
             self.desk.serve()
             self._check_children()
-            self._check_divergence()
+            if time.monotonic() >= next_check:
+                next_check = time.monotonic() + 0.2
+                self._check_divergence()
             if s.duration_s is not None and time.monotonic() - self.t_fly >= s.duration_s:
                 break
             if time.monotonic() >= next_line:
@@ -293,16 +323,17 @@ class Manager:
         processes = [{"role": "manager", "pid": me, "vehicle": None}]
         if self.router is not None:
             processes.append({"role": "router", "pid": me, "vehicle": None})
-        processes += [{"role": c.role, "pid": c.pid, "vehicle": c.vehicle} for c in self.children]
+        processes += [{"role": c.role, "pid": c.pid, "vehicle": v} for c in self.children for v in c.vehicles]
         processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in self.agents]
         return {"manager_pid": me, "router": self.endpoint, "phase": self.phase, "scenario": self.s.scenario.name,
                 "leader": self.vids[0], "log_dir": self.s.log_dir, "vehicles": vehicles, "processes": processes}
 
     # -- run --------------------------------------------------------------------------------------
 
-    def run(self) -> int:
-        signal.signal(signal.SIGTERM, lambda *a: self.stop.set())
-        signal.signal(signal.SIGINT, lambda *a: self.stop.set())
+    def run(self, install_signals: bool = True) -> int:
+        if install_signals:                      # only the main thread may (a benchmark runs us in another)
+            signal.signal(signal.SIGTERM, lambda *a: self.stop.set())
+            signal.signal(signal.SIGINT, lambda *a: self.stop.set())
         code, error = 0, None
         try:
             procs.write_run_file(self.endpoint, {"pid": os.getpid(), "endpoint": self.endpoint})
@@ -325,8 +356,8 @@ class Manager:
     def shutdown(self) -> None:
         if self.desk is not None:
             self.desk.close()
-        for a in self.agents:
-            a.close()
+        if self.hub is not None:
+            self.hub.close()
         procs.stop_all(self.children)
         for e in self._entities:
             try:

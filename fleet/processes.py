@@ -16,9 +16,10 @@ from pathlib import Path
 @dataclass
 class Child:
     role: str
-    vehicle: str | None
+    vehicle: str | None          # the vehicle, or "uav0-uav7" for a process hosting several
     popen: subprocess.Popen
     log_path: Path | None
+    vehicles: tuple = ()         # every vehicle this process hosts
 
     @property
     def pid(self) -> int:
@@ -32,7 +33,7 @@ def python_module(module: str, *args) -> list[str]:
     return [sys.executable, "-m", module, *map(str, args)]
 
 
-def start(role: str, vehicle: str | None, argv: list[str], log_path: Path | None) -> Child:
+def start(role: str, vehicle: str | None, argv: list[str], log_path: Path | None, vehicles: tuple = ()) -> Child:
     out = open(log_path, "w") if log_path else subprocess.DEVNULL
     try:
         p = subprocess.Popen(argv, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
@@ -40,7 +41,7 @@ def start(role: str, vehicle: str | None, argv: list[str], log_path: Path | None
     finally:
         if log_path:
             out.close()
-    return Child(role, vehicle, p, log_path)
+    return Child(role, vehicle, p, log_path, tuple(vehicles) or ((vehicle,) if vehicle else ()))
 
 
 def stop_all(children: list[Child], timeout_s: float = 3.0) -> None:

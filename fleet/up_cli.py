@@ -29,6 +29,8 @@ def add_up(p) -> None:
                    help=f"where the embedded router listens (default {keys.DEFAULT_ROUTER})")
     p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
     p.add_argument("--agent-processes", action="store_true", help="one process per agent instead of threads")
+    p.add_argument("--vehicles-per-sitl", type=int, metavar="K",
+                   help="vehicles per sitl process (default: 1 up to 4 drones, else about 2 processes per core)")
     p.set_defaults(func=run_up)
 
 
@@ -63,8 +65,10 @@ def run_up(args) -> int:
         os.makedirs(args.log_dir, exist_ok=True)
     if args.detach:
         return _detach(args)
+    if args.vehicles_per_sitl is not None and args.vehicles_per_sitl < 1:
+        raise UserError(f"--vehicles-per-sitl: must be at least 1, got {args.vehicles_per_sitl}")
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
-                             args.rate, args.agent_processes)
+                             args.rate, args.agent_processes, vehicles_per_sitl=args.vehicles_per_sitl)
     return Manager(settings).run()
 
 
@@ -146,22 +150,23 @@ def run_status(args) -> int:
 
 
 def run_agent(args) -> int:
-    from fleet.agent.runner import Agent
+    from fleet.agent.runner import Agent, AgentHub
     from fleet.zsession import open_client
     try:
         session = open_client(args.zenoh)
     except Exception as exc:
         raise FleetError(f"cannot reach the Zenoh router {args.zenoh}: {str(exc).split(' at ')[0]}") from None
+    hub = AgentHub()
     try:
-        agent = Agent(args.vehicle, session, args.rate, args.log_dir)
+        Agent(args.vehicle, session, args.rate, args.log_dir, hub=hub)
     except OSError as exc:
         session.close()
         raise FleetError(exc.strerror) from None
-    signal.signal(signal.SIGTERM, lambda *a: agent.stop.set())
-    signal.signal(signal.SIGINT, lambda *a: agent.stop.set())
+    signal.signal(signal.SIGTERM, lambda *a: hub.stop.set())
+    signal.signal(signal.SIGINT, lambda *a: hub.stop.set())
     try:
-        agent.run()
+        hub.run()
     finally:
-        agent.close()
+        hub.close()
         session.close()
     return 0

@@ -1,4 +1,4 @@
-"""`sitl --instance I`: one PX4-style simulated quadrotor with PX4 SITL's MAVLink links.
+"""`sitl --instance I [--count K]`: PX4-style simulated quadrotors with PX4 SITL's MAVLink links.
 
     GCS link  UDP 18570+I -> 127.0.0.1:14550     (QGroundControl, MAVProxy)
     API link  UDP 14580+I -> 127.0.0.1:14540+I   (MAVSDK, offboard companions)
@@ -34,17 +34,23 @@ class Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="sitl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", type=int, default=0, help="instance number I (default 0)")
+    p.add_argument("--count", type=int, default=1,
+                   help="host K vehicles, instances I..I+K-1, in this one process (each with its own "
+                        "ports and system id); default 1")
     p.add_argument("--config", metavar="PATH", help="vehicle TOML ([model], [mixer], [attitude], [commander], ...)")
     p.add_argument("--speed", type=float, default=1.0, help="simulation speed factor (default 1.0 = real time)")
     p.add_argument("--rate", type=float, default=1000.0, help="physics rate in Hz (default 1000)")
     p.add_argument("--zenoh", default=DEFAULT_ROUTER, metavar="ENDPOINT",
                    help=f"Zenoh router for the simulator plane (default {DEFAULT_ROUTER}; 'none' to disable)")
     p.add_argument("--home", metavar="LAT,LON,ALT", help="local-frame origin (default PX4's 47.397742,8.545594,488)")
-    p.add_argument("--spawn", metavar="X,Y,Z[,YAW]", default="0,0,0",
-                   help="start position ENU (m) from the origin, optional yaw (deg, ENU); default 0,0,0")
+    p.add_argument("--spawn", metavar="X,Y,Z[,YAW]", action="append",
+                   help="start position ENU (m) from the origin, optional yaw (deg, ENU); default 0,0,0; "
+                        "give it once per vehicle with --count")
     p.add_argument("--mavlink-bind", default="0.0.0.0", metavar="HOST", help="address the links bind (default 0.0.0.0)")
     p.add_argument("--remote-host", default="127.0.0.1", metavar="HOST",
                    help="where the links send until a peer talks to them (default 127.0.0.1)")
+    p.add_argument("--stream-always", action="store_true",
+                   help="stream telemetry before any peer sends a HEARTBEAT (PX4's way; default: heartbeats only)")
     p.add_argument("--list-params", action="store_true", help="print every parameter with unit, range, default")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -68,10 +74,15 @@ def run(args) -> int:
     from sitl.runtime import RealTimeLoop, Unit
     from sitl.vehicle import Vehicle
     from sitl.vehicle_config import load_vehicle_config
-    from sitl.zenoh_plane import ZenohPlane
+    from sitl.zenoh_plane import SharedSession
 
     if args.instance < 0 or args.instance > 253:
         raise UserError(f"--instance: must be 0..253 (system id I+1), got {args.instance}")
+    if args.count < 1 or args.instance + args.count > 254:
+        raise UserError(f"--count: instances {args.instance}..{args.instance + args.count - 1} exceed 0..253")
+    spawns = args.spawn or ["0,0,0"]
+    if len(spawns) not in (1, args.count):
+        raise UserError(f"--spawn: give one, or one per vehicle ({args.count}), got {len(spawns)}")
     if not (0.01 <= args.speed <= 100.0):
         raise UserError(f"--speed: must be within 0.01..100, got {args.speed}")
     if not (50.0 <= args.rate <= 10000.0):
@@ -82,32 +93,45 @@ def run(args) -> int:
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
             raise UserError(f"--home: latitude/longitude out of range: {args.home}")
         cfg = replace(cfg, home=HomeParams(lat, lon, alt))
-    spawn = _floats(args.spawn, (3, 4), "--spawn")
-    vehicle = Vehicle(args.instance, cfg, spawn[:3], math.radians(spawn[3]) if len(spawn) == 4 else 0.0)
+    shared = None if args.zenoh.lower() == "none" else SharedSession(args.zenoh)
+    units = []
     try:
-        mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host)
-    except OSError as exc:
-        raise UserError(f"{exc.strerror} (is another sitl --instance {args.instance} running?)") from None
-    plane = None if args.zenoh.lower() == "none" else ZenohPlane(args.instance, args.zenoh)
-    loop = RealTimeLoop([Unit(vehicle, mav, plane)], args.rate, args.speed)
+        for k in range(args.count):
+            inst = args.instance + k
+            spawn = _floats(spawns[k if len(spawns) > 1 else 0], (3, 4), "--spawn")
+            vehicle = Vehicle(inst, cfg, spawn[:3], math.radians(spawn[3]) if len(spawn) == 4 else 0.0)
+            try:
+                mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host, args.stream_always)
+            except OSError as exc:
+                raise UserError(f"{exc.strerror} (is another sitl --instance {inst} running?)") from None
+            units.append(Unit(vehicle, mav, shared.plane(inst) if shared else None))
+    except BaseException:
+        for u in units:
+            u.mavlink.close()
+        if shared is not None:
+            shared.close()
+        raise
+    loop = RealTimeLoop(units, args.rate, args.speed)
 
     def stop(signum, frame):
         loop.stop.set()
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
-    ports = link_ports(args.instance)
-    print(f"sitl uav{args.instance}: sysid {vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
-          f"API {ports['api_local']}->{ports['api_remote']}, {args.rate:g} Hz x{args.speed:g}, "
-          f"zenoh {args.zenoh}", flush=True)
+    for u in units:
+        ports = link_ports(u.vehicle.instance)
+        print(f"sitl uav{u.vehicle.instance}: sysid {u.vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
+              f"API {ports['api_local']}->{ports['api_remote']}, {args.rate:g} Hz x{args.speed:g}, "
+              f"zenoh {args.zenoh}", flush=True)
     try:
         loop.run()
     finally:
-        mav.close()
-        if plane is not None:
-            plane.close()
-    print(f"sitl uav{args.instance}: stopped at t = {vehicle.t:.1f} s, rtf {loop.rtf:.3f}, stalls {loop.stalls}, "
-          f"wake-ups >5 ms late {loop.late_over_5ms}",
-          flush=True)
+        for u in units:
+            u.mavlink.close()
+        if shared is not None:
+            shared.close()
+    names = ", ".join(f"uav{u.vehicle.instance}" for u in units)
+    print(f"sitl {names}: stopped at t = {units[0].vehicle.t:.1f} s, rtf {loop.rtf:.3f}, stalls {loop.stalls}, "
+          f"wake-ups >5 ms late {loop.late_over_5ms}", flush=True)
     return 0
 
 

@@ -150,7 +150,7 @@ def tick(state: CommanderState, s: Situation, p: CommanderParams) -> Outcome:
                 s.t - state.armed_at_s >= p.disarm_preflight_s:
             texts.append((SEV_INFO, "Disarmed: no takeoff"))
             return Outcome(_disarmed(state, s), ACCEPTED, tuple(texts))
-    else:
+    elif state.landed_since_s is not None:
         state = replace(state, landed_since_s=None)
     return Outcome(state, ACCEPTED, tuple(texts))
 

@@ -17,8 +17,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-import numpy as np
-
 from sitl.attitude import AttitudeReference
 from sitl.backend import wrap_pi
 
@@ -39,35 +37,55 @@ class EstimatorState(NamedTuple):
     fitted: AttitudeReference | None = None     # the reference at the newest sample's time
 
 
-def _derivatives_at_newest(taus: np.ndarray, values: np.ndarray, degree: int) -> np.ndarray:
-    """Least-squares polynomial through (taus, values), returned as derivatives at tau = 0."""
+def _solve(m: list, rhs: list) -> list:
+    """Gaussian elimination with partial pivoting: m x = rhs for several right-hand sides."""
+    n = len(m)
+    a = [row[:] + list(r) for row, r in zip(m, rhs)]
+    for col in range(n):
+        piv = max(range(col, n), key=lambda r: abs(a[r][col]))
+        if abs(a[piv][col]) < 1e-300:
+            raise ZeroDivisionError
+        a[col], a[piv] = a[piv], a[col]
+        for r in range(n):
+            if r != col:
+                f = a[r][col] / a[col][col]
+                a[r] = [x - f * y for x, y in zip(a[r], a[col])]
+    return [[x / a[i][i] for x in a[i][n:]] for i in range(n)]
+
+
+def _derivatives_at_newest(taus: list, columns: list, degree: int) -> list:
+    """Least-squares polynomial of `degree` through (taus, each column), as derivatives at tau = 0:
+    one list per derivative order, each with a value per column. Plain floats: it runs for every
+    setpoint of every vehicle."""
     degree = min(degree, len(taus) - 1)
-    vander = np.vander(taus, degree + 1, increasing=True)
-    coef = np.linalg.lstsq(vander, values, rcond=None)[0]
-    return coef * np.array([math.factorial(k) for k in range(degree + 1)])[:, None]
+    powers = [[t ** k for k in range(degree + 1)] for t in taus]
+    normal = [[sum(p[i] * p[j] for p in powers) for j in range(degree + 1)] for i in range(degree + 1)]
+    rhs = [[sum(p[i] * row[c] for p, row in zip(powers, columns)) for c in range(3)] for i in range(degree + 1)]
+    try:
+        coef = _solve(normal, rhs)
+    except ZeroDivisionError:
+        return [list(columns[-1])] + [[0.0, 0.0, 0.0]] * degree
+    return [[c * math.factorial(k) for c in coef[k]] for k in range(degree + 1)]
 
 
 def _fit(samples: tuple) -> AttitudeReference:
     last = samples[-1]
-    taus = np.array([s.t - last.t for s in samples])
-    angles = np.array([s.angles for s in samples])
-    # unwrap every sample against the newest so yaw crossing +-pi stays continuous
-    angles = np.array(last.angles) + wrap_pi(angles - np.array(last.angles))
     if len(samples) == 1:
         rates = last.rates if last.rates is not None else (0.0, 0.0, 0.0)
         return AttitudeReference(last.angles, tuple(rates), (0.0, 0.0, 0.0))
+    taus = [s.t - last.t for s in samples]
     if last.rates is not None:
         # rates as given; accel = slope at the newest sample of a quadratic through the rates
-        d = _derivatives_at_newest(taus, np.array([s.rates for s in samples]), 2)
-        rates, accels = np.array(last.rates), d[1]
+        d = _derivatives_at_newest(taus, [s.rates for s in samples], 2)
+        rates, accels = last.rates, d[1]
     else:
-        # cubic through the angles: rate and accel at the newest sample
+        # cubic through the angles, each unwrapped against the newest (yaw crossing +-pi)
+        angles = [[la + wrap_pi(a - la) for a, la in zip(s.angles, last.angles)] for s in samples]
         d = _derivatives_at_newest(taus, angles, 3)
         rates = d[1]
-        accels = d[2] if len(d) > 2 else np.zeros(3)
-    rates = np.clip(rates, -MAX_RATE, MAX_RATE)
-    accels = np.clip(accels, -MAX_ACCEL, MAX_ACCEL)
-    return AttitudeReference(last.angles, tuple(float(r) for r in rates), tuple(float(a) for a in accels))
+        accels = d[2] if len(d) > 2 else (0.0, 0.0, 0.0)
+    return AttitudeReference(last.angles, tuple(min(max(r, -MAX_RATE), MAX_RATE) for r in rates),
+                             tuple(min(max(a, -MAX_ACCEL), MAX_ACCEL) for a in accels))
 
 
 def add_sample(state: EstimatorState, t: float, angles, rates=None) -> EstimatorState:

@@ -56,14 +56,18 @@ class Scheduler:
     def __init__(self, rates_hz: dict[str, float]):
         self.rates_hz = dict(rates_hz)
         self.next_due = {name: 0.0 for name in self.rates_hz}
+        self.earliest = 0.0            # min of next_due over the active streams: one test per tick
 
     def set_rate(self, name: str, hz: float, now: float) -> None:
         """New rate from `now`, phase-aligned to multiples of the period in sim time, so streams of
         the same rate go out on the same tick (a client pairing them sees one instant)."""
         self.rates_hz[name] = hz
         self.next_due[name] = math.ceil(now * hz - 1e-9) / hz if hz > 0 else now
+        self.earliest = min(self.earliest, self.next_due[name])
 
     def due(self, now: float) -> list[str]:
+        if now < self.earliest:
+            return []
         out = []
         for name, hz in self.rates_hz.items():
             if hz > 0.0 and now >= self.next_due[name]:
@@ -73,4 +77,6 @@ class Scheduler:
                 # later than that (a stall): resume from now rather than bursting to catch up
                 self.next_due[name] = nxt if nxt > now - period else now
                 out.append(name)
+        active = [self.next_due[n] for n, hz in self.rates_hz.items() if hz > 0.0]
+        self.earliest = min(active) if active else math.inf
         return out

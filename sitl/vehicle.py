@@ -25,6 +25,8 @@ from sitl.vehicle_config import VehicleConfig
 from sitl.wind import WindState, disturbance_force, expire
 
 REJECT_BURST_S = 1.0    # one STATUSTEXT per burst of rejected setpoints
+BATTERY_PERIOD_S = 0.01
+ZERO_FORCE = (0.0, 0.0, 0.0)
 
 
 class Vehicle:
@@ -46,6 +48,7 @@ class Vehicle:
         self._position_task = None
         self.wind = WindState()
         self.battery = BatteryState()
+        self._battery_dt = 0.0
         self.reference = AttitudeReference((0.0, 0.0, yaw_enu))   # last attitude reference flown
         self.thrust_cmd_n = 0.0
         self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
@@ -185,12 +188,17 @@ class Vehicle:
         if ref is not None:
             self.reference = ref
         self.thrust_cmd_n = u[0]
-        force = disturbance_force(self.wind, self.t, self.vel, self.config.model.linear_drag_n_s_m)
+        wind = self.wind
+        force = ZERO_FORCE if not wind.pulses and wind.velocity_m_s is None else \
+            disturbance_force(wind, self.t, self.vel, self.config.model.linear_drag_n_s_m)
         self.plant_state, events = plant_step(self.plant_state, u, force, dt, self.plant)
         if events.touchdown_speed_m_s is not None:
             self.touchdowns.append(events.touchdown_speed_m_s)
-        self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n,
-                                    self.commander.armed, dt, self.config.battery)
+        self._battery_dt += dt
+        if self._battery_dt >= BATTERY_PERIOD_S:       # the charge changes slowly: integrate at 100 Hz
+            self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n,
+                                        self.commander.armed, self._battery_dt, self.config.battery)
+            self._battery_dt = 0.0
         self.t += dt
         if self.wind.pulses:
             self.wind = expire(self.wind, self.t)

@@ -17,16 +17,44 @@ from sitl import wind as wind_model
 MAX_PAYLOADS_PER_TICK = 32
 
 
+class SharedSession:
+    """One Zenoh client session for every vehicle of a sitl process, opened in the background;
+    each vehicle's plane declares its entities once it is up."""
+
+    def __init__(self, endpoint: str, config_file: str | None = None):
+        self.planes: list = []
+        self.session = None
+        self.client = BackgroundClient(endpoint, self._on_open, config_file=config_file)
+
+    def _on_open(self, session) -> None:
+        self.session = session
+        for plane in list(self.planes):
+            plane.attach(session)
+
+    def plane(self, instance: int) -> "ZenohPlane":
+        p = ZenohPlane(instance)
+        self.planes.append(p)
+        if self.session is not None:
+            p.attach(self.session)
+        return p
+
+    def close(self) -> None:
+        for p in self.planes:
+            p.close()
+        self.client.close()
+
+
 class ZenohPlane:
-    def __init__(self, instance: int, endpoint: str | None, config_file: str | None = None):
+    def __init__(self, instance: int):
         self.vid = keys.vid(instance)
         self.inbox: deque = deque(maxlen=1024)
         self.counters = {"wind_accepted": 0, "wind_rejected": 0}
         self._entities = []
         self._status_pub = None
-        self.client = BackgroundClient(endpoint, self._on_open, config_file=config_file) if endpoint else None
+        self.session = None
 
-    def _on_open(self, session) -> None:
+    def attach(self, session) -> None:
+        self.session = session
         self._entities.append(session.declare_subscriber(keys.wind(self.vid),
                                                          lambda s: self.inbox.append(s.payload.to_bytes())))
         self._entities.append(session.liveliness().declare_token(keys.alive("sitl", self.vid)))
@@ -34,7 +62,7 @@ class ZenohPlane:
 
     @property
     def connected(self) -> bool:
-        return self.client is not None and self.client.session is not None
+        return self.session is not None
 
     def apply_commands(self, vehicle) -> None:
         for _ in range(min(len(self.inbox), MAX_PAYLOADS_PER_TICK)):
@@ -71,5 +99,3 @@ class ZenohPlane:
             except Exception:
                 pass
         self._entities.clear()
-        if self.client is not None:
-            self.client.close()

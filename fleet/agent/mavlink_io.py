@@ -17,6 +17,10 @@ AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
 NAN = float("nan")
 MAX_DATAGRAMS = 256
 CLOCK_WINDOW_S = 1.0
+UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+                  mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+                  mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+                  mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
 
 
 class VehicleLink:
@@ -168,6 +172,8 @@ class VehicleLink:
         if not self.streams_requested or "SIM_THR_MAX_N" not in self.params:
             for msg_id in (mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU):
                 self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
+            for msg_id in UNUSED_STREAMS:     # a companion asks only for what it reads
+                self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
             for name in ("SIM_THR_MAX_N", "SIH_MASS", "SIM_GRAVITY"):
                 self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
             self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import csv
 import math
+import os
+from collections import deque
 import select
 import threading
 import time
@@ -21,7 +23,7 @@ from fleet.agent.core import AgentCore
 from fleet.agent.estimate import own_now
 from fleet.agent.mavlink_io import NAN, VehicleLink
 from fleet.agent.setpoint import attitude_target
-from fleet.agent.zenoh_io import LEADER_GONE, AgentBus
+from fleet.agent.zenoh_io import LEADER_GONE, AgentBus, LeaderFeeds
 from fleet.keys import vid as vid_of
 from fleet.scenario import trajectory_from_table
 from fleet.wire import VehicleState, WireError, decode_json_object, encode_json
@@ -35,53 +37,41 @@ ACK_TIMEOUT_S = 2.0
 
 class Agent:
     def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
-                 model: ModelParams | None = None):
+                 model: ModelParams | None = None, hub: "AgentHub | None" = None):
         self.instance, self.vid = instance, vid_of(instance)
         self.core = AgentCore(self.vid, model=model or ModelParams())
         tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
         self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog)
-        self.bus = AgentBus(session, self.vid)
+        self.hub = hub or AgentHub()
+        self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session))
+        self.bus.owner = self
         self.csv_file = open(Path(log_dir) / f"{self.vid}.csv", "w", newline="") if log_dir else None
         self.csv = csv.writer(self.csv_file) if self.csv_file else None
         if self.csv:
             self.csv.writerow(CSV_COLUMNS)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.run, name=f"agent-{self.vid}", daemon=True)
         self.seq = 0
         self.held_for_leader = False
         self.bad_payloads = 0
         self.max_thrust_n = 25.3
         self.events: list[str] = []
-
-    def start(self) -> "Agent":
-        self.thread.start()
-        return self
+        self.latencies_ms: deque = deque(maxlen=200_000)     # leader sample -> setpoint, for benchmarks
+        self.hub.add(self)
 
     def close(self) -> None:
-        self.stop.set()
-        if self.thread.is_alive() and threading.current_thread() is not self.thread:
-            self.thread.join(2.0)
         self.bus.close()
         self.link.close()
         if self.csv_file:
             self.csv_file.close()
 
-    # -- the loop -------------------------------------------------------------------------------
+    # -- events (called by the hub's thread) ------------------------------------------------------
 
-    def run(self) -> None:
-        while not self.stop.is_set():
-            self._iterate(0.02)
+    def serve_queries(self) -> None:
+        query = self.bus.next_query()
+        while query is not None:
+            self._answer(query)
             query = self.bus.next_query()
-            while query is not None:
-                self._answer(query)
-                query = self.bus.next_query()
 
-    def _iterate(self, timeout: float) -> None:
-        try:
-            select.select([self.link.fileno(), self.bus.wake_r], [], [], timeout)
-        except (InterruptedError, ValueError, OSError):
-            return
-        now = time.time()
+    def on_telemetry(self, now: float) -> None:
         core = self.core
         estimates = self.link.poll()
         if estimates:                         # after a burst only the newest sample matters
@@ -91,20 +81,23 @@ class Agent:
                                                                  and not core.leader_fresh(now)):
                 self._send_setpoint(now)
             self._publish(core.own)
-        self.bus.drain_wake()
+
+    def on_leader(self, now: float) -> None:
+        core = self.core
         fresh = False
         while self.bus.leader_inbox:
-            payload = self.bus.leader_inbox.popleft()
-            if payload == LEADER_GONE:
+            item = self.bus.leader_inbox.popleft()      # decoded once per process (LeaderFeeds)
+            if item is LEADER_GONE:
                 core.leader_rx_wall = -math.inf
-                continue
-            try:
-                core.on_leader_state(VehicleState.decode(payload), now)
-                fresh = True
-            except WireError:
+            elif isinstance(item, WireError):
                 self.bad_payloads += 1
+            else:
+                core.on_leader_state(item, now)
+                fresh = True
         if fresh and core.role == "follower" and core.phase in ("formup", "fly"):
             self._send_setpoint(now)          # at once, with the newest leader sample
+
+    def on_timer(self, now: float) -> None:
         self._watch_leader(now)
         self.link.housekeeping()
 
@@ -131,6 +124,8 @@ class Agent:
         if cmd is None:
             return
         target = attitude_target(cmd, self.max_thrust_n)
+        if self.core.last_latency_s is not None:
+            self.latencies_ms.append(self.core.last_latency_s * 1000.0)
         self.link.attitude_target(target, int((self.core.own.sim_time_s + now - self.core.own.stamp_unix_s) * 1000))
         if self.csv:
             self._log(now, cmd)
@@ -169,7 +164,7 @@ class Agent:
             self.link.command_long(command, *params)
             end = time.monotonic() + ACK_TIMEOUT_S / 4
             while time.monotonic() < end:
-                self._iterate(0.01)
+                self.hub.iterate(0.01)                 # every agent keeps flying meanwhile
                 if command in self.link.acks:
                     return self.link.acks[command]
         return None
@@ -259,3 +254,88 @@ class Agent:
                 "offset_m": list(core.current_offset(time.time()).pos) if core.role == "follower" else None,
                 "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
                 "bad_payloads": self.bad_payloads, "events": self.events[-5:]}
+
+
+class AgentHub:
+    """One thread for every agent of a process: a single select() over their vehicle links and one
+    wake pipe, so dozens of agents do not contend for the GIL as threads would (that contention
+    is what makes latency tails). Zenoh callbacks queue an agent as pending and wake the pipe."""
+
+    TIMER_S = 0.02
+
+    def __init__(self):
+        self.agents: list = []
+        self.by_fd: dict = {}
+        self.pending: deque = deque()
+        self.wake_r, self.wake_w = os.pipe()
+        os.set_blocking(self.wake_r, False)
+        os.set_blocking(self.wake_w, False)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.run, name="agents", daemon=True)
+        self._next_timer = 0.0
+        self._feeds: LeaderFeeds | None = None
+
+    def feeds_for(self, session) -> LeaderFeeds:
+        """The process-wide leader subscriptions of `session` (created with the first agent)."""
+        if self._feeds is None:
+            self._feeds = LeaderFeeds(session, self.wake)
+        return self._feeds
+
+    def add(self, agent) -> None:
+        self.agents.append(agent)
+        self.by_fd[agent.link.fileno()] = agent
+
+    def wake(self, agent) -> None:
+        """From any thread: `agent` has news; wake the loop."""
+        self.pending.append(agent)
+        try:
+            os.write(self.wake_w, b"x")
+        except (BlockingIOError, OSError):
+            pass
+
+    def start(self) -> "AgentHub":
+        self.thread.start()
+        return self
+
+    def iterate(self, timeout: float) -> None:
+        try:
+            ready = select.select(list(self.by_fd) + [self.wake_r], [], [], timeout)[0]
+        except (InterruptedError, ValueError, OSError):
+            return
+        now = time.time()
+        for fd in ready:
+            agent = self.by_fd.get(fd)
+            if agent is not None:
+                agent.on_telemetry(now)
+        if self.wake_r in ready:
+            try:
+                while os.read(self.wake_r, 4096):
+                    pass
+            except (BlockingIOError, OSError):
+                pass
+        woken = set()
+        while self.pending:
+            agent = self.pending.popleft()
+            if agent not in woken:
+                woken.add(agent)
+                agent.on_leader(now)
+        if time.monotonic() >= self._next_timer:
+            self._next_timer = time.monotonic() + self.TIMER_S
+            for agent in self.agents:
+                agent.on_timer(now)
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            self.iterate(self.TIMER_S)
+            for agent in list(self.agents):
+                agent.serve_queries()
+
+    def close(self) -> None:
+        self.stop.set()
+        if self.thread.is_alive() and threading.current_thread() is not self.thread:
+            self.thread.join(2.0)
+        for agent in self.agents:
+            agent.close()
+        self.agents.clear()
+        os.close(self.wake_r)
+        os.close(self.wake_w)

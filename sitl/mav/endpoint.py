@@ -2,7 +2,9 @@
 offboard setpoints, parameters, TIMESYNC, PING, FTP NAK, mission count, STATUSTEXT.
 
 Behaves as PX4 SITL: sysid I+1 / compid 1; commands must target our sysid (0 only for 519/520);
-setpoints may target 0; messages for other systems are ignored and counted.
+setpoints may target 0; messages for other systems are ignored and counted. One difference, for
+fleets: a link streams telemetry once a peer has sent it a HEARTBEAT (QGroundControl, MAVProxy,
+MAVSDK and the agents all do at once); until then it sends HEARTBEAT only (`--stream-always`: as PX4).
 """
 from __future__ import annotations
 
@@ -48,8 +50,10 @@ def link_ports(instance: int) -> dict:
 
 
 class VehicleMavlink:
-    def __init__(self, vehicle, bind_host: str = "0.0.0.0", remote_host: str = "127.0.0.1"):
+    def __init__(self, vehicle, bind_host: str = "0.0.0.0", remote_host: str = "127.0.0.1",
+                 stream_always: bool = False):
         self.vehicle = vehicle
+        self.stream_always = stream_always
         p = link_ports(vehicle.instance)
         sysid = vehicle.sysid
         self.gcs = UdpLink("GCS", (bind_host, p["gcs_local"]), (remote_host, p["gcs_remote"]), sysid)
@@ -280,7 +284,10 @@ class VehicleMavlink:
         s = None
         for link in self.links:
             link.expire_peer()
+            quiet = not (link.peer_seen or self.stream_always)
             for name in self.schedulers[link].due(now):
+                if quiet and name != "HEARTBEAT":
+                    continue              # nobody has said hello on this link yet: heartbeats only
                 if s is None:
                     s = snap.take(self.vehicle)
                 link.send(telemetry.ENCODERS[name](link.mav, s))
