@@ -14,10 +14,12 @@ SCALAR_MAX_N = 8      # below this many vehicles plain floats beat numpy's per-c
 def add_arguments(p) -> None:
     sub = p.add_subparsers(dest="bench", required=True, parser_class=type(p))
     b = sub.add_parser("batch", help="closed-loop drone-steps per second, and the plant alone, in one run")
-    b.add_argument("--drones", type=int, default=1000, help="number of vehicles N (default 1000)")
+    b.add_argument("--drones", default="1000", metavar="N[,N...]",
+                   help="number of vehicles N, or a list (each measured in a fresh process); default 1000")
     b.add_argument("--seconds", type=float, default=3.0, help="wall-clock budget per measurement (default 3)")
-    b.add_argument("--engine", choices=("auto", "scalar", "numpy"), default="auto",
-                   help=f"auto: scalar for N <= {SCALAR_MAX_N}, numpy above")
+    b.add_argument("--engine", choices=("auto", "kernel", "scalar", "numpy"), default="auto",
+                   help="closed-loop engine: the C kernel (auto, when a C compiler is there), plain floats "
+                        f"(auto without one for N <= {SCALAR_MAX_N}), or numpy")
     b.add_argument("--json", action="store_true", help="print one JSON document")
     b.set_defaults(func=run_batch)
     live = sub.add_parser("live", help="N live vehicles in formation: real-time factor, setpoint rate, latency, CPU")
@@ -41,37 +43,79 @@ def _timed(step, budget_s: float, min_steps: int = 5) -> tuple[int, float]:
             return n, elapsed
 
 
-def run_batch(args) -> int:
-    n = args.drones
-    if n < 1:
-        raise UserError(f"--drones: must be at least 1, got {n}")
-    if not args.seconds > 0:
-        raise UserError(f"--seconds: must be positive, got {args.seconds}")
+def _engine(name: str, n: int, chi0, offsets, dt):
+    from fleet.native_kernel import KernelEngine, KernelUnavailable
+    note = None
+    if name in ("auto", "kernel"):
+        try:
+            return "kernel", KernelEngine(chi0, offsets, dt), None
+        except (KernelUnavailable, OSError) as exc:
+            if name == "kernel":
+                raise UserError(f"--engine kernel: {exc}") from None
+            note = f"C kernel unavailable ({exc}); Python engine used"
+    if name == "scalar" or (name == "auto" and n <= SCALAR_MAX_N):
+        return "scalar", ScalarEngine(chi0, offsets, dt), note
+    return "numpy", NumpyEngine(chi0, offsets, dt), note
+
+
+def measure_batch(n: int, seconds: float, engine: str = "auto") -> dict:
     dt = 0.001
     offsets = grid_offsets(n)
     chi0 = initial_states(offsets)
-    engine_name = args.engine if args.engine != "auto" else ("scalar" if n <= SCALAR_MAX_N else "numpy")
-    engine = (ScalarEngine if engine_name == "scalar" else NumpyEngine)(chi0, offsets, dt)
-    steps, wall = _timed(engine.step, args.seconds)
+    name, eng, note = _engine(engine, n, chi0, offsets, dt)
+    if name == "kernel":
+        chunk = max(1, int(20000 / n))
+        steps, wall = _timed(lambda: eng.run(chunk), seconds, min_steps=2)
+        steps *= chunk
+    else:
+        steps, wall = _timed(eng.step, seconds)
     closed = n * steps / wall
     chunk = max(1, int(2000 / max(1, n // 100 + 1)))
     state = {"chi": chi0.copy()}
 
     def plant_chunk():
         state["chi"] = plant_only_numpy(state["chi"], dt, chunk)
-    chunks, pwall = _timed(plant_chunk, args.seconds, min_steps=1)
+    chunks, pwall = _timed(plant_chunk, seconds, min_steps=1)
     plant = n * chunks * chunk / pwall
-    doc = {"drones": n, "engine": engine_name, "dt_s": dt,
+    doc = {"drones": n, "engine": name, "dt_s": dt,
            "closed_loop_drone_steps_per_s": round(closed), "plant_only_drone_steps_per_s": round(plant),
            "closed_loop_real_time_factor": round(closed / n * dt, 2),
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
+    if note:
+        doc["note"] = note
+    return doc
+
+
+def run_batch(args) -> int:
+    try:
+        sizes = [int(v) for v in str(args.drones).split(",")]
+    except ValueError:
+        raise UserError(f"--drones: expected N or N,N,..., got {args.drones!r}") from None
+    if any(n < 1 for n in sizes):
+        raise UserError(f"--drones: every N must be at least 1, got {args.drones}")
+    if not args.seconds > 0:
+        raise UserError(f"--seconds: must be positive, got {args.seconds}")
+    if len(sizes) == 1:
+        docs = [measure_batch(sizes[0], args.seconds, args.engine)]
+    else:                       # a fresh process per N, so each peak RSS is its own
+        import subprocess
+        import sys
+        docs = []
+        for n in sizes:
+            r = subprocess.run([sys.executable, "-m", "fleet.cli", "bench", "batch", "--drones", str(n), "--seconds",
+                                str(args.seconds), "--engine", args.engine, "--json"], capture_output=True, text=True)
+            if r.returncode != 0:
+                raise UserError(f"bench batch N = {n} failed: {r.stderr.strip().splitlines()[-1:]}")
+            docs.append(json.loads(r.stdout))
     if args.json:
-        print(json.dumps(doc))
-    else:
-        print(f"N = {n} ({engine_name} engine, dt = 1 ms)")
-        print(f"  closed loop (model + attitude + STT): {closed:,.0f} drone-steps/s "
+        print(json.dumps(docs[0] if len(docs) == 1 else {"runs": docs}))
+        return 0
+    for doc in docs:
+        n = doc["drones"]
+        print(f"N = {n} ({doc['engine']} engine, dt = 1 ms)" + (f"  [{doc['note']}]" if doc.get("note") else ""))
+        print(f"  closed loop (model + attitude + STT): {doc['closed_loop_drone_steps_per_s']:,} drone-steps/s "
               f"({doc['closed_loop_real_time_factor']}x real time per drone)")
-        print(f"  plant only (numpy model + RK4):       {plant:,.0f} drone-steps/s")
+        print(f"  plant only (numpy model + RK4):       {doc['plant_only_drone_steps_per_s']:,} drone-steps/s")
         print(f"  peak RSS {doc['peak_rss_mb']} MB")
     return 0
 

@@ -42,11 +42,11 @@ class MavClient:
             except socket.timeout:
                 data = None
             if data:
-                self.peer = addr
                 now = time.monotonic()
                 for m in self.mav.parse_buffer(data) or []:
                     if m.get_srcSystem() != self.target:
-                        continue
+                        continue              # another vehicle talking to the same port (14550)
+                    self.peer = addr
                     t = m.get_type()
                     self.last[t] = m
                     self.counts[t] += 1

@@ -29,3 +29,22 @@ def test_closed_loop_tracks_each_slot():
 def test_plant_only_holds_hover():
     chi0 = initial_states(grid_offsets(5))
     assert np.allclose(plant_only_numpy(chi0, 0.001, 100), chi0, atol=1e-12)
+
+
+def test_c_kernel_reproduces_the_scalar_engine():
+    """The C batch kernel mirrors the Python engines: bit for bit on this compiler (1e-12 allowed)."""
+    import pytest
+    from fleet.native_kernel import KernelEngine, KernelUnavailable
+    offsets = grid_offsets(9)
+    chi0 = initial_states(offsets, perturbation=0.3, seed=2)
+    try:
+        k = KernelEngine(chi0, offsets, 0.001)
+    except KernelUnavailable as exc:
+        pytest.skip(f"no C kernel here: {exc}")
+    s = ScalarEngine(chi0, offsets, 0.001)
+    k.run(1500)
+    for _ in range(1500):
+        s.step()
+    assert np.max(np.abs(k.chi - s.chi)) < 1e-12
+    assert np.max(np.abs(k.acc - np.array(s.accs).T)) < 1e-9
+    assert np.max(np.abs(k.chi - chi0)) > 0.5

@@ -1,0 +1,122 @@
+"""The C batch kernel (fleet/native/batch_kernel.c), compiled with the machine's C compiler on
+first use and cached; loaded with ctypes. No build step at install: without a compiler the batch
+benchmark falls back to the numpy engine and says so.
+
+It is built with -O3 -march=native but strict IEEE arithmetic (no -ffast-math, no fused
+multiply-add), so it reproduces the Python engines bit for bit (the tests check 1e-12).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from fleet.gains import BacksteppingGains
+from sitl.model import Coefficients
+from sitl.vehicle_params import AttitudeGains, ModelParams
+
+SOURCE = Path(__file__).resolve().parent / "native" / "batch_kernel.c"
+FLAGS = ["-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off"]
+FIELDS = ("inv_mass", "gravity", "roll_coupling", "pitch_coupling", "yaw_coupling", "roll_gyro", "pitch_gyro",
+          "inv_ixx", "inv_iyy", "inv_izz", "ixx", "iyy", "izz", "k1", "k2", "k3", "k4", "min_collective",
+          "max_tilt_rad", "k7", "k8", "k9", "k10", "k11", "k12", "radius", "omega", "climb", "cx", "cy", "z0")
+
+
+class Params(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_double) for name in FIELDS]
+
+
+class KernelUnavailable(RuntimeError):
+    pass
+
+
+def _cache_dir() -> Path:
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    try:
+        d = base / "stt-fleet"
+        d.mkdir(parents=True, exist_ok=True)
+        return d
+    except OSError:
+        d = Path(tempfile.gettempdir()) / f"stt-fleet-{os.getuid()}"
+        d.mkdir(parents=True, exist_ok=True)
+        return d
+
+
+def build() -> Path:
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        raise KernelUnavailable("no C compiler (cc, gcc) on PATH")
+    flags = FLAGS
+    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join([cc] + flags).encode()).hexdigest()[:16]
+    out = _cache_dir() / f"batch_kernel-{digest}.so"
+    if out.exists():
+        return out
+    tmp = out.with_suffix(f".{os.getpid()}.tmp")
+    cmd = [cc, *flags, "-shared", "-fPIC", "-o", str(tmp), str(SOURCE), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise KernelUnavailable(f"{cc} failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
+    tmp.replace(out)
+    return out
+
+
+_LIBS: dict = {}
+
+
+def load():
+    if "lib" not in _LIBS:
+        lib = ctypes.CDLL(str(build()))
+        dp = ctypes.POINTER(ctypes.c_double)
+        lib.closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp, dp, dp,
+                                    ctypes.POINTER(Params)]
+        lib.closed_loop.restype = None
+        _LIBS["lib"] = lib
+    return _LIBS["lib"]
+
+
+def params(trajectory, model: ModelParams | None = None, gains: BacksteppingGains | None = None,
+           attitude: AttitudeGains | None = None) -> Params:
+    c = Coefficients.from_params(model or ModelParams())
+    g, a = gains or BacksteppingGains(), attitude or AttitudeGains()
+    w = (-1.0 if trajectory.clockwise else 1.0) * 2.0 * np.pi / trajectory.period_s
+    return Params(c.inv_mass, c.gravity, c.roll_coupling, c.pitch_coupling, c.yaw_coupling, c.roll_gyro,
+                  c.pitch_gyro, c.inv_ixx, c.inv_iyy, c.inv_izz, c.ixx, c.iyy, c.izz, g.k1, g.k2, g.k3, g.k4,
+                  g.min_collective_m_s2, np.radians(g.max_tilt_deg), a.k7, a.k8, a.k9, a.k10, a.k11, a.k12,
+                  trajectory.radius_m, w, trajectory.climb_rate_m_s, trajectory.start[0],
+                  trajectory.start[1] - trajectory.radius_m, trajectory.start[2])
+
+
+class KernelEngine:
+    """The batch closed loop in C: same constructor and `step()` as fleet/batch.py's engines."""
+
+    def __init__(self, chi: np.ndarray, offsets: np.ndarray, dt: float, trajectory=None,
+                 model=None, gains=None, attitude=None):
+        from fleet.batch import BENCH_TRAJECTORY
+        if not SOURCE.exists():
+            raise KernelUnavailable(f"{SOURCE} is missing")
+        if (attitude or AttitudeGains()).feedforward is False:
+            raise KernelUnavailable("the kernel always feeds the attitude reference's derivatives forward")
+        self.trajectory = trajectory or BENCH_TRAJECTORY
+        self.lib = load()
+        self.p = params(self.trajectory, model, gains, attitude)
+        self.chi = np.ascontiguousarray(chi, dtype=float).copy()
+        self.acc = np.zeros((3, self.chi.shape[1]))
+        self.grid = np.ascontiguousarray(offsets, dtype=float)
+        self.dt, self.t = dt, 0.0
+
+    def _ptr(self, a: np.ndarray):
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def run(self, steps: int) -> None:
+        self.lib.closed_loop(self.chi.shape[1], steps, self.dt, self.t, self._ptr(self.chi), self._ptr(self.acc),
+                             self._ptr(self.grid), ctypes.byref(self.p))
+        self.t += steps * self.dt
+
+    def step(self) -> None:
+        self.run(1)
