@@ -17,6 +17,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import zenoh
+
 from fleet import formation, keys
 from fleet import processes as procs
 from fleet.scenario import Scenario
@@ -70,6 +72,7 @@ class Manager:
         self.t_fly: float | None = None
         self.router = self.session = self.desk = self.hub = None
         self._entities = []
+        self._state_subs = []
 
     # -- plumbing -----------------------------------------------------------------------------
 
@@ -89,19 +92,25 @@ class Manager:
         except Exception as exc:
             raise FleetError(f"cannot reach the Zenoh router {self.endpoint}: {str(exc).split(' at ')[0]}") from None
         ses = self.session
+        self._state_subs = [ses.declare_subscriber(keys.state(v), handler=zenoh.handlers.RingChannel(1))
+                            for v in self.vids]
+        self._entities += self._state_subs
         self._entities += [
-            ses.declare_subscriber("fleet/*/state", self._on_state),
+
             ses.declare_subscriber("fleet/*/sim/status", self._on_sim),
             ses.liveliness().declare_subscriber(keys.ALIVE_ALL, self._on_alive, history=True)]
         self.desk = OperatorDesk(self, ses)
 
-    def _on_state(self, sample) -> None:
-        # keep the bytes; decode when someone looks (100 Hz x N vehicles would cost a core share)
-        self._raw_states[str(sample.key_expr).split("/")[1]] = sample.payload.to_bytes()
 
     @property
     def states(self) -> dict:
-        """The latest VehicleState of every vehicle, decoded on demand (cached per payload)."""
+        """The latest VehicleState of every vehicle, decoded on demand (cached per payload). Each
+        vehicle's state subscriber keeps only its newest sample (a ring of one), so the 100 Hz x N
+        stream costs no Python here."""
+        for vid, sub in zip(self.vids, self._state_subs):
+            sample = sub.try_recv()
+            if sample is not None:
+                self._raw_states[vid] = sample.payload.to_bytes()
         out = {}
         for vid, raw in list(self._raw_states.items()):
             cached = self._decoded.get(vid)

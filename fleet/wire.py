@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from typing import ClassVar
 
 SCHEMA = 1
@@ -50,8 +50,12 @@ def _load(payload: bytes) -> dict:
 
 
 def encode(msg) -> bytes:
+    """JSON of a message dataclass with its schema version (fields read directly: asdict's deep
+    copy costs more than the JSON itself at 100 Hz per vehicle)."""
     d = {"schema": SCHEMA}
-    d.update({k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(msg).items()})
+    for f in fields(msg):
+        v = getattr(msg, f.name)
+        d[f.name] = list(v) if isinstance(v, tuple) else v
     return json.dumps(d, separators=(",", ":")).encode()
 
 

@@ -14,7 +14,7 @@ from collections import deque
 from dataclasses import dataclass
 
 MAX_STEPS_PER_WAKE = 20        # at most 20 ms of sim time per wake-up at 1 kHz
-MAX_LAG_S = 0.25               # further behind than this: drop the backlog (the RTF shows it)
+MAX_LAG_S = 1.0                # further behind than this (a host stall): drop the backlog (the RTF shows it)
 RTF_WINDOW_S = 2.0
 
 

@@ -25,8 +25,19 @@ from sitl.vehicle_config import VehicleConfig
 from sitl.wind import WindState, disturbance_force, expire
 
 REJECT_BURST_S = 1.0    # one STATUSTEXT per burst of rejected setpoints
+POSITION_PERIOD_S = 0.004   # the onboard position controller runs at 250 Hz (attitude at the physics rate)
 BATTERY_PERIOD_S = 0.01
 ZERO_FORCE = (0.0, 0.0, 0.0)
+
+
+def _advance(ref: AttitudeReference, tau: float) -> AttitudeReference:
+    """The position controller's attitude reference tau seconds on, along its own derivatives (the
+    law gives them analytically), so the 1 kHz attitude loop tracks a smooth reference."""
+    if tau <= 0.0:
+        return ref
+    h = 0.5 * tau * tau
+    return AttitudeReference(tuple(a + r * tau + q * h for a, r, q in zip(ref.angles, ref.rates, ref.accels)),
+                             tuple(r + q * tau for r, q in zip(ref.rates, ref.accels)), ref.accels)
 
 
 class Vehicle:
@@ -46,6 +57,7 @@ class Vehicle:
         self.last_offboard_s: float | None = None
         self.offboard_is_position = False
         self._position_task = None
+        self._position_cmd = None      # (task, time, Command) of the last position-controller run
         self.wind = WindState()
         self.battery = BatteryState()
         self._battery_dt = 0.0
@@ -122,7 +134,7 @@ class Vehicle:
         it from our telemetry), so a burst of late setpoints keeps its spacing and a vehicle catching
         up after a stall replays them at their own instants; else arrival time."""
         last = self.estimator.samples[-1].t if self.estimator.samples else -math.inf
-        if sender_time_s is not None and self.t - 0.2 <= sender_time_s <= self.t + 0.3 and sender_time_s > last:
+        if sender_time_s is not None and self.t - 0.2 <= sender_time_s <= self.t + 1.0 and sender_time_s > last:
             return sender_time_s
         return self.t
 
@@ -175,9 +187,13 @@ class Vehicle:
             task = state.task
             if task is None or (ps.landed and isinstance(task, (ft.Hold, ft.Descend))):
                 return (0.0, 0.0, 0.0, 0.0), None       # armed on the ground: rotors idle
-            flat, yaw = ft.reference(task, self.t)
-            cmd = stt_law(flat, REST, OwnState(ps.chi, ps.acc), yaw, self.config.position, self.c)
-            ref, u1 = cmd.attitude, cmd.u1
+            held = self._position_cmd
+            if held is None or held[0] is not task or self.t - held[1] >= POSITION_PERIOD_S - 1e-9:
+                flat, yaw = ft.reference(task, self.t)
+                cmd = stt_law(flat, REST, OwnState(ps.chi, ps.acc), yaw, self.config.position, self.c)
+                self._position_cmd = held = (task, self.t, cmd)
+            _, t0, cmd = held
+            ref, u1 = _advance(cmd.attitude, self.t - t0), cmd.u1
         u1 = min(max(u1, 0.0), self.config.thrust.max_thrust_n)
         torques = attitude_control(ps.chi, ref, ps.omega_r, self.config.attitude, self.c)
         return (u1,) + torques, ref

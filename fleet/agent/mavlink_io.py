@@ -29,16 +29,20 @@ class VehicleLink:
         self.instance, self.sysid, self.rate_hz, self.gravity = instance, instance + 1, rate_hz, gravity
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        # PX4's scheme: listen on 14540+I. From I = 40 on, 14540+I is instance I-40's own API port
+        # (14580+I-40), so those agents call the vehicle instead (from an ephemeral port, to 14580+I):
+        # MAVSDK's udpout mode. The vehicle answers whoever sends it HEARTBEATs.
+        port = 14540 + instance if instance < 40 else 0
         try:
-            self.sock.bind((bind_host, 14540 + instance))
+            self.sock.bind((bind_host, port))
         except OSError as exc:
             self.sock.close()
-            raise OSError(exc.errno, f"uav{instance} agent: cannot bind UDP {bind_host}:{14540 + instance}: "
+            raise OSError(exc.errno, f"uav{instance} agent: cannot bind UDP {bind_host}:{port}: "
                                      f"{exc.strerror}") from None
         self.sock.setblocking(False)
         self.mav = mavlink.MAVLink(None, srcSystem=AGENT_SYSID, srcComponent=AGENT_COMPID)
         self.mav.robust_parsing = True
-        self.peer = None
+        self.peer = None if instance < 40 else (bind_host, 14580 + instance)
         self.heartbeat = None
         self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
         self.imu_last: tuple | None = None
@@ -165,7 +169,7 @@ class VehicleLink:
         now = time.monotonic()
         if self.peer is None or now < self._next_heartbeat:
             return
-        self._next_heartbeat = now + 1.0
+        self._next_heartbeat = now + (1.0 if self.heartbeat is not None else 0.2)
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
                                             0, 0, mavlink.MAV_STATE_ACTIVE, 3))
         interval = int(1e6 / self.rate_hz)

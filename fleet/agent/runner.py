@@ -212,9 +212,16 @@ class Agent:
             return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: takeoff refused ({r})"}
         if op == "formup":
             core.formup(now)
-            self._send_setpoint(now)
-            r = self._set_mode(6)
-            return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: offboard refused ({r})"}
+            r = None
+            for _ in range(5):            # OFFBOARD needs a fresh setpoint: send one, switch, retry
+                self._send_setpoint(time.time())
+                r = self._set_mode(6)
+                if r == 0:
+                    break
+                self.hub.iterate(0.1)
+            age = time.time() - core.own.stamp_unix_s
+            return {"ok": r == 0, "error": None if r == 0 else
+                    f"{self.vid}: offboard refused ({r}); telemetry age {age * 1000:.0f} ms, phase {core.phase}"}
         if op == "fly":
             core.fly()
             return {"ok": True}

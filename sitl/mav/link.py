@@ -1,7 +1,9 @@
 """A MAVLink 2 link over UDP, as PX4 SITL opens them: bound locally, sending to a default remote
 until a peer talks to it, then answering that peer. Non-blocking; never raises on bad input.
 
-Telemetry goes to the link's peer: the first sender of a HEARTBEAT (a GCS, MAVSDK, a companion);
+Telemetry goes to the link's peer: the first sender of a GCS's or companion's HEARTBEAT
+(autopilot MAV_AUTOPILOT_INVALID: QGroundControl, MAVProxy, MAVSDK, the agents; never another
+vehicle, whose default remote 14540+I may be this link's port once I >= 40);
 another one takes the link over only after the peer has sent no HEARTBEAT for PEER_TIMEOUT_S, and
 a silent peer is dropped for the default remote again (QGroundControl listening on 14550 gets the
 vehicle back). Replies to requests (COMMAND_ACK, PARAM_VALUE, ...) go to whoever asked, so a CLI
@@ -17,6 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 MAX_DATAGRAMS_PER_POLL = 64     # bounded work per tick, so a flood cannot stall the physics
 PEER_TIMEOUT_S = 5.0
+MAV_AUTOPILOT_INVALID = 8
 
 
 class UdpLink:
@@ -66,8 +69,8 @@ class UdpLink:
                 if m.get_msgbuf()[:1] == b"\xfe":       # MAVLink 1 frame: accepted, counted
                     self.counters["rx_mavlink1"] += 1
                 self.counters["rx_messages"] += 1
-                if m.get_type() == "HEARTBEAT":
-                    self._note_peer(addr)
+                if m.get_type() == "HEARTBEAT" and m.autopilot == MAV_AUTOPILOT_INVALID:
+                    self._note_peer(addr)         # a GCS or companion; never another vehicle
                 out.append((m, addr))
         return out
 
