@@ -24,7 +24,7 @@ def run(args, env, timeout):
 
 def test_fleet_up_three_drones_converges_logs_and_reports(cli_env, tmp_path):
     logs = tmp_path / "logs"
-    r = run(["fleet", "up", "--drones", "3", "--duration", "8", "--log-dir", str(logs),
+    r = run(["fleet", "up", "--drones", "3", "--duration", "10", "--log-dir", str(logs),
              "--router", router_endpoint()], cli_env, 150)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
@@ -90,3 +90,14 @@ def test_detached_fleet_with_agent_processes_status_and_down(cli_env, tmp_path):
     assert leftover_processes() == ""
     again = run(["fleet", "status", "--zenoh", ep], cli_env, 30)
     assert again.returncode != 0 and "no fleet answers" in again.stderr and "fleet up" in again.stderr
+
+
+def test_bench_live_prints_its_figures(cli_env):
+    r = run(["fleet", "bench", "live", "--drones", "3", "--seconds", "2", "--router", router_endpoint(), "--json"],
+            cli_env, 150)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["drones"] == 3 and doc["rtf_min"] > 0.9 and doc["setpoint_rate_hz_min"] > 50
+    assert doc["latency_ms_p99"] is not None and set(doc["cpu_percent"]) == {"manager", "sitl"}
+    assert doc["rss_mb"]["sitl"] > 10
+    assert leftover_processes() == ""

@@ -55,8 +55,20 @@ def test_status_json_shape(fleet):
     assert "uav2" in table and "OFFBOARD" in table
 
 
+def wait_converged(env, ep, limit=0.03, timeout=20.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        v = ok_json(gcs(env, ep, "status", "--json"))["vehicles"]
+        errs = [x["formation_error_m"] for x in v.values() if x["formation_error_m"] is not None]
+        if errs and max(errs) < limit:
+            return
+        time.sleep(0.5)
+    raise AssertionError(f"formation did not converge below {limit} m")
+
+
 def test_offset_set_moves_the_follower_smoothly(fleet):
     env, ep = fleet
+    wait_converged(env, ep)                            # past the trajectory's start transient
     got = ok_json(gcs(env, ep, "offset", "get", "uav1", "--json"))
     assert got["offsets"]["uav1"] == pytest.approx([1.0, 1.0, 0.2])
     doc = ok_json(gcs(env, ep, "offset", "set", "1", "1.5", "1.5", "0.2", "--duration", "2", "--json"))
@@ -66,7 +78,7 @@ def test_offset_set_moves_the_follower_smoothly(fleet):
         st = ok_json(gcs(env, ep, "status", "--json"))["vehicles"]["uav1"]
         errors.append(st["formation_error_m"])
         time.sleep(0.4)
-    assert max(errors) < 0.3                           # smooth: the follower never jumps
+    assert max(errors) < 0.05                          # smooth, d' and d'' fed forward: it never jumps
     assert st["offset_m"] == pytest.approx([1.5, 1.5, 0.2], abs=1e-3)
     assert ok_json(gcs(env, ep, "offset", "get", "--json"))["offsets"]["uav1"] == [1.5, 1.5, 0.2]
 
