@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     up_cli.add_down(sub.add_parser("down", help="stop a detached fleet (lands it first)"))
     up_cli.add_status(sub.add_parser("status", help="a running fleet's vehicles and processes"))
     up_cli.add_agent(sub.add_parser("agent", help="run one vehicle's agent in its own process"))
+    up_cli.add_resume(sub.add_parser("resume", help="take the vehicles of a fleet whose manager died back into formation"))
     rep = sub.add_parser("report", help="summarise a fleet log directory (fleet up --log-dir)")
     report_cli.add_arguments(rep)
     rep.set_defaults(func=report_cli.run)

@@ -21,6 +21,7 @@ import zenoh
 
 from fleet import formation, keys
 from fleet import processes as procs
+from fleet import recovery
 from fleet.scenario import Scenario
 from fleet.wire import SimStatus, VehicleState, WireError, decode_json_object, encode_json
 from fleet.operator import STATUS_KEY, OperatorDesk
@@ -49,6 +50,8 @@ class FleetSettings:
     formup_timeout_s: float = 40.0
     quiet: bool = False
     vehicles_per_sitl: int | None = None   # None: auto (1 for small fleets, ~2 processes per core)
+    restart_crashed: bool = False          # restart a vehicle process that dies, and re-form it
+    resume: dict | None = None             # attach to the vehicles of a manager that died (fleet resume)
 
 
 class Manager:
@@ -56,6 +59,8 @@ class Manager:
         self.s = s
         self.endpoint = s.zenoh or s.router_listen
         self.vids = [keys.vid(i) for i in range(s.drones)]
+        self.leader = self.vids[0]                 # `gcs leader set` may change it
+        self.lost: dict[str, str] = {}             # vehicle -> why it was lost (process died)
         sc = s.scenario
         self.offsets = formation.follower_offsets(sc.offsets, s.drones - 1)
         self.lift = formation.lift(sc.start, self.offsets, s.min_altitude_m)
@@ -70,7 +75,7 @@ class Manager:
         self.phase = "starting"
         self.stop = threading.Event()
         self.t_fly: float | None = None
-        self.router = self.session = self.desk = self.hub = None
+        self.router = self.session = self.desk = self.hub = self.supervisor = None
         self._entities = []
         self._state_subs = []
 
@@ -169,6 +174,10 @@ class Manager:
             vid = self.vids[first] if count == 1 else f"{self.vids[first]}-{self.vids[first + count - 1]}"
             self.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None,
                                              self.vids[first:first + count]))
+        self.start_agents()
+
+    def start_agents(self) -> None:
+        log = Path(self.s.log_dir) if self.s.log_dir else None
         if self.s.agent_processes:
             for i, vid in enumerate(self.vids):
                 argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", self.endpoint,
@@ -188,7 +197,7 @@ class Manager:
         for c in self.children:
             if not c.alive():
                 hint = f"; see {c.log_path}" if c.log_path else ""
-                raise FleetError(f"{c.vehicle}: {c.role} exited with code {c.popen.returncode}{hint}")
+                raise FleetError(f"{c.vehicle}: {c.role} exited with code {c.returncode}{hint}")
 
     def _wait(self, what: str, cond, timeout: float) -> None:
         end = time.monotonic() + timeout
@@ -220,7 +229,11 @@ class Manager:
         s, sc = self.s, self.s.scenario
         self._write_fleet_json()
         self._open_zenoh()
-        self._spawn()
+        if s.resume:
+            recovery.adopt(self, s.resume)
+        else:
+            self._spawn()
+        procs.write_run_file(self.endpoint, recovery.run_info(self))
         self.phase = "connecting"
         self._wait("every vehicle's sitl and agent", lambda: all(
             keys.alive("sitl", v) in self.alive and keys.alive("agent", v) in self.alive for v in self.vids),
@@ -236,12 +249,16 @@ class Manager:
                               offset_m=list(self.offsets[i - 1]), yaw_rad=sc.yaw_rad)
             self._ok(r)
         self.phase = "takeoff"
-        self._say(f"fleet: {s.drones} vehicles up; taking off to {', '.join(f'{a:.1f}' for a in self.altitudes)} m")
-        for i, vid in enumerate(self.vids):
-            self._ok(self.call(vid, "takeoff", altitude_m=self.altitudes[i]))
+        statuses = self._statuses()
+        grounded = [i for i, vid in enumerate(self.vids) if not statuses[vid]["armed"] or
+                    statuses[vid]["pos_enu_m"][2] < 0.3]     # resuming: those still in the air stay there
+        self._say(f"fleet: {s.drones} vehicles up; taking off "
+                  + ", ".join(f"{self.vids[i]} to {self.altitudes[i]:.1f} m" for i in grounded))
+        for i in grounded:
+            self._ok(self.call(self.vids[i], "takeoff", altitude_m=self.altitudes[i]))
         self._wait("every vehicle to finish its takeoff", lambda: all(
-            st["mode"] == "AUTO.LOITER" and abs(st["pos_enu_m"][2] - self.altitudes[i]) < 0.25
-            for i, st in enumerate(self._statuses().values())), 30.0)
+            st["mode"] in ("AUTO.LOITER", "OFFBOARD") and abs(st["pos_enu_m"][2] - self.altitudes[i]) < 0.25
+            for i, st in enumerate(self._statuses().values()) if i in grounded), 30.0)
         self.phase = "formup"
         for vid in self.vids:
             self._ok(self.call(vid, "formup"))
@@ -252,9 +269,10 @@ class Manager:
         self.phase, self.t_fly = "fly", time.monotonic()
         self._say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
         next_line = next_check = time.monotonic()
+        self.supervisor = recovery.Supervisor(self)
         while not self.stop.is_set():
             self.desk.serve()
-            self._check_children()
+            self.supervisor.watch()
             if time.monotonic() >= next_check:
                 next_check = time.monotonic() + 0.2
                 self._check_divergence()
@@ -269,18 +287,25 @@ class Manager:
         if not reply.get("ok"):
             raise FleetError(reply.get("error") or "an agent refused")
 
-    def _formed(self) -> bool:
+    @property
+    def followers(self) -> list[str]:
+        return [v for v in self.vids if v != self.leader and v not in self.lost]
+
+    def _formed(self, vids=None) -> bool:
         now = time.time()
-        for vid in self.vids[1:]:
-            st = self.states.get(vid)
+        states = self.states
+        for vid in (vids if vids is not None else self.followers):
+            st = states.get(vid)
             if st is None or st.formation_error_m is None or st.formation_error_m > 0.05 or now - st.stamp_unix_s > 0.5:
                 return False
-        lead = self.states.get(self.vids[0])
+        if vids is not None:
+            return True
+        lead = states.get(self.leader)
         target = tuple(a + b for a, b in zip(self.s.scenario.start, self.lift))
         return lead is not None and math.dist(lead.pos_enu_m, target) < 0.05
 
     def _check_divergence(self) -> None:
-        for vid in self.vids[1:]:
+        for vid in self.followers:
             st = self.states.get(vid)
             if st is not None and st.formation_error_m is not None and not st.formation_error_m < DIVERGED_M:
                 raise FleetError(f"{vid} diverged: formation error {st.formation_error_m:.1f} m")
@@ -290,8 +315,9 @@ class Manager:
         rtfs = [s.rtf for s in self.sim.values()]
         rtf = min(rtfs) if rtfs else float("nan")
         errs = " ".join(f"{v} {st.formation_error_m:.3f} m" if (st := self.states.get(v)) and
-                        st.formation_error_m is not None else f"{v} -" for v in self.vids[1:])
-        return f"t {t:6.1f} s  rtf {rtf:.2f}  {errs}"
+                        st.formation_error_m is not None else f"{v} -" for v in self.followers)
+        lost = "".join(f"  {v} LOST" for v in self.lost)
+        return f"t {t:6.1f} s  rtf {rtf:.2f}  {errs}{lost}"
 
     def land_all(self) -> None:
         self.phase = "landing"
@@ -306,7 +332,8 @@ class Manager:
             except FleetError:
                 pass
         end = time.monotonic() + 30.0
-        while time.monotonic() < end and any(st.armed for v, st in self.states.items() if v in self.vids):
+        while time.monotonic() < end and any(st.armed for v, st in self.states.items()
+                                              if v in self.vids and v not in self.lost):
             if not any(c.alive() for c in self.children if c.role == "sitl"):
                 break
             time.sleep(0.2)
@@ -317,7 +344,8 @@ class Manager:
             st, sim = self.states.get(vid), self.sim.get(vid)
             vehicles[vid] = {
                 "sysid": i + 1, "ports": {"gcs": [18570 + i, 14550], "api": [14580 + i, 14540 + i]},
-                "role": "leader" if i == 0 else "follower",
+                "role": "leader" if vid == self.leader else "follower",
+                "lost": self.lost.get(vid),
                 "mode": st.mode if st else None, "armed": st.armed if st else None,
                 "position_enu_m": list(st.pos_enu_m) if st else None,
                 "offset_m": list(st.offset_m) if st and st.offset_m else None,
@@ -335,7 +363,7 @@ class Manager:
         processes += [{"role": c.role, "pid": c.pid, "vehicle": v} for c in self.children for v in c.vehicles]
         processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in self.agents]
         return {"manager_pid": me, "router": self.endpoint, "phase": self.phase, "scenario": self.s.scenario.name,
-                "leader": self.vids[0], "log_dir": self.s.log_dir, "vehicles": vehicles, "processes": processes}
+                "leader": self.leader, "log_dir": self.s.log_dir, "vehicles": vehicles, "processes": processes}
 
     # -- run --------------------------------------------------------------------------------------
 
@@ -347,6 +375,9 @@ class Manager:
         try:
             procs.write_run_file(self.endpoint, {"pid": os.getpid(), "endpoint": self.endpoint})
             self.fly()
+            if self.lost:
+                error = FleetError("lost during the flight: " + "; ".join(f"{v} ({why})" for v, why in self.lost.items()))
+                code = 1
         except KeyboardInterrupt:
             pass
         except FleetError as exc:

@@ -15,7 +15,7 @@ import math
 
 import zenoh
 
-from fleet import formation
+from fleet import formation, recovery
 from fleet.keys import instance_of
 from fleet.wire import WireError, decode_json_object
 
@@ -42,7 +42,7 @@ class OperatorDesk:
         self.queues = [session.declare_queryable(STATUS_KEY, handler=zenoh.handlers.FifoChannel(64)),
                        session.declare_queryable("fleet/*/offset", handler=zenoh.handlers.FifoChannel(64)),
                        session.declare_queryable(FORMATION_KEY, handler=zenoh.handlers.FifoChannel(64))]
-        self.targets = {vid: tuple(d) for vid, d in zip(manager.vids[1:], manager.offsets)}
+        self.targets = {vid: tuple(d) for vid, d in zip(manager.vids[1:], manager.offsets)}   # follower -> d
         sc = manager.s.scenario
         self.trajectory = {"kind": sc.trajectory_table.get("kind"), "scenario": sc.name}
 
@@ -87,8 +87,10 @@ class OperatorDesk:
     def offset(self, vid: str, req: dict) -> dict:
         if instance_of(vid) is None or vid not in self.m.vids:
             return {"ok": False, "error": f"{vid}: no such vehicle in this fleet ({', '.join(self.m.vids)})"}
-        if vid == self.m.vids[0]:
+        if vid == self.m.leader:
             return {"ok": False, "error": f"{vid} is the leader: it has no offset"}
+        if vid not in self.targets:
+            return {"ok": False, "error": f"{vid} is lost: it has no slot now"}
         if req.get("op", "get") == "get":
             return {"ok": True, "vehicle": vid, "offset_m": list(self.targets[vid]), "current_m": list(self._current(vid))}
         if req.get("op") != "set":
@@ -99,8 +101,8 @@ class OperatorDesk:
 
     def _move(self, new: dict, duration: float | None) -> dict:
         moves = {v: (self._current(v), d) for v, d in new.items()}
-        others = {self.m.vids[0]: (0.0, 0.0, 0.0)}
-        others.update({v: d for v, d in self.targets.items() if v not in new})
+        others = {self.m.leader: (0.0, 0.0, 0.0)}
+        others.update({v: d for v, d in self.targets.items() if v not in new and v not in self.m.lost})
         why = formation.check_moves(moves, others, self.m.s.scenario.limits)
         if why is not None:
             return {"ok": False, "error": why}
@@ -122,9 +124,14 @@ class OperatorDesk:
         op = req.get("op", "show")
         if op == "show":
             lim = self.m.s.scenario.limits
-            return {"ok": True, "leader": self.m.vids[0], "offsets": {v: list(d) for v, d in self.targets.items()},
+            return {"ok": True, "leader": self.m.leader, "offsets": {v: list(d) for v, d in self.targets.items()},
                     "trajectory": self.trajectory, "min_separation_m": lim.min_separation_m,
                     "max_offset_m": lim.max_offset_m, "phase": self.m.phase}
+        if op == "leader":
+            vid = req.get("vehicle")
+            if not isinstance(vid, str):
+                return {"ok": False, "error": "leader: expected a vehicle id"}
+            return recovery.set_leader(self.m, vid)
         if op == "preset":
             name = req.get("name")
             if name not in formation.PRESETS:
@@ -147,7 +154,7 @@ class OperatorDesk:
                                                   f"{formation.MIN_ALTITUDE_M:g} m"}
             elif kind != "hover":
                 return {"ok": False, "error": f"unknown trajectory {kind!r} (circle, hover, goto)"}
-            r = self.m.call(self.m.vids[0], "trajectory", kind=kind, params=params)
+            r = self.m.call(self.m.leader, "trajectory", kind=kind, params=params)
             if r.get("ok"):
                 self.trajectory = {"kind": kind, **params}
             return r

@@ -21,12 +21,52 @@ class Child:
     log_path: Path | None
     vehicles: tuple = ()         # every vehicle this process hosts
 
+    argv: tuple = ()
+
     @property
     def pid(self) -> int:
         return self.popen.pid
 
+    @property
+    def returncode(self):
+        return self.popen.poll()
+
     def alive(self) -> bool:
         return self.popen.poll() is None
+
+    def wait(self, timeout: float) -> None:
+        self.popen.wait(timeout)
+
+
+@dataclass
+class ForeignChild:
+    """A process another manager started (found in its run file by `fleet resume`): known by pid."""
+
+    role: str
+    vehicle: str | None
+    pid: int
+    log_path: Path | None
+    vehicles: tuple = ()
+    argv: tuple = ()
+    returncode = None
+
+    def alive(self) -> bool:
+        return pid_alive(self.pid) and not _zombie(self.pid)
+
+    def wait(self, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while self.alive():
+            if time.monotonic() > end:
+                raise subprocess.TimeoutExpired(str(self.pid), timeout)
+            time.sleep(0.05)
+
+
+def _zombie(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return False
 
 
 def python_module(module: str, *args) -> list[str]:
@@ -41,7 +81,7 @@ def start(role: str, vehicle: str | None, argv: list[str], log_path: Path | None
     finally:
         if log_path:
             out.close()
-    return Child(role, vehicle, p, log_path, tuple(vehicles) or ((vehicle,) if vehicle else ()))
+    return Child(role, vehicle, p, log_path, tuple(vehicles) or ((vehicle,) if vehicle else ()), tuple(argv))
 
 
 def stop_all(children: list[Child], timeout_s: float = 3.0) -> None:
@@ -52,17 +92,23 @@ def stop_all(children: list[Child], timeout_s: float = 3.0) -> None:
     end = time.monotonic() + timeout_s
     for c in children:
         try:
-            c.popen.wait(max(0.05, end - time.monotonic()))
+            c.wait(max(0.05, end - time.monotonic()))
         except subprocess.TimeoutExpired:
             _signal(c, signal.SIGKILL)
-            c.popen.wait(5)
+            try:
+                c.wait(5)
+            except subprocess.TimeoutExpired:
+                pass
 
 
-def _signal(c: Child, sig) -> None:
+def _signal(c, sig) -> None:
     try:
-        os.killpg(c.popen.pid, sig)
+        os.killpg(c.pid, sig)        # every child leads its own session (start_new_session)
     except (ProcessLookupError, PermissionError):
-        pass
+        try:
+            os.kill(c.pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
 
 
 def run_dir() -> Path:

@@ -31,7 +31,17 @@ def add_up(p) -> None:
     p.add_argument("--agent-processes", action="store_true", help="one process per agent instead of threads")
     p.add_argument("--vehicles-per-sitl", type=int, metavar="K",
                    help="vehicles per sitl process (default: 1 up to 4 drones, else about 2 processes per core)")
+    p.add_argument("--restart-crashed", action="store_true",
+                   help="restart a vehicle process that dies in flight and bring its vehicles back into formation")
     p.set_defaults(func=run_up)
+
+
+def add_resume(p) -> None:
+    p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT",
+                   help="the router of the fleet whose manager died (its run file is found by it)")
+    p.add_argument("--duration", type=float, metavar="S", help="fly S seconds, then land")
+    p.add_argument("--restart-crashed", action="store_true", help="as for fleet up")
+    p.set_defaults(func=run_resume)
 
 
 def add_down(p) -> None:
@@ -68,7 +78,25 @@ def run_up(args) -> int:
     if args.vehicles_per_sitl is not None and args.vehicles_per_sitl < 1:
         raise UserError(f"--vehicles-per-sitl: must be at least 1, got {args.vehicles_per_sitl}")
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
-                             args.rate, args.agent_processes, vehicles_per_sitl=args.vehicles_per_sitl)
+                             args.rate, args.agent_processes, vehicles_per_sitl=args.vehicles_per_sitl,
+                             restart_crashed=args.restart_crashed)
+    return Manager(settings).run()
+
+
+def run_resume(args) -> int:
+    """A new manager for the vehicles of one that died: same router, same scenario, same processes."""
+    info = procs.read_run_file(args.zenoh)
+    if info is None or "children" not in info:
+        raise UserError(f"no fleet run file for {args.zenoh} in {procs.run_dir()}: nothing to resume")
+    if procs.pid_alive(info["pid"]):
+        raise UserError(f"the fleet's manager (pid {info['pid']}) is still running; use `fleet status`")
+    if args.duration is not None and not args.duration > 0:
+        raise UserError(f"--duration: must be positive, got {args.duration}")
+    scenario = load_scenario(info["scenario"])
+    embedded = info.get("embedded_router", True)
+    settings = FleetSettings(scenario, info["drones"], args.duration, info.get("log_dir"),
+                             None if embedded else info["endpoint"], info["endpoint"], info.get("rate_hz", 100.0),
+                             restart_crashed=args.restart_crashed, resume=info)
     return Manager(settings).run()
 
 

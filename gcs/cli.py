@@ -7,7 +7,8 @@
   gcs wind set VEHICLE|all --velocity VX,VY,VZ [--gust-amplitude A --gust-period T]
   gcs wind clear [VEHICLE|all]
   gcs trajectory circle --radius R --period T [--climb-rate C] | hover [X Y Z] | goto X Y Z
-  gcs arm|disarm|takeoff|land|hold [VEHICLE|all]
+  gcs leader get | gcs leader set VEHICLE
+  gcs arm|disarm|takeoff|land|hold [VEHICLE|all] [--signing-key FILE]
 
 VEHICLE is the instance number or uav<I>. Zenoh to the formation manager and the vehicles'
 simulator plane; MAVLink to the vehicles' GCS links (never UDP 14550).
@@ -154,20 +155,36 @@ def cmd_trajectory(args, bus) -> int:
     return emit(args, doc, f"leader: {args.kind} {params} accepted" if doc.get("ok") else "")
 
 
+def cmd_leader(args, bus) -> int:
+    if args.action == "get":
+        doc = bus.query(FORMATION_KEY, {"op": "show"})
+        return emit(args, {"ok": True, "leader": doc.get("leader")}, f"leader {doc.get('leader')}")
+    if args.vehicle is None:
+        raise UserError("leader set: expected VEHICLE")
+    doc = bus.query(FORMATION_KEY, {"op": "leader", "vehicle": vehicle_id(args.vehicle)}, timeout=10.0)
+    text = "\n".join([f"{doc.get('leader')} leads now"] + [f"{v}: offset {d} m" for v, d in
+                                                          (doc.get("offsets") or {}).items()])
+    return emit(args, doc, text if doc.get("ok") else "")
+
+
 def cmd_vehicle(args, bus_factory) -> int:
     from gcs.vehicle_commands import result_name, send_command
+    from sitl.mav.signing import load_key
+    key = load_key(args.signing_key) if args.signing_key else None     # a bad file fails before any I/O
     if args.vehicle in (None, "all"):
         bus = bus_factory()
         vids = bus.vehicles()
     else:
         vids = [vehicle_id(args.vehicle)]
-    results = {vid: send_command(keys.instance_of(vid), args.command, force=args.force) for vid in vids}
+    results = {vid: send_command(keys.instance_of(vid), args.command, force=args.force, signing_key=key)
+               for vid in vids}
     doc = {"ok": all(r == 0 for r in results.values()), "command": args.command,
            "acks": {v: result_name(r) for v, r in results.items()}}
     text = "\n".join(f"{v}: {args.command} -> {result_name(r)}" for v, r in results.items())
     if all(r is None for r in results.values()):
-        raise UserError(f"no vehicle answered {args.command} on its GCS link (UDP 18570+I) within 2 s; "
-                        "start a fleet with `fleet up --drones 3`")
+        hint = ("is the key the vehicle's?" if key else "if the vehicle signs MAVLink, give --signing-key FILE") + \
+            "; or start a fleet with `fleet up --drones 3`"
+        raise UserError(f"no vehicle answered {args.command} on its GCS link (UDP 18570+I) within 2 s; {hint}")
     print(json.dumps(doc) if args.json else text)
     return 0 if doc["ok"] else 1
 
@@ -215,10 +232,16 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--period", type=float, default=10.0, help="circle period, s")
     t.add_argument("--climb-rate", type=float, default=0.0, help="circle climb rate, m/s")
     t.set_defaults(func=cmd_trajectory)
+    ld = sub.add_parser("leader", parents=[common], help="get or set the formation's leader")
+    ld.add_argument("action", choices=("get", "set"))
+    ld.add_argument("vehicle", nargs="?")
+    ld.set_defaults(func=cmd_leader)
     for name in ("arm", "disarm", "takeoff", "land", "hold"):
         v = sub.add_parser(name, parents=[common], help=f"{name} over MAVLink, reporting each COMMAND_ACK")
         v.add_argument("vehicle", nargs="?", help="VEHICLE or all (default all)")
         v.add_argument("--force", action="store_true", help="arm/disarm with PX4's force code (21196)")
+        v.add_argument("--signing-key", metavar="FILE",
+                       help="the vehicles' MAVLink signing key file (as `sitl --signing-key`)")
         v.set_defaults(func=cmd_vehicle, command=name)
     return p
 

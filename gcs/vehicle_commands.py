@@ -1,11 +1,17 @@
 """Vehicle commands over MAVLink to each vehicle's GCS link (UDP 18570+I), from an ephemeral port:
-the vehicle answers the sender, so QGroundControl or MAVProxy can hold UDP 14550 meanwhile."""
+the vehicle answers the sender, so QGroundControl or MAVProxy can hold UDP 14550 meanwhile.
+
+With the vehicle's signing key (`gcs arm ... --signing-key FILE`) commands go out signed and only a
+validly signed COMMAND_ACK counts; a signing vehicle ignores unsigned commands, so without the key
+the answer is None (no answer), exactly as from a vehicle that is not there."""
 from __future__ import annotations
 
 import socket
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.mav import signing
 
 NAN = float("nan")
 GCS_SYSID, GCS_COMPID = 255, 191
@@ -22,14 +28,17 @@ COMMANDS = {
 
 
 def send_command(instance: int, name: str, host: str = "127.0.0.1", timeout: float = 2.0,
-                 force: bool = False) -> int | None:
-    """COMMAND_LONG `name` to vehicle I, resent every 0.5 s; its COMMAND_ACK result, or None."""
+                 force: bool = False, signing_key: bytes | None = None) -> int | None:
+    """COMMAND_LONG `name` to vehicle I, resent every 0.5 s; its COMMAND_ACK result, or None.
+    signing_key: sign the command and accept only a signed ACK (sitl.mav.signing.load_key)."""
     command, params = COMMANDS[name]
     params = list(params) + [0.0] * (7 - len(params))
     if force and name in ("arm", "disarm"):
         params[1] = 21196
     mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
     mav.robust_parsing = True
+    if signing_key is not None:
+        signing.enable(mav, signing_key, link_id=0, allow_unsigned=())
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.settimeout(0.05)
     try:
@@ -37,6 +46,7 @@ def send_command(instance: int, name: str, host: str = "127.0.0.1", timeout: flo
         while time.monotonic() < end:
             if time.monotonic() >= resend:
                 msg = mav.command_long_encode(instance + 1, 1, command, confirmation, *params)
+                signing.refresh(mav)
                 sock.sendto(msg.pack(mav), (host, 18570 + instance))
                 mav.seq = (mav.seq + 1) % 256
                 confirmation, resend = confirmation + 1, time.monotonic() + 0.5
@@ -44,7 +54,12 @@ def send_command(instance: int, name: str, host: str = "127.0.0.1", timeout: flo
                 data, _ = sock.recvfrom(65536)
             except (socket.timeout, ConnectionRefusedError, OSError):
                 continue
-            for m in mav.parse_buffer(data) or []:
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except Exception:     # garbage that even robust parsing raises on: not an ACK
+                mav.buf, mav.buf_index = bytearray(), 0
+                continue
+            for m in msgs:
                 if m.get_type() == "COMMAND_ACK" and m.command == command and m.get_srcSystem() == instance + 1:
                     return m.result
         return None

@@ -3,6 +3,7 @@
     GCS link  UDP 18570+I -> 127.0.0.1:14550     (QGroundControl, MAVProxy)
     API link  UDP 14580+I -> 127.0.0.1:14540+I   (MAVSDK, offboard companions)
     system id I+1, component 1, MAVLink 2; Zenoh simulator plane on fleet/uav<I>/sim/*
+    --signing-key FILE: both links sign and verify MAVLink 2 (PX4's rules)
 """
 from __future__ import annotations
 
@@ -51,6 +52,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where the links send until a peer talks to them (default 127.0.0.1)")
     p.add_argument("--stream-always", action="store_true",
                    help="stream telemetry before any peer sends a HEARTBEAT (PX4's way; default: heartbeats only)")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="MAVLink 2 signing (PX4's rules): sign everything, refuse unsigned input except "
+                        "HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE, COLLISION. FILE: a passphrase (key = sha256 "
+                        "of the stripped text, as MAVProxy's `signing setup`) or 64 hex digits (the key)")
     p.add_argument("--list-params", action="store_true", help="print every parameter with unit, range, default")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -70,6 +75,7 @@ def list_params() -> int:
 def run(args) -> int:
     from dataclasses import replace
     from sitl.mav.endpoint import VehicleMavlink, link_ports
+    from sitl.mav.signing import load_key
     from sitl.onboard_params import HomeParams
     from sitl.runtime import RealTimeLoop, Unit
     from sitl.vehicle import Vehicle
@@ -87,6 +93,7 @@ def run(args) -> int:
         raise UserError(f"--speed: must be within 0.01..100, got {args.speed}")
     if not (50.0 <= args.rate <= 10000.0):
         raise UserError(f"--rate: must be within 50..10000 Hz, got {args.rate}")
+    key = load_key(args.signing_key) if args.signing_key else None    # before binding anything
     cfg = load_vehicle_config(args.config)
     if args.home:
         lat, lon, alt = _floats(args.home, (3,), "--home")
@@ -101,7 +108,7 @@ def run(args) -> int:
             spawn = _floats(spawns[k if len(spawns) > 1 else 0], (3, 4), "--spawn")
             vehicle = Vehicle(inst, cfg, spawn[:3], math.radians(spawn[3]) if len(spawn) == 4 else 0.0)
             try:
-                mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host, args.stream_always)
+                mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host, args.stream_always, key)
             except OSError as exc:
                 raise UserError(f"{exc.strerror} (is another sitl --instance {inst} running?)") from None
             units.append(Unit(vehicle, mav, shared.plane(inst) if shared else None))
@@ -121,7 +128,7 @@ def run(args) -> int:
         ports = link_ports(u.vehicle.instance)
         print(f"sitl uav{u.vehicle.instance}: sysid {u.vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
               f"API {ports['api_local']}->{ports['api_remote']}, {args.rate:g} Hz x{args.speed:g}, "
-              f"zenoh {args.zenoh}", flush=True)
+              f"zenoh {args.zenoh}{', MAVLink signed' if key else ''}", flush=True)
     try:
         loop.run()
     finally:

@@ -1,5 +1,10 @@
 """The agent's MAVLink side: it listens on UDP 14540+I as MAVSDK would, reads its vehicle's
 telemetry, sends setpoints and commands back to the vehicle's API link, and writes a tlog.
+
+With a signing key (the vehicle's, `sitl --signing-key`) it signs what it sends and accepts only
+validly signed messages, HEARTBEAT included: it knows its vehicle, so it needs no unsigned
+discovery, and an unsigned spoof with the vehicle's system id must neither move `peer` (where the
+setpoints go) nor fake the armed state. Refused frames are counted in counters["refused"].
 """
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ from collections import deque
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.agent.estimate import from_telemetry
+from sitl.mav import signing
 from sitl.px4modes import decode_custom_mode
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
@@ -25,7 +31,7 @@ UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITU
 
 class VehicleLink:
     def __init__(self, instance: int, rate_hz: float, gravity: float, bind_host: str = "127.0.0.1",
-                 tlog_path=None):
+                 tlog_path=None, signing_key: bytes | None = None):
         self.instance, self.sysid, self.rate_hz, self.gravity = instance, instance + 1, rate_hz, gravity
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -42,6 +48,9 @@ class VehicleLink:
         self.sock.setblocking(False)
         self.mav = mavlink.MAVLink(None, srcSystem=AGENT_SYSID, srcComponent=AGENT_COMPID)
         self.mav.robust_parsing = True
+        self.signed = signing_key is not None
+        if self.signed:
+            signing.enable(self.mav, signing_key, link_id=0, allow_unsigned=())
         self.peer = None if instance < 40 else (bind_host, 14580 + instance)
         self.heartbeat = None
         self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
@@ -51,7 +60,7 @@ class VehicleLink:
         self.home_alt_m: float | None = None
         self.texts: list[str] = []
         self.streams_requested = False
-        self.counters = {"rx": 0, "bad": 0, "setpoints": 0}
+        self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0}
         self.tlog = open(tlog_path, "wb") if tlog_path else None
         self._next_heartbeat = 0.0
         self.clock_offset_s: float | None = None     # wall - sim (see stamp())
@@ -78,7 +87,16 @@ class VehicleLink:
             except OSError:
                 break
             now = time.time()
-            for m in self.mav.parse_buffer(data) or []:
+            try:
+                msgs = signing.parse(self.mav, data)
+            except Exception:     # pymavlink raises on some malformed frames even when robust
+                self.counters["bad"] += 1
+                self.mav.buf, self.mav.buf_index = bytearray(), 0
+                continue
+            for m, refused in msgs:
+                if refused is not None:
+                    self.counters["refused"] += 1
+                    continue
                 if m.get_type() == "BAD_DATA":
                     self.counters["bad"] += 1
                     continue
@@ -111,6 +129,8 @@ class VehicleLink:
         their true, older stamps; a vehicle clock that jumped (a long stall) is re-learnt in 1 s."""
         offset = arrival_wall_s - sim_time_s
         q = self._offsets
+        if q and offset > q[-1][1] + 5.0:        # the vehicle's clock went back: it restarted
+            q.clear()
         while q and q[-1][1] >= offset:
             q.pop()
         q.append((arrival_wall_s, offset))
@@ -118,6 +138,11 @@ class VehicleLink:
             q.popleft()
         self.clock_offset_s = q[0][1]
         return sim_time_s + self.clock_offset_s
+
+    def reset_clock(self) -> None:
+        self._offsets.clear()
+        self.clock_offset_s = None
+        self.imu_prev = self.imu_last = None
 
     def _handle(self, m, now: float):
         t = m.get_type()
@@ -158,6 +183,8 @@ class VehicleLink:
     def send(self, msg) -> None:
         if self.peer is None:
             return
+        if self.signed:
+            signing.refresh(self.mav)
         try:
             self.sock.sendto(msg.pack(self.mav), self.peer)
         except OSError:

@@ -37,11 +37,13 @@ ACK_TIMEOUT_S = 2.0
 
 class Agent:
     def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
-                 model: ModelParams | None = None, hub: "AgentHub | None" = None):
+                 model: ModelParams | None = None, hub: "AgentHub | None" = None,
+                 signing_key: bytes | None = None):
+        """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None."""
         self.instance, self.vid = instance, vid_of(instance)
         self.core = AgentCore(self.vid, model=model or ModelParams())
         tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
-        self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog)
+        self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key)
         self.hub = hub or AgentHub()
         self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session))
         self.bus.owner = self
@@ -201,7 +203,7 @@ class Agent:
                 self.bus.follow(req["leader"])
             core.yaw_rad = float(req.get("yaw_rad", 0.0))
             return {"ok": True}
-        if core.own is None:
+        if core.own is None and op != "reset":
             return {"ok": False, "error": f"{self.vid}: no telemetry from the vehicle yet"}
         if op == "takeoff":
             home = self.link.home_alt_m if self.link.home_alt_m is not None else NAN
@@ -210,8 +212,14 @@ class Agent:
                 return {"ok": False, "error": f"{self.vid}: arm refused ({r})"}
             r = self._command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, home + float(req["altitude_m"]))
             return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: takeoff refused ({r})"}
+        if op == "reset":                 # its vehicle restarted: forget the flight, keep the role
+            core.phase, core.own, core.last_command, core.mission_t0_sim = "idle", None, None, None
+            self.link.reset_clock()
+            return {"ok": True}
         if op == "formup":
             core.formup(now)
+            if core.role == "follower" and core.phase == "hold":
+                self.held_for_leader = True       # no leader state yet: re-form as soon as it comes
             r = None
             for _ in range(5):            # OFFBOARD needs a fresh setpoint: send one, switch, retry
                 self._send_setpoint(time.time())

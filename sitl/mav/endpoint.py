@@ -5,6 +5,9 @@ Behaves as PX4 SITL: sysid I+1 / compid 1; commands must target our sysid (0 onl
 setpoints may target 0; messages for other systems are ignored and counted. One difference, for
 fleets: a link streams telemetry once a peer has sent it a HEARTBEAT (QGroundControl, MAVProxy,
 MAVSDK and the agents all do at once); until then it sends HEARTBEAT only (`--stream-always`: as PX4).
+With a signing key both links sign and verify (sitl/mav/signing.py); refused input never reaches
+the handlers below. Link ids 0 (GCS) and 1 (API) keep the two links' signing streams apart for a
+client that hears both.
 """
 from __future__ import annotations
 
@@ -51,14 +54,16 @@ def link_ports(instance: int) -> dict:
 
 class VehicleMavlink:
     def __init__(self, vehicle, bind_host: str = "0.0.0.0", remote_host: str = "127.0.0.1",
-                 stream_always: bool = False):
+                 stream_always: bool = False, signing_key: bytes | None = None):
         self.vehicle = vehicle
         self.stream_always = stream_always
         p = link_ports(vehicle.instance)
         sysid = vehicle.sysid
-        self.gcs = UdpLink("GCS", (bind_host, p["gcs_local"]), (remote_host, p["gcs_remote"]), sysid)
+        self.gcs = UdpLink("GCS", (bind_host, p["gcs_local"]), (remote_host, p["gcs_remote"]), sysid,
+                           signing_key=signing_key, link_id=0)
         try:
-            self.api = UdpLink("API", (bind_host, p["api_local"]), (remote_host, p["api_remote"]), sysid)
+            self.api = UdpLink("API", (bind_host, p["api_local"]), (remote_host, p["api_remote"]), sysid,
+                               signing_key=signing_key, link_id=1)
         except OSError:
             self.gcs.close()
             raise

@@ -9,6 +9,12 @@ a silent peer is dropped for the default remote again (QGroundControl listening 
 vehicle back). Replies to requests (COMMAND_ACK, PARAM_VALUE, ...) go to whoever asked, so a CLI
 can command the vehicle while QGroundControl or MAVProxy holds the link, and garbage from a third
 party never steals the telemetry.
+
+With a signing key (`sitl --signing-key`, sitl/mav/signing.py) everything sent is signed and
+anything unsigned or badly signed is refused except PX4's unsigned allowlist (HEARTBEAT, ...);
+refusals are counted (rx_unsigned_refused, rx_badsig_refused), never handled. An unsigned HEARTBEAT
+is accepted but cannot claim the link: otherwise anyone could steal the telemetry from a signed
+companion, or squat on the link before it connects.
 """
 from __future__ import annotations
 
@@ -17,13 +23,16 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.mav import signing
+
 MAX_DATAGRAMS_PER_POLL = 64     # bounded work per tick, so a flood cannot stall the physics
 PEER_TIMEOUT_S = 5.0
 MAV_AUTOPILOT_INVALID = 8
 
 
 class UdpLink:
-    def __init__(self, name: str, bind: tuple[str, int], remote: tuple[str, int], sysid: int, compid: int = 1):
+    def __init__(self, name: str, bind: tuple[str, int], remote: tuple[str, int], sysid: int, compid: int = 1,
+                 signing_key: bytes | None = None, link_id: int = 0):
         self.name, self.default_remote, self.remote = name, remote, remote
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
@@ -35,17 +44,20 @@ class UdpLink:
         self.sock.setblocking(False)
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
+        self.signed = signing_key is not None
+        if self.signed:
+            signing.enable(self.mav, signing_key, link_id)
         self.peer_seen = False
         self.peer_heard = 0.0
         self.counters = {"rx_packets": 0, "rx_messages": 0, "rx_bad": 0, "rx_mavlink1": 0,
-                         "tx_messages": 0, "tx_errors": 0}
+                         "rx_unsigned_refused": 0, "rx_badsig_refused": 0, "tx_messages": 0, "tx_errors": 0}
 
     def fileno(self) -> int:
         return self.sock.fileno()
 
     def poll(self) -> list:
-        """Read what is waiting (bounded); returns (message, sender address) pairs. Garbage is
-        counted and dropped."""
+        """Read what is waiting (bounded); returns (message, sender address) pairs. Garbage and
+        frames refused by signing are counted and dropped."""
         out = []
         for _ in range(MAX_DATAGRAMS_PER_POLL):
             try:
@@ -56,20 +68,24 @@ class UdpLink:
                 break
             self.counters["rx_packets"] += 1
             try:
-                msgs = self.mav.parse_buffer(data) or []
+                msgs = signing.parse(self.mav, data)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["rx_bad"] += 1
                 self.mav.buf = bytearray()
                 self.mav.buf_index = 0
                 continue
-            for m in msgs:
+            for m, refused in msgs:
+                if refused is not None:
+                    self.counters[f"rx_{refused}_refused"] += 1
+                    continue
                 if m.get_type() == "BAD_DATA":
                     self.counters["rx_bad"] += 1
                     continue
                 if m.get_msgbuf()[:1] == b"\xfe":       # MAVLink 1 frame: accepted, counted
                     self.counters["rx_mavlink1"] += 1
                 self.counters["rx_messages"] += 1
-                if m.get_type() == "HEARTBEAT" and m.autopilot == MAV_AUTOPILOT_INVALID:
+                if m.get_type() == "HEARTBEAT" and m.autopilot == MAV_AUTOPILOT_INVALID and \
+                        (not self.signed or m.get_signed()):
                     self._note_peer(addr)         # a GCS or companion; never another vehicle
                 out.append((m, addr))
         return out
@@ -89,6 +105,8 @@ class UdpLink:
     def send(self, msg, to=None) -> None:
         """Send to `to` (a request's sender) or to the link's peer."""
         try:
+            if self.signed:
+                signing.refresh(self.mav)
             data = msg.pack(self.mav)
             self.mav.seq = (self.mav.seq + 1) % 256      # pack() does not advance the sequence
             self.sock.sendto(data, to or self.remote)
