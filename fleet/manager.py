@@ -14,21 +14,21 @@ import os
 import signal
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import zenoh
 
 from fleet import formation, keys
 from fleet import processes as procs
-from fleet import recovery
+from fleet import monitor, recovery
 from fleet.scenario import Scenario
 from fleet.wire import SimStatus, VehicleState, WireError, decode_json_object, encode_json
-from fleet.operator import STATUS_KEY, OperatorDesk
+from fleet.operator import OperatorDesk
 from fleet.zsession import open_client, open_router
+from sitl.mav.signing import load_key
 from sitl.errors import UserError
 
-DIVERGED_M = 25.0
 
 
 class FleetError(UserError):
@@ -52,6 +52,9 @@ class FleetSettings:
     vehicles_per_sitl: int | None = None   # None: auto (1 for small fleets, ~2 processes per core)
     restart_crashed: bool = False          # restart a vehicle process that dies, and re-form it
     resume: dict | None = None             # attach to the vehicles of a manager that died (fleet resume)
+    zenoh_config: str | None = None        # a Zenoh config file for every session (auth, TLS, ACL)
+    signing_key: str | None = None         # a MAVLink signing key file for every vehicle and agent
+    agent_port_base: int = 14540           # agents listen on base+I (another base: room for a proxy)
 
 
 class Manager:
@@ -61,6 +64,8 @@ class Manager:
         self.vids = [keys.vid(i) for i in range(s.drones)]
         self.leader = self.vids[0]                 # `gcs leader set` may change it
         self.lost: dict[str, str] = {}             # vehicle -> why it was lost (process died)
+        self.signing_key = load_key(s.signing_key) if s.signing_key else None
+        self.separation: dict[str, tuple] = {}     # vehicle -> (the nearest too-close vehicle, distance)
         sc = s.scenario
         self.offsets = formation.follower_offsets(sc.offsets, s.drones - 1)
         self.lift = formation.lift(sc.start, self.offsets, s.min_altitude_m)
@@ -88,12 +93,12 @@ class Manager:
     def _open_zenoh(self) -> None:
         if self.s.zenoh is None:
             try:
-                self.router = open_router(self.s.router_listen)
+                self.router = open_router(self.s.router_listen, self.s.zenoh_config)
             except Exception as exc:
                 raise FleetError(f"cannot start the Zenoh router on {self.s.router_listen}: "
                                  f"{str(exc).split(' at ')[0]} (is another fleet running? try --router)") from None
         try:
-            self.session = open_client(self.endpoint)
+            self.session = open_client(self.endpoint, self.s.zenoh_config)
         except Exception as exc:
             raise FleetError(f"cannot reach the Zenoh router {self.endpoint}: {str(exc).split(' at ')[0]}") from None
         ses = self.session
@@ -154,6 +159,11 @@ class Manager:
 
     # -- start ----------------------------------------------------------------------------------
 
+    def _zenoh_config_args(self) -> list[str]:
+        """What every child gets: the Zenoh config and the MAVLink signing key, if any."""
+        out = ["--zenoh-config", os.path.abspath(self.s.zenoh_config)] if self.s.zenoh_config else []
+        return out + (["--signing-key", os.path.abspath(self.s.signing_key)] if self.s.signing_key else [])
+
     def vehicles_per_sitl(self) -> int:
         """Vehicles hosted by each sitl process: one each for a handful, else about two processes
         per core (one Python process per vehicle cannot hold dozens in real time on a laptop)."""
@@ -170,7 +180,7 @@ class Manager:
             count = min(k, self.s.drones - first)
             spawns = [f"--spawn={x},{y},{z},{yaw}" for x, y, z in self.spawns[first:first + count]]
             argv = procs.python_module("sitl.cli", "--instance", first, "--count", count, "--zenoh", self.endpoint,
-                                       *spawns)
+                                       *spawns, *self._zenoh_config_args())
             vid = self.vids[first] if count == 1 else f"{self.vids[first]}-{self.vids[first + count - 1]}"
             self.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None,
                                              self.vids[first:first + count]))
@@ -181,6 +191,7 @@ class Manager:
         if self.s.agent_processes:
             for i, vid in enumerate(self.vids):
                 argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", self.endpoint,
+                                           *self._zenoh_config_args(), "--port-base", self.s.agent_port_base,
                                            "--rate", self.s.rate_hz, *(["--log-dir", self.s.log_dir] if log else []))
                 self.children.append(procs.start("agent", vid, argv, log / f"{vid}-agent.log" if log else None))
         else:
@@ -188,7 +199,8 @@ class Manager:
             self.hub = AgentHub()
             for i in range(self.s.drones):
                 try:
-                    self.agents.append(Agent(i, self.session, self.s.rate_hz, self.s.log_dir, hub=self.hub))
+                    self.agents.append(Agent(i, self.session, self.s.rate_hz, self.s.log_dir, hub=self.hub,
+                                             signing_key=self.signing_key, port_base=self.s.agent_port_base))
                 except OSError as exc:
                     raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
             self.hub.start()
@@ -275,12 +287,13 @@ class Manager:
             self.supervisor.watch()
             if time.monotonic() >= next_check:
                 next_check = time.monotonic() + 0.2
-                self._check_divergence()
+                monitor.check_divergence(self)
+                monitor.check_separation(self)
             if s.duration_s is not None and time.monotonic() - self.t_fly >= s.duration_s:
                 break
             if time.monotonic() >= next_line:
                 next_line += 1.0
-                self._say(self.status_line())
+                self._say(monitor.status_line(self))
             time.sleep(0.05)
 
     def _ok(self, reply: dict) -> None:
@@ -292,32 +305,10 @@ class Manager:
         return [v for v in self.vids if v != self.leader and v not in self.lost]
 
     def _formed(self, vids=None) -> bool:
-        now = time.time()
-        states = self.states
-        for vid in (vids if vids is not None else self.followers):
-            st = states.get(vid)
-            if st is None or st.formation_error_m is None or st.formation_error_m > 0.05 or now - st.stamp_unix_s > 0.5:
-                return False
-        if vids is not None:
-            return True
-        lead = states.get(self.leader)
-        target = tuple(a + b for a, b in zip(self.s.scenario.start, self.lift))
-        return lead is not None and math.dist(lead.pos_enu_m, target) < 0.05
+        return monitor.formed(self, vids)
 
-    def _check_divergence(self) -> None:
-        for vid in self.followers:
-            st = self.states.get(vid)
-            if st is not None and st.formation_error_m is not None and not st.formation_error_m < DIVERGED_M:
-                raise FleetError(f"{vid} diverged: formation error {st.formation_error_m:.1f} m")
-
-    def status_line(self) -> str:
-        t = time.monotonic() - self.t_fly if self.t_fly else 0.0
-        rtfs = [s.rtf for s in self.sim.values()]
-        rtf = min(rtfs) if rtfs else float("nan")
-        errs = " ".join(f"{v} {st.formation_error_m:.3f} m" if (st := self.states.get(v)) and
-                        st.formation_error_m is not None else f"{v} -" for v in self.followers)
-        lost = "".join(f"  {v} LOST" for v in self.lost)
-        return f"t {t:6.1f} s  rtf {rtf:.2f}  {errs}{lost}"
+    def status(self) -> dict:
+        return monitor.status(self)
 
     def land_all(self) -> None:
         self.phase = "landing"
@@ -337,33 +328,6 @@ class Manager:
             if not any(c.alive() for c in self.children if c.role == "sitl"):
                 break
             time.sleep(0.2)
-
-    def status(self) -> dict:
-        vehicles = {}
-        for i, vid in enumerate(self.vids):
-            st, sim = self.states.get(vid), self.sim.get(vid)
-            vehicles[vid] = {
-                "sysid": i + 1, "ports": {"gcs": [18570 + i, 14550], "api": [14580 + i, 14540 + i]},
-                "role": "leader" if vid == self.leader else "follower",
-                "lost": self.lost.get(vid),
-                "mode": st.mode if st else None, "armed": st.armed if st else None,
-                "position_enu_m": list(st.pos_enu_m) if st else None,
-                "offset_m": list(st.offset_m) if st and st.offset_m else None,
-                "formation_error_m": st.formation_error_m if st else None,
-                "wind_m_s": list(sim.wind_m_s) if sim and sim.wind_m_s else None,
-                "pulse_active": sim.pulse_active if sim else False,
-                "link": {"telemetry_age_s": round(time.time() - st.stamp_unix_s, 3) if st else None,
-                         "sitl_alive": keys.alive("sitl", vid) in self.alive,
-                         "agent_alive": keys.alive("agent", vid) in self.alive,
-                         "rtf": sim.rtf if sim else None}}
-        me = os.getpid()
-        processes = [{"role": "manager", "pid": me, "vehicle": None}]
-        if self.router is not None:
-            processes.append({"role": "router", "pid": me, "vehicle": None})
-        processes += [{"role": c.role, "pid": c.pid, "vehicle": v} for c in self.children for v in c.vehicles]
-        processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in self.agents]
-        return {"manager_pid": me, "router": self.endpoint, "phase": self.phase, "scenario": self.s.scenario.name,
-                "leader": self.leader, "log_dir": self.s.log_dir, "vehicles": vehicles, "processes": processes}
 
     # -- run --------------------------------------------------------------------------------------
 

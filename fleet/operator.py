@@ -17,23 +17,24 @@ import zenoh
 
 from fleet import formation, recovery
 from fleet.keys import instance_of
-from fleet.wire import WireError, decode_json_object
+from fleet.wire import WireError, decode_json_object, finite_float
 
 STATUS_KEY = "fleet/manager/status"
 FORMATION_KEY = "fleet/formation"
 
 
 def _vec3(v, what: str) -> tuple:
-    if not isinstance(v, list) or len(v) != 3 or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v):
+    out = tuple(finite_float(x) for x in v) if isinstance(v, list) and len(v) == 3 else (None,)
+    if None in out:
         raise ValueError(f"{what}: expected three finite numbers")
-    return tuple(float(x) for x in v)
+    return out
 
 
 def _positive(v, what: str, lo: float = 0.0, hi: float = math.inf) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo < v <= hi:
+    f = finite_float(v)
+    if f is None or not lo < f <= hi:
         raise ValueError(f"{what}: expected a number in ({lo:g}, {hi:g}]")
-    return float(v)
+    return f
 
 
 class OperatorDesk:
@@ -45,6 +46,7 @@ class OperatorDesk:
         self.targets = {vid: tuple(d) for vid, d in zip(manager.vids[1:], manager.offsets)}   # follower -> d
         sc = manager.s.scenario
         self.trajectory = {"kind": sc.trajectory_table.get("kind"), "scenario": sc.name}
+        self.bad_requests = 0
 
     def close(self) -> None:
         for q in self.queues:
@@ -72,7 +74,10 @@ class OperatorDesk:
             else:
                 reply = self.offset(key.split("/")[1], req)
         except (WireError, ValueError, KeyError, TypeError) as exc:
-            reply = {"ok": False, "error": str(exc)}
+            reply = {"ok": False, "error": str(exc)[:200]}
+        except Exception as exc:          # a request no check foresaw: answer it, never die of it
+            reply = {"ok": False, "error": f"bad request ({type(exc).__name__})"}
+        self.bad_requests += 0 if reply.get("ok", True) else 1
         try:
             query.reply(query.key_expr, json.dumps(reply))
         except Exception:
@@ -141,12 +146,13 @@ class OperatorDesk:
             return self._move(formation.assign_slots({v: self._current(v) for v in self.targets}, offsets), None)
         if op == "trajectory":
             kind, params = req.get("kind"), req.get("params") or {}
+            if not isinstance(params, dict):
+                return {"ok": False, "error": "params: expected an object"}
             if kind == "circle":
                 _positive(params.get("radius"), "radius", 0.0, 1000.0)
                 _positive(params.get("period"), "period", 0.0, 3600.0)
-                climb = params.get("climb_rate", 0.0)
-                if isinstance(climb, bool) or not isinstance(climb, (int, float)) or not math.isfinite(climb):
-                    raise ValueError("climb rate: expected a finite number")
+                if finite_float(params.get("climb_rate", 0.0)) is None or abs(params.get("climb_rate", 0.0)) > 10:
+                    raise ValueError("climb rate: expected a finite number within +-10 m/s")
             elif kind == "goto" or (kind == "hover" and params.get("point") is not None):
                 point = _vec3(params.get("point"), "point")
                 if point[2] < formation.MIN_ALTITUDE_M - max([0.0] + [d[2] for d in self.targets.values()]):

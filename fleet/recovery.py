@@ -29,7 +29,7 @@ def run_info(m) -> dict:
     s = m.s
     return {"pid": os.getpid(), "endpoint": m.endpoint, "embedded_router": s.zenoh is None,
             "scenario": s.scenario.source, "drones": s.drones, "rate_hz": s.rate_hz, "log_dir": s.log_dir,
-            "leader": m.leader,
+            "leader": m.leader, "signing_key": s.signing_key, "zenoh_config": s.zenoh_config,
             "children": [{"role": c.role, "vehicle": c.vehicle, "vehicles": list(c.vehicles), "pid": c.pid,
                           "argv": list(c.argv), "log": str(c.log_path) if c.log_path else None}
                          for c in m.children if c.role == "sitl"]}

@@ -10,7 +10,8 @@ import time
 
 from fleet import keys
 from fleet import processes as procs
-from fleet.manager import STATUS_KEY, FleetError, FleetSettings, Manager
+from fleet.manager import FleetError, FleetSettings, Manager
+from fleet.operator import STATUS_KEY
 from fleet.scenario import load_scenario
 from sitl.errors import UserError
 
@@ -33,7 +34,18 @@ def add_up(p) -> None:
                    help="vehicles per sitl process (default: 1 up to 4 drones, else about 2 processes per core)")
     p.add_argument("--restart-crashed", action="store_true",
                    help="restart a vehicle process that dies in flight and bring its vehicles back into formation")
+    p.add_argument("--agent-port-base", type=int, default=14540, metavar="PORT",
+                   help="agents listen on PORT+I instead of PX4's 14540+I (room for a proxy on 14540+I)")
+    add_zenoh_config(p, signing=True)
     p.set_defaults(func=run_up)
+
+
+def add_zenoh_config(p, signing: bool = False) -> None:
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="Zenoh config for every session: credentials, TLS, ACL (docs/zenoh-security.md)")
+    if signing:
+        p.add_argument("--signing-key", metavar="FILE",
+                       help="MAVLink 2 signing key file for every vehicle and agent (as `sitl --signing-key`)")
 
 
 def add_resume(p) -> None:
@@ -41,21 +53,27 @@ def add_resume(p) -> None:
                    help="the router of the fleet whose manager died (its run file is found by it)")
     p.add_argument("--duration", type=float, metavar="S", help="fly S seconds, then land")
     p.add_argument("--restart-crashed", action="store_true", help="as for fleet up")
+    add_zenoh_config(p)
     p.set_defaults(func=run_resume)
 
 
 def add_down(p) -> None:
+    add_zenoh_config(p)
     p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
     p.set_defaults(func=run_down)
 
 
 def add_status(p) -> None:
+    add_zenoh_config(p)
     p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
     p.add_argument("--json", action="store_true", help="one JSON document")
     p.set_defaults(func=run_status)
 
 
 def add_agent(p) -> None:
+    add_zenoh_config(p, signing=True)
+    p.add_argument("--port-base", type=int, default=14540, metavar="PORT",
+                   help="listen on PORT+I (default PX4's 14540+I)")
     p.add_argument("--vehicle", type=int, required=True, metavar="I", help="the vehicle's instance number")
     p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
     p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
@@ -70,7 +88,14 @@ def run_up(args) -> int:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     if not 10.0 <= args.rate <= 1000.0:
         raise UserError(f"--rate: must be 10..1000 Hz, got {args.rate}")
+    if not 1024 <= args.agent_port_base <= 65000:
+        raise UserError(f"--agent-port-base: must be 1024..65000, got {args.agent_port_base}")
     scenario = load_scenario(args.scenario)
+    check_zenoh_config(args.zenoh_config)
+    if args.signing_key:                       # a bad key file fails here, in the foreground
+        from sitl.mav.signing import load_key
+        args.signing_key = os.path.abspath(args.signing_key)
+        load_key(args.signing_key)
     if args.log_dir:
         os.makedirs(args.log_dir, exist_ok=True)
     if args.detach:
@@ -79,7 +104,8 @@ def run_up(args) -> int:
         raise UserError(f"--vehicles-per-sitl: must be at least 1, got {args.vehicles_per_sitl}")
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
                              args.rate, args.agent_processes, vehicles_per_sitl=args.vehicles_per_sitl,
-                             restart_crashed=args.restart_crashed)
+                             restart_crashed=args.restart_crashed, zenoh_config=args.zenoh_config,
+                             signing_key=args.signing_key, agent_port_base=args.agent_port_base)
     return Manager(settings).run()
 
 
@@ -94,9 +120,12 @@ def run_resume(args) -> int:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     scenario = load_scenario(info["scenario"])
     embedded = info.get("embedded_router", True)
+    check_zenoh_config(args.zenoh_config)
     settings = FleetSettings(scenario, info["drones"], args.duration, info.get("log_dir"),
                              None if embedded else info["endpoint"], info["endpoint"], info.get("rate_hz", 100.0),
-                             restart_crashed=args.restart_crashed, resume=info)
+                             restart_crashed=args.restart_crashed, resume=info,
+                             zenoh_config=args.zenoh_config or info.get("zenoh_config"),
+                             signing_key=info.get("signing_key"))
     return Manager(settings).run()
 
 
@@ -111,7 +140,7 @@ def _detach(args) -> int:
     while time.monotonic() < end:
         if p.poll() is not None:
             raise FleetError(f"the fleet stopped while starting (exit {p.returncode}); see {log}")
-        doc = query_status(endpoint, timeout=1.0)
+        doc = query_status(endpoint, timeout=1.0, config_file=args.zenoh_config)
         if doc and doc.get("phase") == "fly":
             print(f"fleet: flying in the background (pid {p.pid}, log {log}); stop it with `fleet down`")
             return 0
@@ -120,10 +149,15 @@ def _detach(args) -> int:
     return 0
 
 
-def query_status(endpoint: str, timeout: float = 2.0) -> dict | None:
+def check_zenoh_config(path: str | None) -> None:
+    if path is not None and not os.path.isfile(path):
+        raise UserError(f"--zenoh-config: {path}: no such file")
+
+
+def query_status(endpoint: str, timeout: float = 2.0, config_file: str | None = None) -> dict | None:
     from fleet.zsession import open_client
     try:
-        session = open_client(endpoint)
+        session = open_client(endpoint, config_file)
     except Exception:
         return None
     try:
@@ -142,7 +176,8 @@ def _no_fleet(endpoint: str) -> UserError:
 
 
 def run_down(args) -> int:
-    doc = query_status(args.zenoh)
+    check_zenoh_config(args.zenoh_config)
+    doc = query_status(args.zenoh, config_file=args.zenoh_config)
     info = procs.read_run_file(args.zenoh)
     pid = doc["manager_pid"] if doc else (info or {}).get("pid")
     if not pid or not procs.pid_alive(pid):
@@ -158,7 +193,8 @@ def run_down(args) -> int:
 
 
 def run_status(args) -> int:
-    doc = query_status(args.zenoh)
+    check_zenoh_config(args.zenoh_config)
+    doc = query_status(args.zenoh, config_file=args.zenoh_config)
     if doc is None:
         raise _no_fleet(args.zenoh)
     if args.json:
@@ -180,13 +216,16 @@ def run_status(args) -> int:
 def run_agent(args) -> int:
     from fleet.agent.runner import Agent, AgentHub
     from fleet.zsession import open_client
+    check_zenoh_config(args.zenoh_config)
+    from sitl.mav.signing import load_key
+    key = load_key(args.signing_key) if args.signing_key else None
     try:
-        session = open_client(args.zenoh)
+        session = open_client(args.zenoh, args.zenoh_config)
     except Exception as exc:
         raise FleetError(f"cannot reach the Zenoh router {args.zenoh}: {str(exc).split(' at ')[0]}") from None
     hub = AgentHub()
     try:
-        Agent(args.vehicle, session, args.rate, args.log_dir, hub=hub)
+        Agent(args.vehicle, session, args.rate, args.log_dir, hub=hub, signing_key=key, port_base=args.port_base)
     except OSError as exc:
         session.close()
         raise FleetError(exc.strerror) from None

@@ -16,32 +16,46 @@ class WireError(ValueError):
     """A payload that does not match its schema."""
 
 
+def finite_float(x) -> float | None:
+    """x as a finite float, or None (bools, strings, NaN, inf, ints too large for a float)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return None
+    try:
+        f = float(x)
+    except OverflowError:
+        return None
+    return f if math.isfinite(f) else None
+
+
 def _vec(d: dict, key: str, n: int = 3) -> tuple:
     v = d.get(key)
     if not isinstance(v, list) or len(v) != n:
         raise WireError(f"{key}: expected {n} numbers")
-    out = []
-    for x in v:
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-            raise WireError(f"{key}: non-finite or non-numeric value")
-        out.append(float(x))
-    return tuple(out)
+    out = tuple(finite_float(x) for x in v)
+    if None in out:
+        raise WireError(f"{key}: non-finite or non-numeric value")
+    return out
 
 
 def _num(d: dict, key: str, lo: float = -math.inf, hi: float = math.inf, default=None) -> float:
-    v = d.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    f = finite_float(d.get(key, default))
+    if f is None:
         raise WireError(f"{key}: expected a finite number")
-    if not lo <= v <= hi:
-        raise WireError(f"{key}: {v} outside [{lo}, {hi}]")
-    return float(v)
+    if not lo <= f <= hi:
+        raise WireError(f"{key}: {f} outside [{lo}, {hi}]")
+    return f
+
+
+MAX_PAYLOAD = 64 * 1024
 
 
 def _load(payload: bytes) -> dict:
+    if len(payload) > MAX_PAYLOAD:
+        raise WireError(f"payload of {len(payload)} bytes is larger than {MAX_PAYLOAD}")
     try:
         d = json.loads(payload)
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise WireError(f"not JSON: {exc}") from None
+    except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+        raise WireError(f"not JSON: {type(exc).__name__}") from None
     if not isinstance(d, dict):
         raise WireError("not a JSON object")
     if d.get("schema") != SCHEMA:
@@ -156,8 +170,10 @@ class VehicleState:
             if not all(isinstance(x, str) for x in (role, mode, vehicle)) or not isinstance(d["armed"], bool):
                 raise WireError("vehicle, mode, role must be strings and armed a boolean")
             seq = d["seq"]
-            if isinstance(seq, bool) or not isinstance(seq, int):
-                raise WireError("seq: expected an integer")
+            if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2 ** 63:
+                raise WireError("seq: expected a non-negative integer")
+            if any(len(x) > 64 for x in (role, mode, vehicle)):
+                raise WireError("vehicle, mode, role: too long")
             return cls(vehicle, seq, _num(d, "stamp_unix_s"), _num(d, "sim_time_s"),
                        _vec(d, "pos_enu_m"), _vec(d, "vel_enu_m_s"), _vec(d, "acc_enu_m_s2"),
                        _vec(d, "jerk_enu_m_s3"), _vec(d, "snap_enu_m_s4"), _vec(d, "euler_enu_rad"),

@@ -1,9 +1,17 @@
 """Opening Zenoh sessions the way every process of the fleet does: client mode (or router for the
 embedded router of `fleet up`), multicast scouting off, explicit endpoints. The only place that
-builds a zenoh.Config."""
+builds a zenoh.Config.
+
+A config file (`--zenoh-config`, e.g. configs/zenoh/*.json5) is read first and our settings go on
+top. Two things differ from zenohd's reading of the same file: a relative file path in it
+(credentials, certificates, keys) is taken relative to the file's own directory, not to the
+working directory; and a client session never applies the file's `access_control` block, which is
+the router's to enforce (a router's file handed to a client would otherwise filter the client's
+own traffic). docs/zenoh-security.md."""
 from __future__ import annotations
 
 import json
+import os
 import threading
 import time
 from typing import Callable
@@ -11,10 +19,31 @@ from typing import Callable
 import zenoh
 
 
+# The config keys that name files.
+PATH_KEYS = ("transport/auth/usrpwd/dictionary_file",
+             "transport/auth/pubkey/public_key_file", "transport/auth/pubkey/private_key_file",
+             "transport/auth/pubkey/known_keys_file",
+             "transport/link/tls/root_ca_certificate",
+             "transport/link/tls/listen_certificate", "transport/link/tls/listen_private_key",
+             "transport/link/tls/connect_certificate", "transport/link/tls/connect_private_key")
+
+
+def _from_file(config_file: str) -> zenoh.Config:
+    c = zenoh.Config.from_file(config_file)
+    base = os.path.dirname(os.path.abspath(config_file))
+    for key in PATH_KEYS:
+        value = json.loads(c.get_json(key))
+        if isinstance(value, str) and value and not os.path.isabs(value):
+            c.insert_json5(key, json.dumps(os.path.join(base, value)))
+    return c
+
+
 def config(mode: str = "client", connect: list[str] | None = None, listen: list[str] | None = None,
            config_file: str | None = None) -> zenoh.Config:
-    c = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    c = _from_file(config_file) if config_file else zenoh.Config()
     c.insert_json5("mode", json.dumps(mode))
+    if mode == "client":
+        c.insert_json5("access_control/enabled", "false")
     c.insert_json5("scouting/multicast/enabled", "false")
     if connect:
         c.insert_json5("connect/endpoints", json.dumps(connect))

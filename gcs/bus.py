@@ -17,10 +17,10 @@ class NoFleet(UserError):
 
 
 class FleetBus:
-    def __init__(self, endpoint: str):
+    def __init__(self, endpoint: str, config_file: str | None = None):
         self.endpoint = endpoint
         try:
-            self.session = open_client(endpoint)
+            self.session = open_client(endpoint, config_file)
         except Exception:
             raise self.no_fleet() from None
 

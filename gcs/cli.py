@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 
@@ -198,6 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("--json", action="store_true", default=argparse.SUPPRESS, help="print one JSON document")
     common.add_argument("--zenoh", default=argparse.SUPPRESS, metavar="ENDPOINT",
                         help=f"the fleet's Zenoh router (default {keys.DEFAULT_ROUTER})")
+    common.add_argument("--zenoh-config", default=argparse.SUPPRESS, metavar="FILE",
+                        help="Zenoh config: the operator's credentials, TLS (docs/zenoh-security.md)")
     common.add_argument("--debug", action="store_true", help="show tracebacks")
     p = Parser(prog="gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
                parents=[common])
@@ -251,19 +254,22 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(args_list)
         args.json = getattr(args, "json", False)
         args.zenoh = getattr(args, "zenoh", keys.DEFAULT_ROUTER)
+        args.zenoh_config = getattr(args, "zenoh_config", None)
+        if args.zenoh_config is not None and not os.path.isfile(args.zenoh_config):
+            raise UserError(f"--zenoh-config: {args.zenoh_config}: no such file")
         from gcs.bus import FleetBus
         if args.func is cmd_vehicle:
             made = []
 
             def factory():
-                made.append(FleetBus(args.zenoh))
+                made.append(FleetBus(args.zenoh, args.zenoh_config))
                 return made[-1]
             try:
                 return cmd_vehicle(args, factory)
             finally:
                 for b in made:
                     b.close()
-        bus = FleetBus(args.zenoh)
+        bus = FleetBus(args.zenoh, args.zenoh_config)
         try:
             return args.func(args, bus)
         except KeyboardInterrupt:

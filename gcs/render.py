@@ -12,6 +12,7 @@ def status_doc(manager_status: dict) -> dict:
         out[vid] = {"mode": v.get("mode"), "armed": v.get("armed"), "position_enu_m": v.get("position_enu_m"),
                     "offset_m": v.get("offset_m"), "formation_error_m": v.get("formation_error_m"),
                     "wind_m_s": v.get("wind_m_s"), "pulse_active": v.get("pulse_active", False),
+                    "separation_alarm": v.get("separation_alarm"), "lost": v.get("lost"),
                     "link": {"healthy": healthy, **link}}
     return {"vehicles": out, "phase": manager_status.get("phase"), "scenario": manager_status.get("scenario"),
             "leader": manager_status.get("leader")}
@@ -28,7 +29,9 @@ def status_table(doc: dict) -> str:
     for vid, v in doc["vehicles"].items():
         err = "-" if v["formation_error_m"] is None else f"{v['formation_error_m']:.3f}"
         wind = _vec(v["wind_m_s"], "{:.1f}") + (" +pulse" if v["pulse_active"] else "")
+        alarm = v.get("separation_alarm")
+        note = f"  SEPARATION {alarm['with']} {alarm['distance_m']:.2f} m" if alarm else ""
         lines.append(f"{vid:<8}{v['mode'] or '-':<13}{str(v['armed']):<7}{_vec(v['position_enu_m']):<24}"
                      f"{_vec(v['offset_m'], '{:5.2f}'):<22}{err:>10}  {wind:<20}"
-                     f"{'ok' if v['link']['healthy'] else 'LOST'}")
+                     f"{'ok' if v['link']['healthy'] else 'LOST'}{note}")
     return "\n".join(lines)

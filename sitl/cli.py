@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import signal
 import sys
 
@@ -52,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where the links send until a peer talks to them (default 127.0.0.1)")
     p.add_argument("--stream-always", action="store_true",
                    help="stream telemetry before any peer sends a HEARTBEAT (PX4's way; default: heartbeats only)")
+    p.add_argument("--zenoh-config", metavar="FILE",
+                   help="Zenoh config for the simulator plane: credentials, TLS (docs/zenoh-security.md)")
     p.add_argument("--signing-key", metavar="FILE",
                    help="MAVLink 2 signing (PX4's rules): sign everything, refuse unsigned input except "
                         "HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE, COLLISION. FILE: a passphrase (key = sha256 "
@@ -100,7 +103,9 @@ def run(args) -> int:
         if not (-90 <= lat <= 90 and -180 <= lon <= 180):
             raise UserError(f"--home: latitude/longitude out of range: {args.home}")
         cfg = replace(cfg, home=HomeParams(lat, lon, alt))
-    shared = None if args.zenoh.lower() == "none" else SharedSession(args.zenoh)
+    if args.zenoh_config and not os.path.isfile(args.zenoh_config):
+        raise UserError(f"--zenoh-config: {args.zenoh_config}: no such file")
+    shared = None if args.zenoh.lower() == "none" else SharedSession(args.zenoh, args.zenoh_config)
     units = []
     try:
         for k in range(args.count):

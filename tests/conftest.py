@@ -29,7 +29,6 @@ def cli_env():
 import itertools
 import signal
 import subprocess
-import time
 
 _instances = itertools.count(11)
 

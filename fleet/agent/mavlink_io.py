@@ -31,14 +31,16 @@ UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITU
 
 class VehicleLink:
     def __init__(self, instance: int, rate_hz: float, gravity: float, bind_host: str = "127.0.0.1",
-                 tlog_path=None, signing_key: bytes | None = None):
+                 tlog_path=None, signing_key: bytes | None = None, port_base: int = 14540):
         self.instance, self.sysid, self.rate_hz, self.gravity = instance, instance + 1, rate_hz, gravity
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         # PX4's scheme: listen on 14540+I. From I = 40 on, 14540+I is instance I-40's own API port
         # (14580+I-40), so those agents call the vehicle instead (from an ephemeral port, to 14580+I):
         # MAVSDK's udpout mode. The vehicle answers whoever sends it HEARTBEATs.
-        port = 14540 + instance if instance < 40 else 0
+        # Another port base (a fault proxy in between) listens on port_base+I and waits for the vehicle.
+        calls = port_base == 14540 and instance >= 40
+        port = 0 if calls else port_base + instance
         try:
             self.sock.bind((bind_host, port))
         except OSError as exc:
@@ -51,7 +53,7 @@ class VehicleLink:
         self.signed = signing_key is not None
         if self.signed:
             signing.enable(self.mav, signing_key, link_id=0, allow_unsigned=())
-        self.peer = None if instance < 40 else (bind_host, 14580 + instance)
+        self.peer = (bind_host, 14580 + instance) if calls else None
         self.heartbeat = None
         self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
         self.imu_last: tuple | None = None

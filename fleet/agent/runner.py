@@ -38,12 +38,14 @@ ACK_TIMEOUT_S = 2.0
 class Agent:
     def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
                  model: ModelParams | None = None, hub: "AgentHub | None" = None,
-                 signing_key: bytes | None = None):
-        """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None."""
+                 signing_key: bytes | None = None, port_base: int = 14540):
+        """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None;
+        port_base: the agent listens on port_base+I (PX4's 14540+I unless a proxy sits in between)."""
         self.instance, self.vid = instance, vid_of(instance)
         self.core = AgentCore(self.vid, model=model or ModelParams())
         tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
-        self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key)
+        self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key,
+                                port_base=port_base)
         self.hub = hub or AgentHub()
         self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session))
         self.bus.owner = self
@@ -183,7 +185,9 @@ class Agent:
         except WireError as exc:
             reply = {"ok": False, "error": f"bad request: {exc}"}
         except (KeyError, TypeError, ValueError) as exc:
-            reply = {"ok": False, "error": f"bad request: {type(exc).__name__}: {exc}"}
+            reply = {"ok": False, "error": f"bad request: {type(exc).__name__}: {str(exc)[:200]}"}
+        except Exception as exc:          # whatever the request, the agent keeps flying
+            reply = {"ok": False, "error": f"bad request ({type(exc).__name__})"}
         try:
             query.reply(query.key_expr, encode_json(reply))
         except Exception:
@@ -191,6 +195,9 @@ class Agent:
 
     def _operate(self, req: dict) -> dict:
         op, core, now = req.get("op"), self.core, time.time()
+        problem = _invalid(req)
+        if problem:
+            return {"ok": False, "error": f"bad request: {problem}"}
         if op == "status":
             return self.status()
         if op == "configure":
@@ -244,6 +251,11 @@ class Agent:
             core.phase = "idle"
             r = self._command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)
             return {"ok": r == 0, "error": None if r == 0 else f"{self.vid}: land refused ({r})"}
+        if op == "statustext":            # to the vehicle, which forwards it to its ground station
+            sev = req.get("severity", 4)
+            self.link.send(self.link.mav.statustext_encode(sev if sev in range(8) else 4, req["text"][:50].encode(),
+                                                           0, 0))
+            return {"ok": True}
         if op == "trajectory":
             try:
                 core.change_trajectory(req["kind"], req.get("params", {}), float(req.get("blend_s", 3.0)))
@@ -354,3 +366,61 @@ class AgentHub:
         self.agents.clear()
         os.close(self.wake_r)
         os.close(self.wake_w)
+
+
+def _invalid(req: dict) -> str | None:
+    """Why a control request is malformed (checked before anything acts on it), or None."""
+    from fleet.wire import finite_float
+
+    def vec(key, limit):
+        v = req.get(key)
+        ok = isinstance(v, list) and len(v) == 3 and all(finite_float(x) is not None and abs(x) <= limit for x in v)
+        return None if ok else f"{key}: expected three finite numbers within +-{limit:g}"
+    op = req.get("op")
+    if not isinstance(op, str):
+        return "op: expected a string"
+    if op == "configure":
+        if req.get("role") not in ("leader", "follower"):
+            return "role: expected leader or follower"
+        if finite_float(req.get("yaw_rad", 0.0)) is None:
+            return "yaw_rad: expected a finite number"
+        if req["role"] == "follower":
+            if not isinstance(req.get("leader"), str) or keys_instance(req["leader"]) is None:
+                return "leader: expected a vehicle id"
+            return vec("offset_m", 1000.0)
+        if not isinstance(req.get("trajectory"), dict) or finite_float(req.get("duration_s")) is None:
+            return "trajectory: expected a table and a duration"
+        if "lift_m" in req:
+            return vec("lift_m", 1000.0)
+    if op == "offset":
+        d = req.get("duration_s")
+        if d is not None and (finite_float(d) is None or not 0 < d <= 600):
+            return "duration_s: expected a number in (0, 600]"
+        return vec("offset_m", 1000.0)
+    if op == "takeoff" and (finite_float(req.get("altitude_m")) is None or not 0.5 <= req["altitude_m"] <= 500):
+        return "altitude_m: expected 0.5..500"
+    if op == "statustext" and (not isinstance(req.get("text"), str) or len(req["text"]) > 200):
+        return "text: expected a string"
+    if op == "trajectory":
+        params = req.get("params") or {}
+        if req.get("kind") not in ("circle", "hover", "goto") or not isinstance(params, dict):
+            return "trajectory: expected kind circle, hover or goto and a params object"
+        if req["kind"] == "circle":
+            for key, hi in (("radius", 1000.0), ("period", 3600.0)):
+                f = finite_float(params.get(key))
+                if f is None or not 0 < f <= hi:
+                    return f"params.{key}: expected a number in (0, {hi:g}]"
+            if finite_float(params.get("climb_rate", 0.0)) is None:
+                return "params.climb_rate: expected a finite number"
+        elif req["kind"] == "goto" or params.get("point") is not None:
+            p = params.get("point")
+            if not (isinstance(p, list) and len(p) == 3 and all(finite_float(x) is not None for x in p)):
+                return "params.point: expected three finite numbers"
+        if finite_float(req.get("blend_s", 3.0)) is None or not 0 < req.get("blend_s", 3.0) <= 60:
+            return "blend_s: expected a number in (0, 60]"
+    return None
+
+
+def keys_instance(v: str):
+    from fleet.keys import instance_of
+    return instance_of(v)

@@ -80,6 +80,7 @@ class VehicleMavlink:
             "PARAM_SET": self._param_set, "TIMESYNC": self._timesync, "PING": self._ping,
             "FILE_TRANSFER_PROTOCOL": self._ftp, "MISSION_REQUEST_LIST": self._mission_list,
             "SET_MODE": self._set_mode_msg, "HEARTBEAT": lambda link, m: None,
+            "STATUSTEXT": self._forward_statustext,
         }
 
     def fileno_list(self) -> list[int]:
@@ -256,6 +257,12 @@ class VehicleMavlink:
                 for stream, hz in default_rates(self.vehicle.config.streams, which).items():
                     if hz != self.schedulers[link].rates_hz.get(stream):
                         self.schedulers[link].set_rate(stream, hz, self.vehicle.t)
+
+    def _forward_statustext(self, link, msg) -> None:
+        """A companion's STATUSTEXT on the API link goes on to the ground station (PX4 forwards)."""
+        if link.link is self.api and msg.get_srcSystem() != self.vehicle.sysid:
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
+            self.gcs.send(self.gcs.mav.statustext_encode(msg.severity, text[:MAX_STATUSTEXT].encode(), 0, 0))
 
     def _timesync(self, link, msg) -> None:
         if msg.tc1 == 0:          # a request: answer with our clock (ns) and their stamp

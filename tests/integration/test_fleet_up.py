@@ -1,9 +1,7 @@
 """`fleet up` end to end: real sitl processes, real MAVLink, a real embedded Zenoh router."""
 import json
 import subprocess
-import time
 
-import pytest
 from pymavlink import mavutil
 
 from conftest import next_instance

@@ -3,9 +3,7 @@ commands, and every refusal as one line with a non-zero exit."""
 import json
 import os
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 

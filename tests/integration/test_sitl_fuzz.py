@@ -5,7 +5,6 @@ import random
 import socket
 import time
 
-import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from conftest import next_instance

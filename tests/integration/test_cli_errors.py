@@ -1,0 +1,281 @@
+"""Every error path of every CLI (`fleet`, `sitl`, `gcs`): one line on stderr naming the file, key or
+argument, nothing on stdout, a non-zero exit and no traceback; the same command with `--debug`
+shows the traceback. No live fleet: the "no fleet answers" paths point at a router port nobody
+listens on, so they fail fast."""
+import os
+import signal
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import BIN
+
+# The scenario every scenario-file case starts from (valid as it is; each case breaks one thing).
+BASE_SCENARIO = """duration = 5.0
+[trajectory]
+kind = "ascending_circle"
+radius = 2.0
+turns = 1
+start = [0.0, 0.0, 0.0]
+"""
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    """Files the cases name: {key: path}."""
+    d = tmp_path_factory.mktemp("cli-errors")
+    out = {"dir": d}
+
+    def write(name, text):
+        p = d / name
+        p.write_text(text)
+        out[name] = p
+
+    write("ok.toml", BASE_SCENARIO)
+    write("syntax.toml", "duration = 5.0\n[trajectory\nkind = 1\n")
+    write("unknown_key.toml", BASE_SCENARIO + "wobble = 3\n")
+    write("unknown_top.toml", "colour = 'red'\n" + BASE_SCENARIO)
+    write("nan.toml", BASE_SCENARIO.replace("radius = 2.0", "radius = nan"))
+    write("inf.toml", BASE_SCENARIO.replace("radius = 2.0", "radius = inf"))
+    write("neg_radius.toml", BASE_SCENARIO.replace("radius = 2.0", "radius = -1.0"))
+    write("neg_duration.toml", BASE_SCENARIO.replace("duration = 5.0", "duration = -5.0"))
+    write("nan_duration.toml", BASE_SCENARIO.replace("duration = 5.0", "duration = nan"))
+    write("type.toml", BASE_SCENARIO.replace("radius = 2.0", 'radius = "two"'))
+    write("offset_nan.toml", BASE_SCENARIO + "[formation]\noffsets = [[1.0, nan, 0.0]]\n")
+    write("param_range.toml", BASE_SCENARIO + "[vehicle.model]\nmass_kg = 1e9\n")
+    write("afile", "not a directory\n")
+    write("v_key.toml", "[model]\nmass_kgg = 1.0\n")
+    write("v_table.toml", "[bogus]\nx = 1\n")
+    write("v_range.toml", "[model]\nmass_kg = 500.0\n")
+    write("v_nan.toml", "[model]\nmass_kg = nan\n")
+    write("v_syntax.toml", "[model\nmass_kg = 1.0\n")
+    (d / "empty").mkdir()
+    out["empty"] = d / "empty"
+    (d / "badjson").mkdir()
+    (d / "badjson" / "fleet.json").write_text("{not json")
+    out["badjson"] = d / "badjson"
+    out["missing"] = d / "no-such-dir"
+    out["missing.toml"] = d / "no-such.toml"
+    out["missing.key"] = d / "no-such.key"
+    out["detach_logs"] = d / "detach-logs"
+    out["ep"] = f"tcp/127.0.0.1:{_free_port()}"       # a router nobody runs: "no fleet" at once
+    return out
+
+
+def run_cli(argv, env, timeout=60):
+    """Run a console script in its own process group; a command that hangs (it started something
+    it should have refused) is killed, group and all, and reported."""
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                         stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGTERM)             # a fleet manager lands and stops its children
+        try:
+            out, err = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            out, err = p.communicate()
+        raise AssertionError(f"{' '.join(argv)} did not exit within {timeout} s (it should have refused at once); "
+                             f"stdout {out[-500:]!r} stderr {err[-500:]!r}")
+    return p.returncode, out, err
+
+
+def expand(args, files):
+    """Each "{name}" in an argument becomes that file's path (or the endpoint)."""
+    out = []
+    for a in map(str, args):
+        for k, v in files.items():
+            a = a.replace("{" + k + "}", str(v))
+        out.append(a)
+    return out
+
+
+# (id, argv, words the one line must contain, exit code or None for any non-zero, words it must not contain)
+E = "{ep}"
+NO_FLEET = ("no fleet answers", "fleet up")
+CASES = [
+    # -- fleet sim ---------------------------------------------------------------------------------
+    ("sim-unknown-scenario", ["fleet", "sim", "--scenario", "nope"], ("'nope'",), None, ()),
+    ("sim-no-scenario", ["fleet", "sim", "--law", "stt"], ("--scenario",), None, ()),
+    ("sim-bad-law", ["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "lqr"], ("--law", "'lqr'"), None, ()),
+    ("sim-bad-toml", ["fleet", "sim", "--scenario", "{syntax.toml}"], ("{syntax.toml}", "TOML"), 2, ()),
+    ("sim-unknown-key", ["fleet", "sim", "--scenario", "{unknown_key.toml}"],
+     ("{unknown_key.toml}.trajectory.wobble", "unknown key"), 2, ()),
+    ("sim-unknown-top-key", ["fleet", "sim", "--scenario", "{unknown_top.toml}"],
+     ("{unknown_top.toml}.colour", "unknown key"), 2, ()),
+    ("sim-nan", ["fleet", "sim", "--scenario", "{nan.toml}"], ("{nan.toml}.trajectory.radius", "nan"), 2, ()),
+    ("sim-inf", ["fleet", "sim", "--scenario", "{inf.toml}"], ("{inf.toml}.trajectory.radius", "inf"), 2, ()),
+    ("sim-negative-radius", ["fleet", "sim", "--scenario", "{neg_radius.toml}"],
+     ("{neg_radius.toml}.trajectory.radius", "-1.0"), 2, ()),
+    ("sim-negative-duration", ["fleet", "sim", "--scenario", "{neg_duration.toml}"],
+     ("{neg_duration.toml}.duration", "-5.0"), 2, ()),
+    ("sim-nan-duration", ["fleet", "sim", "--scenario", "{nan_duration.toml}"],
+     ("{nan_duration.toml}.duration", "nan"), 2, ()),
+    ("sim-wrong-type", ["fleet", "sim", "--scenario", "{type.toml}"], ("{type.toml}.trajectory.radius", "'two'"), 2, ()),
+    ("sim-nan-offset", ["fleet", "sim", "--scenario", "{offset_nan.toml}"],
+     ("{offset_nan.toml}.formation.offsets[0][1]",), 2, ()),
+    ("sim-param-out-of-range", ["fleet", "sim", "--scenario", "{param_range.toml}"],
+     ("{param_range.toml}.vehicle.model.mass_kg",), 2, ()),
+    ("sim-scenario-is-a-dir", ["fleet", "sim", "--scenario", "{empty}"], ("{empty}",), 2, ()),
+    ("sim-missing-file", ["fleet", "sim", "--scenario", "{missing.toml}"], ("no-such",), 2, ()),
+    ("sim-out-is-a-file", ["fleet", "sim", "--scenario", "{ok.toml}", "--out", "{afile}"], ("--out", "{afile}"), 2, ()),
+    # -- fleet bench batch --------------------------------------------------------------------------
+    ("bench-drones-0", ["fleet", "bench", "batch", "--drones", "0"], ("--drones", "0"), 2, ()),
+    ("bench-drones-x", ["fleet", "bench", "batch", "--drones", "x"], ("--drones", "'x'"), 2, ()),
+    ("bench-drones-list-with-0", ["fleet", "bench", "batch", "--drones", "10,0"], ("--drones",), 2, ()),
+    ("bench-seconds-negative", ["fleet", "bench", "batch", "--seconds", "-1"], ("--seconds", "-1"), 2, ()),
+    ("bench-bad-engine", ["fleet", "bench", "batch", "--engine", "warp"], ("--engine", "'warp'"), 2, ()),
+    ("bench-no-kind", ["fleet", "bench"], ("bench",), 2, ()),
+    # -- fleet up (each pointed at an unused router port: a refusal must come before any start) ----
+    ("up-drones-0", ["fleet", "up", "--drones", "0", "--router", E], ("--drones", "0"), 2, ()),
+    ("up-drones-x", ["fleet", "up", "--drones", "x", "--router", E], ("--drones", "'x'"), 2, ()),
+    ("up-duration-negative", ["fleet", "up", "--duration", "-1", "--router", E], ("--duration", "-1"), 2, ()),
+    ("up-rate-5", ["fleet", "up", "--rate", "5", "--router", E], ("--rate", "5"), 2, ()),
+    ("up-bad-scenario", ["fleet", "up", "--scenario", "nope", "--router", E], ("--scenario", "'nope'"), 2, ()),
+    ("up-bad-scenario-file", ["fleet", "up", "--scenario", "{neg_radius.toml}", "--router", E],
+     ("{neg_radius.toml}.trajectory.radius",), 2, ()),
+    ("up-vehicles-per-sitl-0", ["fleet", "up", "--vehicles-per-sitl", "0", "--router", E],
+     ("--vehicles-per-sitl", "0"), 2, ()),
+    ("up-detach-vehicles-per-sitl-0", ["fleet", "up", "--detach", "--vehicles-per-sitl", "0", "--router", E,
+                                       "--log-dir", "{detach_logs}"], ("--vehicles-per-sitl",), None, ()),
+    # -- fleet report / status / down / agent --------------------------------------------------------
+    ("report-missing-dir", ["fleet", "report", "{missing}"], ("{missing}",), 2, ()),
+    ("report-no-fleet-json", ["fleet", "report", "{empty}"], ("{empty}", "fleet.json"), 2, ()),
+    ("report-bad-fleet-json", ["fleet", "report", "{badjson}"], ("{badjson}", "fleet.json"), 2, ()),
+    ("report-not-a-dir", ["fleet", "report", "{afile}"], ("{afile}",), 2, ()),
+    ("report-out-is-a-file", ["fleet", "report", "{empty}", "--out", "{afile}"], ("--out",), 2, ()),
+    ("status-no-fleet", ["fleet", "status", "--zenoh", E], (E,) + NO_FLEET, None, ()),
+    ("status-json-no-fleet", ["fleet", "status", "--json", "--zenoh", E], (E,) + NO_FLEET, None, ()),
+    ("down-no-fleet", ["fleet", "down", "--zenoh", E], (E,) + NO_FLEET, None, ()),
+    ("resume-no-fleet", ["fleet", "resume", "--zenoh", E], (E, "resume"), None, ()),
+    ("agent-unreachable-router", ["fleet", "agent", "--vehicle", "0", "--zenoh", E], (E, "router"), None, ()),
+    ("agent-vehicle-x", ["fleet", "agent", "--vehicle", "x"], ("--vehicle", "'x'"), 2, ()),
+    ("agent-no-vehicle", ["fleet", "agent", "--zenoh", E], ("--vehicle",), 2, ()),
+    ("fleet-unknown-command", ["fleet", "fly"], ("'fly'",), 2, ()),
+    # -- sitl (instance 200, no Zenoh: a case that wrongly starts binds nothing anyone uses) --------
+    ("sitl-instance-negative", ["sitl", "--instance", "-1", "--zenoh", "none"], ("--instance", "-1"), 2, ()),
+    ("sitl-instance-too-big", ["sitl", "--instance", "254", "--zenoh", "none"], ("--instance", "254"), 2, ()),
+    ("sitl-instance-x", ["sitl", "--instance", "x", "--zenoh", "none"], ("--instance", "'x'"), 2, ()),
+    ("sitl-count-0", ["sitl", "--instance", "200", "--count", "0", "--zenoh", "none"], ("--count",), 2, ()),
+    ("sitl-spawn-2-numbers", ["sitl", "--instance", "200", "--spawn", "1,2", "--zenoh", "none"],
+     ("--spawn", "'1,2'"), 2, ()),
+    ("sitl-spawn-nan", ["sitl", "--instance", "200", "--spawn", "1,nan,0", "--zenoh", "none"], ("--spawn",), 2, ()),
+    ("sitl-spawn-count-mismatch", ["sitl", "--instance", "200", "--count", "3", "--spawn", "0,0,0",
+                                   "--spawn", "1,1,0", "--zenoh", "none"], ("--spawn",), 2, ()),
+    ("sitl-config-missing", ["sitl", "--instance", "200", "--config", "{missing.toml}", "--zenoh", "none"],
+     ("{missing.toml}",), 2, ()),
+    ("sitl-config-bad-key", ["sitl", "--instance", "200", "--config", "{v_key.toml}", "--zenoh", "none"],
+     ("{v_key.toml}.model.mass_kgg", "unknown key"), 2, ()),
+    ("sitl-config-bad-table", ["sitl", "--instance", "200", "--config", "{v_table.toml}", "--zenoh", "none"],
+     ("{v_table.toml}.bogus",), 2, ()),
+    ("sitl-config-out-of-range", ["sitl", "--instance", "200", "--config", "{v_range.toml}", "--zenoh", "none"],
+     ("{v_range.toml}.model.mass_kg", "500"), 2, ()),
+    ("sitl-config-nan", ["sitl", "--instance", "200", "--config", "{v_nan.toml}", "--zenoh", "none"],
+     ("{v_nan.toml}.model.mass_kg", "nan"), 2, ()),
+    ("sitl-config-bad-toml", ["sitl", "--instance", "200", "--config", "{v_syntax.toml}", "--zenoh", "none"],
+     ("{v_syntax.toml}", "TOML"), 2, ()),
+    ("sitl-signing-key-missing", ["sitl", "--instance", "200", "--signing-key", "{missing.key}", "--zenoh", "none"],
+     ("{missing.key}",), 2, ()),
+    ("sitl-speed-0", ["sitl", "--instance", "200", "--speed", "0", "--zenoh", "none"], ("--speed", "0"), 2, ()),
+    ("sitl-rate-10", ["sitl", "--instance", "200", "--rate", "10", "--zenoh", "none"], ("--rate", "10"), 2, ()),
+    ("sitl-home-lat-100", ["sitl", "--instance", "200", "--home", "100,0,0", "--zenoh", "none"],
+     ("--home", "100,0,0"), 2, ()),
+    ("sitl-home-2-numbers", ["sitl", "--instance", "200", "--home", "47,8", "--zenoh", "none"], ("--home",), 2, ()),
+    ("sitl-unknown-option", ["sitl", "--warp", "9"], ("--warp",), 2, ()),
+    # -- gcs, no fleet: every subcommand says how to start one, exit 3 (README) ----------------------
+    ("gcs-status", ["gcs", "status", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-status-json", ["gcs", "status", "--json", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-status-watch", ["gcs", "status", "--watch", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-offset-get", ["gcs", "offset", "get", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-offset-get-1", ["gcs", "offset", "get", "1", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-offset-set", ["gcs", "offset", "set", "1", "1", "1", "0.5", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-formation-show", ["gcs", "formation", "show", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-formation-preset", ["gcs", "formation", "preset", "line", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-wind-pulse", ["gcs", "wind", "pulse", "all", "--force", "1,1,0", "--duration", "1", "--zenoh", E],
+     (E,) + NO_FLEET, 3, ()),
+    ("gcs-wind-set", ["gcs", "wind", "set", "all", "--velocity", "1,0,0", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-wind-clear", ["gcs", "wind", "clear", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-trajectory-circle", ["gcs", "trajectory", "circle", "--radius", "2", "--period", "10", "--zenoh", E],
+     (E,) + NO_FLEET, 3, ()),
+    ("gcs-trajectory-hover", ["gcs", "trajectory", "hover", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-trajectory-goto", ["gcs", "trajectory", "goto", "1", "1", "3", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-leader-get", ["gcs", "leader", "get", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    ("gcs-leader-set", ["gcs", "leader", "set", "1", "--zenoh", E], (E,) + NO_FLEET, 3, ()),
+    *[(f"gcs-{c}-all", ["gcs", c, "--zenoh", E], (E,) + NO_FLEET, 3, ())
+      for c in ("arm", "disarm", "takeoff", "land", "hold")],
+    # a named vehicle goes over MAVLink (UDP 18570+I): uav250 has nobody there
+    *[(f"gcs-{c}-uav250", ["gcs", c, "uav250", "--zenoh", E], ("fleet up",), 3, ())
+      for c in ("arm", "hold")],
+    # -- gcs, bad arguments: named before any fleet is looked for -------------------------------------
+    *[(f"gcs-bad-vehicle-{'-'.join(a[:2])}", ["gcs", *a, "--zenoh", E], ("VEHICLE", "'uavx'"), 2, ("no fleet",))
+      for a in (["offset", "get", "uavx"], ["offset", "set", "uavx", "1", "1", "1"],
+                ["wind", "pulse", "uavx", "--force", "1,1,0", "--duration", "1"],
+                ["wind", "set", "uavx", "--velocity", "1,0,0"], ["wind", "clear", "uavx"],
+                ["leader", "set", "uavx"], ["arm", "uavx"], ["land", "uavx"], ["hold", "uavx"])],
+    ("gcs-leader-set-no-vehicle", ["gcs", "leader", "set", "--zenoh", E], ("VEHICLE",), 2, ("no fleet",)),
+    ("gcs-offset-set-2-numbers", ["gcs", "offset", "set", "1", "1", "1", "--zenoh", E], ("offset",), 2, ("no fleet",)),
+    ("gcs-offset-set-no-numbers", ["gcs", "offset", "set", "1", "--zenoh", E], ("offset",), 2, ("no fleet",)),
+    ("gcs-offset-set-nan", ["gcs", "offset", "set", "1", "nan", "0", "0", "--zenoh", E], ("offset", "finite"), 2,
+     ("no fleet",)),
+    ("gcs-offset-set-x", ["gcs", "offset", "set", "1", "x", "0", "0", "--zenoh", E], ("invalid float value", "'x'"),
+     2, ("no fleet",)),
+    ("gcs-offset-set-duration-0", ["gcs", "offset", "set", "1", "1", "1", "0.5", "--duration", "0", "--zenoh", E],
+     ("--duration",), 2, ("no fleet",)),
+    ("gcs-offset-bad-action", ["gcs", "offset", "move", "--zenoh", E], ("'move'",), 2, ("no fleet",)),
+    ("gcs-wind-pulse-force-2-numbers", ["gcs", "wind", "pulse", "all", "--force", "1,2", "--duration", "1",
+                                        "--zenoh", E], ("--force", "'1,2'"), 2, ("no fleet",)),
+    ("gcs-wind-pulse-no-duration", ["gcs", "wind", "pulse", "all", "--force", "1,1,0", "--zenoh", E],
+     ("--duration",), 2, ("no fleet",)),
+    ("gcs-wind-pulse-duration-nan", ["gcs", "wind", "pulse", "all", "--force", "1,1,0", "--duration", "nan",
+                                     "--zenoh", E], ("--duration",), 2, ("no fleet",)),
+    ("gcs-wind-set-velocity-2-numbers", ["gcs", "wind", "set", "all", "--velocity", "1,2", "--zenoh", E],
+     ("--velocity",), 2, ("no fleet",)),
+    ("gcs-wind-set-no-velocity", ["gcs", "wind", "set", "all", "--zenoh", E], ("--velocity",), 2, ("no fleet",)),
+    ("gcs-formation-preset-unknown", ["gcs", "formation", "preset", "blob", "--zenoh", E], ("'blob'",), 2,
+     ("no fleet",)),
+    ("gcs-formation-preset-spacing-negative", ["gcs", "formation", "preset", "line", "--spacing", "-1",
+                                               "--zenoh", E], ("--spacing",), 2, ("no fleet",)),
+    ("gcs-trajectory-goto-2-numbers", ["gcs", "trajectory", "goto", "1", "2", "--zenoh", E], ("X Y Z",), 2,
+     ("no fleet",)),
+    ("gcs-trajectory-circle-radius-0", ["gcs", "trajectory", "circle", "--radius", "0", "--zenoh", E],
+     ("--radius",), 2, ("no fleet",)),
+    ("gcs-unknown-command", ["gcs", "fly", "--zenoh", E], ("'fly'",), 2, ()),
+]
+
+
+@pytest.mark.parametrize("argv,needles,code,forbidden", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_error_is_one_line_naming_the_culprit_then_a_traceback_with_debug(cli_env, files, argv, needles, code,
+                                                                          forbidden):
+    args = expand(argv, files)
+    needles, forbidden = expand(needles, files), expand(forbidden, files)
+    rc, out, err = run_cli(args, cli_env)
+    shown = f"$ {' '.join(args)}\nexit {rc}\nstdout: {out!r}\nstderr: {err!r}"
+    assert rc != 0, shown
+    if code is not None:
+        assert rc == code, shown
+    assert "Traceback" not in err, shown
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, shown
+    line = lines[0]
+    assert line.startswith(f"{Path(args[0]).name}: "), shown      # "fleet: error: ..." etc.
+    assert "internal error" not in line, shown                   # a bug, not a refusal
+    for word in needles:
+        assert word in line, f"{word!r} not named\n{shown}"
+    for word in forbidden:
+        assert word not in line, f"{word!r} in the message\n{shown}"
+    assert out.strip() == "", shown                              # the one line is all there is
+
+    rc, out, err = run_cli(args + ["--debug"], cli_env)
+    shown = f"$ {' '.join(args)} --debug\nexit {rc}\nstdout: {out!r}\nstderr: {err!r}"
+    assert rc != 0, shown
+    assert "Traceback (most recent call last)" in err, shown
