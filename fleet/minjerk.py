@@ -45,3 +45,49 @@ class MinJerk:
 def min_jerk_duration(distance_m: float, max_speed_m_s: float, min_s: float = 1.0) -> float:
     """A duration whose peak speed (1.875 distance / T) stays below max_speed."""
     return max(min_s, 1.875 * distance_m / max_speed_m_s)
+
+
+BRAKE_DECEL_M_S2 = 2.0     # mean deceleration of a stop from speed (PX4's MPC_DEC_HOR_MAX is 3 m/s^2)
+
+
+@dataclass(frozen=True)
+class Brake:
+    """A stop from a moving point (p0, v0, a0 at t0) to rest: the quintic x(t) matching position,
+    velocity and acceleration at both ends, stopping at p0 + v0 T / 2 (a mean deceleration of
+    |v0| / T) and held there after t0 + T. How a vehicle told to hold at speed comes to a halt
+    without overshooting back to the point where the order reached it."""
+
+    p0: tuple
+    v0: tuple
+    a0: tuple
+    t0: float
+    duration: float
+
+    @staticmethod
+    def from_motion(p0, v0, a0, t0: float, decel_m_s2: float = BRAKE_DECEL_M_S2, min_s: float = 0.5) -> "Brake":
+        speed = sum(v * v for v in v0) ** 0.5
+        return Brake(tuple(p0), tuple(v0), tuple(a0), t0, max(min_s, speed / decel_m_s2))
+
+    @property
+    def stop(self) -> tuple:
+        return tuple(p + v * self.duration / 2 for p, v in zip(self.p0, self.v0))
+
+    def sample(self, t: float) -> Flat:
+        T = self.duration
+        if t >= self.t0 + T:
+            return Flat(self.stop)
+        tau = max(0.0, t - self.t0)
+        out = [[], [], [], [], []]
+        for x0, v0, a0, xf in zip(self.p0, self.v0, self.a0, self.stop):
+            dx = xf - x0         # quintic with x(T) = xf, x'(T) = x''(T) = 0
+            c = (x0, v0, a0 / 2,
+                 (20 * dx - 12 * v0 * T - 3 * a0 * T * T) / (2 * T ** 3),
+                 (-30 * dx + 16 * v0 * T + 3 * a0 * T * T) / (2 * T ** 4),
+                 (12 * dx - 6 * v0 * T - a0 * T * T) / (2 * T ** 5))
+            s = tau
+            out[0].append(c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5])))))
+            out[1].append(c[1] + s * (2 * c[2] + s * (3 * c[3] + s * (4 * c[4] + s * 5 * c[5]))))
+            out[2].append(2 * c[2] + s * (6 * c[3] + s * (12 * c[4] + s * 20 * c[5])))
+            out[3].append(6 * c[3] + s * (24 * c[4] + s * 60 * c[5]))
+            out[4].append(24 * c[4] + s * 120 * c[5])
+        return Flat(*(tuple(v) for v in out))

@@ -85,7 +85,7 @@ def status(m) -> dict:
             "mode": st.mode if st else None, "armed": st.armed if st else None,
             "position_enu_m": list(st.pos_enu_m) if st else None,
             "offset_m": list(st.offset_m) if st and st.offset_m else None,
-            "formation_error_m": st.formation_error_m if st else None,
+            "formation_error_m": st.formation_error_m if st and time.time() - st.stamp_unix_s < 1.0 else None,
             "wind_m_s": list(sim.wind_m_s) if sim and sim.wind_m_s else None,
             "pulse_active": sim.pulse_active if sim else False,
             "link": {"telemetry_age_s": round(time.time() - st.stamp_unix_s, 3) if st else None,

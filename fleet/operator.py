@@ -20,6 +20,7 @@ from fleet.keys import instance_of
 from fleet.wire import WireError, decode_json_object, finite_float
 
 STATUS_KEY = "fleet/manager/status"
+MAX_MOVE_M = 1000.0          # farthest hover/goto point from the leader the operator may command
 FORMATION_KEY = "fleet/formation"
 
 
@@ -155,6 +156,10 @@ class OperatorDesk:
                     raise ValueError("climb rate: expected a finite number within +-10 m/s")
             elif kind == "goto" or (kind == "hover" and params.get("point") is not None):
                 point = _vec3(params.get("point"), "point")
+                lead = self.m.states.get(self.m.leader)
+                if lead is not None and math.dist(point, lead.pos_enu_m) > MAX_MOVE_M:
+                    return {"ok": False, "error": f"point: {math.dist(point, lead.pos_enu_m):.0f} m from the leader, "
+                                                  f"more than {MAX_MOVE_M:g} m"}
                 if point[2] < formation.MIN_ALTITUDE_M - max([0.0] + [d[2] for d in self.targets.values()]):
                     return {"ok": False, "error": f"point: z = {point[2]:g} m would put a follower below "
                                                   f"{formation.MIN_ALTITUDE_M:g} m"}

@@ -98,10 +98,10 @@ def run_up(args) -> int:
         load_key(args.signing_key)
     if args.log_dir:
         os.makedirs(args.log_dir, exist_ok=True)
-    if args.detach:
-        return _detach(args)
     if args.vehicles_per_sitl is not None and args.vehicles_per_sitl < 1:
         raise UserError(f"--vehicles-per-sitl: must be at least 1, got {args.vehicles_per_sitl}")
+    if args.detach:                            # every check above runs here, in the foreground
+        return _detach(args)
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
                              args.rate, args.agent_processes, vehicles_per_sitl=args.vehicles_per_sitl,
                              restart_crashed=args.restart_crashed, zenoh_config=args.zenoh_config,

@@ -58,8 +58,8 @@ def _load(payload: bytes) -> dict:
         raise WireError(f"not JSON: {type(exc).__name__}") from None
     if not isinstance(d, dict):
         raise WireError("not a JSON object")
-    if d.get("schema") != SCHEMA:
-        raise WireError(f"schema {d.get('schema')!r} is not {SCHEMA}")
+    if type(d.get("schema")) is not int or d["schema"] != SCHEMA:
+        raise WireError(f"schema {str(d.get('schema'))[:20]!r} is not {SCHEMA}")
     return d
 
 

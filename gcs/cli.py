@@ -92,7 +92,7 @@ def cmd_offset(args, bus) -> int:
         text = "\n".join(f"{v}: offset {d['offset_m']} m (now {[round(c, 3) for c in d['current_m']]})"
                          for v, d in docs.items())
         return emit(args, {"ok": True, "offsets": {v: d["offset_m"] for v, d in docs.items()}}, text)
-    if args.vehicle is None or args.d is None:
+    if args.vehicle is None or len(args.d) != 3:
         raise UserError("offset set: expected VEHICLE DX DY DZ")
     vid = vehicle_id(args.vehicle)
     d = [finite(v, "offset") for v in args.d]
@@ -185,7 +185,8 @@ def cmd_vehicle(args, bus_factory) -> int:
     if all(r is None for r in results.values()):
         hint = ("is the key the vehicle's?" if key else "if the vehicle signs MAVLink, give --signing-key FILE") + \
             "; or start a fleet with `fleet up --drones 3`"
-        raise UserError(f"no vehicle answered {args.command} on its GCS link (UDP 18570+I) within 2 s; {hint}")
+        from gcs.bus import NoFleet
+        raise NoFleet(f"no vehicle answered {args.command} on its GCS link (UDP 18570+I) within 2 s; {hint}")
     print(json.dumps(doc) if args.json else text)
     return 0 if doc["ok"] else 1
 
@@ -249,6 +250,47 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def precheck(args) -> None:
+    """Every argument checked before any network I/O, so a typo is named even with no fleet up."""
+    if getattr(args, "vehicle", None) not in (None, "all"):
+        vehicle_id(args.vehicle)
+    g = args.group
+    if g == "offset" and args.action == "set":
+        if args.vehicle is None or len(args.d) != 3:
+            raise UserError("offset set: expected VEHICLE DX DY DZ")
+        for v in args.d:
+            finite(v, "offset")
+        if args.duration is not None:
+            finite(args.duration, "--duration", positive=True)
+    elif g == "formation" and args.action == "preset":
+        if args.name not in PRESETS:
+            raise UserError(f"formation preset: expected one of {', '.join(PRESETS)}, got {args.name!r}")
+        finite(args.spacing, "--spacing", positive=True)
+    elif g == "wind" and args.action == "pulse":
+        if args.force is None or args.duration is None:
+            raise UserError("wind pulse: --force FX,FY,FZ and --duration S are required")
+        floats(args.force, 3, "--force")
+        finite(args.duration, "--duration", positive=True)
+    elif g == "wind" and args.action == "set":
+        if args.velocity is None:
+            raise UserError("wind set: --velocity VX,VY,VZ is required")
+        floats(args.velocity, 3, "--velocity")
+        finite(args.gust_amplitude, "--gust-amplitude")
+        finite(args.gust_period, "--gust-period", positive=True)
+    elif g == "trajectory":
+        if args.kind == "circle":
+            finite(args.radius, "--radius", True), finite(args.period, "--period", True)
+            finite(args.climb_rate, "--climb-rate")
+        elif args.kind == "hover" and args.point and len(args.point) != 3:
+            raise UserError("trajectory hover: expected X Y Z or nothing (hover where the leader is)")
+        elif args.kind == "goto" and (not args.point or len(args.point) != 3):
+            raise UserError("trajectory goto: expected X Y Z")
+        for v in args.point or []:
+            finite(v, "point")
+    elif g == "leader" and args.action == "set" and args.vehicle is None:
+        raise UserError("leader set: expected VEHICLE")
+
+
 def main(argv=None) -> int:
     def _main(args_list):
         args = build_parser().parse_args(args_list)
@@ -257,6 +299,7 @@ def main(argv=None) -> int:
         args.zenoh_config = getattr(args, "zenoh_config", None)
         if args.zenoh_config is not None and not os.path.isfile(args.zenoh_config):
             raise UserError(f"--zenoh-config: {args.zenoh_config}: no such file")
+        precheck(args)
         from gcs.bus import FleetBus
         if args.func is cmd_vehicle:
             made = []

@@ -16,7 +16,7 @@ from fleet.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
 from fleet.flat import Flat, REST
 from fleet.gains import BacksteppingGains
 from fleet.laws.stt import Command, OwnState, stt_law
-from fleet.minjerk import MinJerk, min_jerk_duration
+from fleet.minjerk import Brake, MinJerk, min_jerk_duration
 from fleet.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted
 from sitl.model import Coefficients
 from sitl.vehicle_params import ModelParams
@@ -43,7 +43,7 @@ class AgentCore:
     leader_state: object = None            # latest VehicleState of the leader
     leader_rx_wall: float = -math.inf
     offset_path: MinJerk | None = None     # follower: d(t), wall-clock time base
-    reference: object = None               # leader / hold: a MinJerk or Flat in vehicle time
+    reference: object = None               # leader / hold: a MinJerk, Brake or Flat in vehicle time
     mission_t0_sim: float | None = None
     last_command: Command | None = None
     last_error_m: tuple | None = None
@@ -57,12 +57,20 @@ class AgentCore:
     # -- configuration and phases -----------------------------------------------------------
 
     def configure_leader(self, trajectory, lift=(0.0, 0.0, 0.0)) -> None:
-        """The leader flies `trajectory` (mission time) displaced by `lift`, in absolute ENU."""
+        """The leader flies `trajectory` (mission time) displaced by `lift`, in absolute ENU.
+        A vehicle reconfigured in flight holds where it is until told to form up and fly."""
+        self._hold_if_flying()
         self.role, self.leader = "leader", None
         self.trajectory = Lifted(trajectory, tuple(lift))
 
+    def _hold_if_flying(self) -> None:
+        if self.phase in ("formup", "fly") and self.own is not None:
+            self.hold_here()
+
     def configure_follower(self, leader: str, offset) -> None:
+        self._hold_if_flying()
         self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
+        self.offset_path = None
 
     def start_point(self) -> tuple:
         return self.trajectory.sample(0.0).pos
@@ -107,8 +115,10 @@ class AgentCore:
         self.phase = "fly"
 
     def hold_here(self) -> None:
+        """Hold: brake from the current motion to a stop, then stay there (PX4's Hold from speed)."""
         own = self.own
-        self.reference = Flat((own.chi[0], own.chi[2], own.chi[4]))
+        self.reference = Brake.from_motion((own.chi[0], own.chi[2], own.chi[4]), (own.chi[1], own.chi[3], own.chi[5]),
+                                           own.acc, own.sim_time_s)
         self.phase = "hold"
 
     def set_offset(self, offset, now_wall: float, duration_s: float | None = None,
@@ -141,10 +151,10 @@ class AgentCore:
     # -- the law -------------------------------------------------------------------------------------
 
     def _reference_at(self, t_sim: float) -> Flat:
-        if self.phase == "fly" and self.role == "leader":
+        if self.phase == "fly" and self.role == "leader" and self.mission_t0_sim is not None:
             return self.trajectory.sample(t_sim - self.mission_t0_sim)
         ref = self.reference
-        return ref.sample(t_sim) if isinstance(ref, MinJerk) else ref
+        return ref.sample(t_sim) if isinstance(ref, (MinJerk, Brake)) else ref
 
     def command(self, now_wall: float) -> Command | None:
         """The command to send now, or None when not flying offboard."""

@@ -56,6 +56,7 @@ class Agent:
         self.seq = 0
         self.held_for_leader = False
         self.bad_payloads = 0
+        self.failures = 0
         self.max_thrust_n = 25.3
         self.events: list[str] = []
         self.latencies_ms: deque = deque(maxlen=200_000)     # leader sample -> setpoint, for benchmarks
@@ -280,7 +281,7 @@ class Agent:
                 "telemetry_age_s": None if est is None else time.time() - est.stamp_unix_s,
                 "offset_m": list(core.current_offset(time.time()).pos) if core.role == "follower" else None,
                 "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
-                "bad_payloads": self.bad_payloads, "events": self.events[-5:]}
+                "bad_payloads": self.bad_payloads, "failures": self.failures, "events": self.events[-5:]}
 
 
 class AgentHub:
@@ -333,7 +334,7 @@ class AgentHub:
         for fd in ready:
             agent = self.by_fd.get(fd)
             if agent is not None:
-                agent.on_telemetry(now)
+                self._guard(agent, agent.on_telemetry, now)
         if self.wake_r in ready:
             try:
                 while os.read(self.wake_r, 4096):
@@ -345,17 +346,31 @@ class AgentHub:
             agent = self.pending.popleft()
             if agent not in woken:
                 woken.add(agent)
-                agent.on_leader(now)
+                self._guard(agent, agent.on_leader, now)
         if time.monotonic() >= self._next_timer:
             self._next_timer = time.monotonic() + self.TIMER_S
             for agent in self.agents:
-                agent.on_timer(now)
+                self._guard(agent, agent.on_timer, now)
+
+    def _guard(self, agent, fn, *args) -> None:
+        """One agent's failure (a bug, a state no check foresaw) must not stop the others: it is
+        counted, the agent holds where it is, and the hub goes on."""
+        try:
+            fn(*args)
+        except Exception as exc:
+            agent.failures += 1
+            agent.events.append(f"error: {type(exc).__name__}: {str(exc)[:80]}")
+            try:
+                if agent.core.own is not None:
+                    agent.core.hold_here()
+            except Exception:
+                pass
 
     def run(self) -> None:
         while not self.stop.is_set():
             self.iterate(self.TIMER_S)
             for agent in list(self.agents):
-                agent.serve_queries()
+                self._guard(agent, agent.serve_queries)
 
     def close(self) -> None:
         self.stop.set()
@@ -388,8 +403,9 @@ def _invalid(req: dict) -> str | None:
             if not isinstance(req.get("leader"), str) or keys_instance(req["leader"]) is None:
                 return "leader: expected a vehicle id"
             return vec("offset_m", 1000.0)
-        if not isinstance(req.get("trajectory"), dict) or finite_float(req.get("duration_s")) is None:
-            return "trajectory: expected a table and a duration"
+        d = finite_float(req.get("duration_s"))
+        if not isinstance(req.get("trajectory"), dict) or d is None or not 0 < d <= 86400:
+            return "trajectory: expected a table and a duration in (0, 86400] s"
         if "lift_m" in req:
             return vec("lift_m", 1000.0)
     if op == "offset":
@@ -414,8 +430,9 @@ def _invalid(req: dict) -> str | None:
                 return "params.climb_rate: expected a finite number"
         elif req["kind"] == "goto" or params.get("point") is not None:
             p = params.get("point")
-            if not (isinstance(p, list) and len(p) == 3 and all(finite_float(x) is not None for x in p)):
-                return "params.point: expected three finite numbers"
+            if not (isinstance(p, list) and len(p) == 3 and all(finite_float(x) is not None and abs(x) < 1e5
+                                                                 for x in p)):
+                return "params.point: expected three finite numbers within +-100 km"
         if finite_float(req.get("blend_s", 3.0)) is None or not 0 < req.get("blend_s", 3.0) <= 60:
             return "blend_s: expected a number in (0, 60]"
     return None

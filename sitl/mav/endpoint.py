@@ -72,6 +72,7 @@ class VehicleMavlink:
                            self.api: Scheduler(default_rates(vehicle.config.streams, "api"))}
         self.params = ParamServer(vehicle)
         self.recent_commands: dict = {}
+        self._announced = _announced(vehicle.commander)
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
         self.handlers = {
             "COMMAND_LONG": self._command_long, "COMMAND_INT": self._command_int,
@@ -287,11 +288,14 @@ class VehicleMavlink:
 
     def send_heartbeat_now(self) -> None:
         s = snap.take(self.vehicle)
+        self._announced = _announced(self.vehicle.commander)
         for link in self.links:
             link.send(telemetry.heartbeat(link.mav, s))
 
     def send_due(self) -> None:
         """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst."""
+        if _announced(self.vehicle.commander) != self._announced:
+            self.send_heartbeat_now()     # a mode change the vehicle made itself (failsafe, landed): say so now
         now = self.vehicle.t
         s = None
         for link in self.links:
@@ -308,6 +312,11 @@ class VehicleMavlink:
             for link in self.links:
                 link.send(link.mav.statustext_encode(severity, text[:MAX_STATUSTEXT].encode(), 0, 0))
         self.params.pump()
+
+
+def _announced(commander) -> tuple:
+    """What a HEARTBEAT tells: mode, armed, failsafe (system_status)."""
+    return commander.mode, commander.armed, commander.failsafe
 
 
 _REPEATABLE = {CMD.MAV_CMD_REQUEST_MESSAGE, CMD.MAV_CMD_SET_MESSAGE_INTERVAL,

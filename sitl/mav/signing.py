@@ -149,8 +149,20 @@ def parse(mav, data: bytes) -> list:
     pymavlink propagate (the callers already treat them as garbage)."""
     v = Verdict(mav)
     out = []
-    m = mav.parse_char(data)
-    while m is not None:
-        out.append((m, v.of()))
-        m = mav.parse_char(b"")
+    try:
+        m = mav.parse_char(data)
+        while m is not None:
+            out.append((m, v.of()))
+            m = mav.parse_char(b"")
+    finally:
+        drop_partial(mav)
     return out
+
+
+def drop_partial(mav) -> None:
+    """Forget a frame left unfinished at the end of a datagram. Over UDP every datagram carries
+    whole frames; a truncated one must not swallow the start of the next datagram's."""
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = 6 + 2       # HEADER_LEN_V1 + 2, pymavlink's reset state
+    mav.have_prefix_error = False

@@ -6,12 +6,9 @@ import os
 import signal
 import socket
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
-
-from conftest import BIN
 
 # The scenario every scenario-file case starts from (valid as it is; each case breaks one thing).
 BASE_SCENARIO = """duration = 5.0

@@ -1,6 +1,7 @@
 """Faults a fleet survives, each stated and measured: the manager killed, the leader's vehicle
 killed, a follower's vehicle killed (with and without --restart-crashed)."""
 import json
+import math
 import os
 import signal
 import subprocess
@@ -132,9 +133,12 @@ def test_leader_lost_followers_hold_and_a_new_leader_reforms_them(cli_env, detac
         assert time.monotonic() - t_kill < 1.5, v
     noticed = time.monotonic() - t_kill
     p1 = v["uav1"]["position_enu_m"]
-    time.sleep(1.0)
+    time.sleep(1.5)                # a brake from the circle's 1.3 m/s at 2 m/s^2 takes 0.65 s and 0.42 m
     p1b = status(cli_env, ep)["uav1"]["position_enu_m"]
-    assert sum((a - b) ** 2 for a, b in zip(p1, p1b)) ** 0.5 < 0.3        # holding, not wandering
+    time.sleep(1.0)
+    p1c = status(cli_env, ep)["uav1"]["position_enu_m"]
+    assert math.dist(p1, p1b) < 0.6, (p1, p1b)           # stopped near where it noticed, not flying on
+    assert math.dist(p1b, p1c) < 0.1, (p1b, p1c)         # and holds still there
     assert fleet_status(cli_env, ep)["vehicles"]["uav0"]["lost"]
     # WHEN uav1 is made the leader THEN uav2 re-forms around it with the same geometry
     r = run(cli_env, "gcs", "leader", "set", "1", "--json", "--zenoh", ep)

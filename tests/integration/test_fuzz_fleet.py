@@ -1,8 +1,10 @@
-"""A live 3-drone fleet under hostile input for ~15 s (FUZZ_SECONDS to change it; `-m long`: a
-minute): random and mutated MAVLink at every vehicle port (GCS 18570+I, API 14580+I) and malformed
-payloads on every Zenoh key the fleet reads (states, wind, sim status, the agents', offsets',
-formation and status queryables). Afterwards no process has died, every vehicle still flies
-offboard in formation, the real-time factor held, and nothing malformed was accepted.
+"""A live 3-drone fleet under hostile input for 15 s (FUZZ_SECONDS=60 makes it a minute; the test
+marked `long` always runs a minute): random and mutated MAVLink at every vehicle port (GCS 18570+I,
+API 14580+I) and malformed payloads on every Zenoh key the fleet reads (states, wind, sim status,
+the agents', offsets', formation and status queryables). Afterwards no process has died, every
+vehicle still flies offboard, armed, the followers within 0.2 m of their slots, each vehicle kept
+real time (sim time advance >= 0.95 x wall) and obeyed its agent's setpoints (>= 95 % accepted),
+nothing malformed was answered "ok", and no exception was logged.
 
 Only malformed input is sent. A well-formed message that the fleet would obey (a forged leader
 state, a valid wind pulse, a supported MAVLink command for one of the vehicles) is an attack, not
@@ -35,7 +37,7 @@ VIDS = [f"uav{i}" for i in range(N)]
 SYSIDS = {i + 1 for i in range(N)}
 DEFAULT_SECONDS = 15.0
 LONG_SECONDS = 60.0
-MAV_RATE_HZ = 1500          # datagrams per second, all six ports together
+MAV_RATE_HZ = 1600          # datagrams per second, all six ports together
 PUT_RATE_HZ = 150           # malformed Zenoh puts per second
 RTF_MIN = 0.95
 SETPOINTS_OBEYED_MIN = 0.95  # share of its agent's setpoints a vehicle accepts during the window
@@ -96,7 +98,10 @@ def fleet(tmp_path_factory):
         pids = {p["pid"] for p in st["processes"]}
         yield {"env": env, "ep": ep, "logs": logs}
     finally:
-        _cli(env, "fleet", "down", "--zenoh", ep, timeout=120)
+        try:
+            _cli(env, "fleet", "down", "--zenoh", ep, timeout=120)
+        except subprocess.TimeoutExpired:
+            pass
         end = time.monotonic() + 10
         while any(_alive(p) for p in pids) and time.monotonic() < end:
             time.sleep(0.2)
@@ -276,7 +281,7 @@ class MavFuzzer:
 
 HUGE_FLOAT = "\u0000HUGE_FLOAT\u0000"     # becomes 1e999 (parses as inf)
 HUGE_INT = "\u0000HUGE_INT\u0000"         # becomes a 401-digit integer (beyond any float)
-LONG = "x" * 100_000
+LONG = "x" * 50_000         # a long string that still fits a 64 kB payload limit
 
 
 def dumps(doc) -> bytes:
@@ -304,8 +309,9 @@ def generic_garbage(rng: random.Random, template: dict) -> bytes:
         lambda: valid[:rng.randint(1, max(1, len(valid) - 1))],         # truncated
         lambda: b"\xff\xfe\x00\x01" + valid,                              # not UTF-8
         lambda: rng.choice([b"null", b"[]", b"42", b'"schema"', b"true", b"[1, 2, 3]", b"NaN", b"-Infinity"]),
-        lambda: b"[" * 100_000 + b"]" * 100_000,                          # nesting deeper than any parser recursion
-        lambda: b'{"schema": 1, "a": ' * 50_000 + b"1" + b"}" * 50_000,
+        lambda: b"[" * 30_000 + b"]" * 30_000,                            # nesting deeper than the parser's recursion
+        lambda: b'{"schema": 1, "a": ' * 3_000 + b"1" + b"}" * 3_000,
+        lambda: b"[" * 150_000 + b"]" * 150_000,                          # the same, beyond any size limit
         lambda: json.dumps(LONG).encode(),
         lambda: b"A" * 200_000,
         lambda: dumps(dict(template, schema=math.nan)),
@@ -657,7 +663,7 @@ def run_fuzz(fleet, seconds: float) -> None:
     manager_pid = next(p["pid"] for p in st["processes"] if p["role"] == "manager")
     sitl_pids = {p["vehicle"]: p["pid"] for p in st["processes"] if p["role"] == "sitl"}
     assert set(sitl_pids) == set(VIDS) and _alive(manager_pid), st["processes"]
-    before = _converged(env, ep)
+    _converged(env, ep)
     logs_before = _log_text(logs)
 
     session = open_client(ep)

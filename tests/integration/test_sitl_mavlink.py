@@ -105,14 +105,19 @@ def test_offboard_attitude_roll_right_moves_east_when_facing_north(vehicle):
     hb = c.after_ack("HEARTBEAT", 0.1)     # sent right after the ACK, not at the next 1 Hz beat
     assert hb.custom_mode == OFFBOARD << 16 and hb.base_mode == 17
     assert c.arm() == mavlink.MAV_RESULT_ACCEPTED
-    t_end = time.monotonic() + 1.0
-    while time.monotonic() < t_end:        # climb for 1 s
+    t_end = time.monotonic() + 5.0
+    while time.monotonic() < t_end:        # climb clear of the ground (0.5 m)
         c.attitude_target(thrust=hover + 0.1)
         c.pump(0.02)
-    # WHEN rolled 10 deg right (FRD), yaw north (NED yaw 0): q = (cos 5deg, sin 5deg, 0, 0)
+        if c.last.get("LOCAL_POSITION_NED") is not None and c.last["LOCAL_POSITION_NED"].z < -0.5:
+            break
+    assert c.last["LOCAL_POSITION_NED"].z < -0.5
+    # WHEN rolled 10 deg right (FRD), yaw north (NED yaw 0): q = (cos 5deg, sin 5deg, 0, 0), for 1.5 s
+    # of vehicle time (a slow host must not shorten the manoeuvre)
     r = math.radians(10) / 2
-    t_end = time.monotonic() + 1.5
-    while time.monotonic() < t_end:
+    t0_ms = c.last["LOCAL_POSITION_NED"].time_boot_ms
+    t_end = time.monotonic() + 10.0
+    while time.monotonic() < t_end and c.last["LOCAL_POSITION_NED"].time_boot_ms - t0_ms < 1500:
         c.attitude_target(q=(math.cos(r), math.sin(r), 0, 0), thrust=hover / math.cos(2 * r))
         c.pump(0.02)
     # THEN it rolled right and accelerates East (+y in NED) without moving North
@@ -133,13 +138,14 @@ def test_offboard_loss_failsafe_holds_then_lands(vehicle):
     t_end = time.monotonic() + 1.0
     while time.monotonic() < t_end:
         c.position_target(0.0, 0.0, -3.0)
+        t_stop = time.monotonic()          # the last setpoint sent
         c.pump(0.05)
     # WHEN the setpoints stop
-    t_stop = time.monotonic()
     hb = c.wait("HEARTBEAT", 3.0, lambda m: m.custom_mode == HOLD_MODE)
     t_hold = time.monotonic() - t_stop
-    # THEN Hold within COM_OF_LOSS_T (1 s) + a heartbeat period, with a CRITICAL status and a STATUSTEXT
-    assert 0.9 <= t_hold <= 2.1
+    # THEN Hold within COM_OF_LOSS_T (1 s), announced by a HEARTBEAT at once (not at the next 1 Hz beat),
+    # with a CRITICAL status and a STATUSTEXT
+    assert 0.95 <= t_hold <= 1.3
     assert hb.system_status == mavlink.MAV_STATE_CRITICAL
     assert any("offboard control lost" in t for t in c.texts)
     z_hold = c.wait("LOCAL_POSITION_NED").z

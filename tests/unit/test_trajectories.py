@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from fleet.minjerk import MinJerk
+from fleet.minjerk import Brake, MinJerk
 from fleet.trajectories import AscendingCircle, FigureEight, Waypoints
 
 H = 1e-4
@@ -50,3 +50,27 @@ def test_waypoints_hold_then_move():
     assert w.sample(3.5).pos == pytest.approx((1, 0, 1))
     assert w.sample(100.0).pos == (1, 1, 2)
     check_derivatives(w, [1.5, 2.2, 4.7])
+
+
+def test_brake_from_speed_matches_the_motion_then_stops_without_overshoot():
+    # GIVEN a vehicle at 1.26 m/s east, turning (0.8 m/s^2 south), told to hold
+    b = Brake.from_motion((0.0, 0.0, 2.0), (1.26, 0.0, 0.0), (0.0, -0.8, 0.0), 10.0, decel_m_s2=2.0)
+    # THEN the reference starts on the motion (no jump in position, velocity or acceleration)
+    s = b.sample(10.0)
+    assert s.pos == pytest.approx((0.0, 0.0, 2.0)) and s.vel == pytest.approx((1.26, 0.0, 0.0))
+    assert s.acc == pytest.approx((0.0, -0.8, 0.0))
+    # AND ends at rest at p0 + v0 T / 2 after T = |v0| / decel, moving only forward on the way
+    assert b.duration == pytest.approx(0.63)
+    end = b.sample(10.63)
+    assert end.pos == pytest.approx((0.63 * 0.63, 0.0, 2.0)) and end.vel == pytest.approx((0.0, 0.0, 0.0))
+    assert end.acc == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
+    xs = [b.sample(10.0 + k * 0.01).pos[0] for k in range(80)]
+    assert all(b2 >= b1 - 1e-12 for b1, b2 in zip(xs, xs[1:]))
+    assert b.sample(20.0) == end
+    check_derivatives(b, [10.1, 10.3, 10.55])
+
+
+def test_brake_at_rest_stays_put():
+    b = Brake.from_motion((1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
+    assert b.duration == 0.5
+    assert all(b.sample(t).pos == pytest.approx((1.0, 2.0, 3.0)) for t in (0.0, 0.2, 0.5, 3.0))
