@@ -111,6 +111,10 @@ class RealTimeLoop:
                     if u.zenoh is not None:
                         u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
                 self.late_max_s = 0.0
+            else:
+                for u in self.units:          # the operator sees a wind command applied at once, not within 1 s
+                    if u.zenoh is not None and u.zenoh.changed:
+                        u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
             wake = start + (self.steps - base_steps) * dt / speed
             timeout = wake - time.monotonic()
             try:

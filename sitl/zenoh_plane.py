@@ -52,6 +52,7 @@ class ZenohPlane:
         self._entities = []
         self._status_pub = None
         self.session = None
+        self.changed = False          # the wind changed since the last status
 
     def attach(self, session) -> None:
         self.session = session
@@ -65,6 +66,7 @@ class ZenohPlane:
         return self.session is not None
 
     def apply_commands(self, vehicle) -> None:
+        """Validate and apply what arrived; `changed` tells the loop to publish the status at once."""
         for _ in range(min(len(self.inbox), MAX_PAYLOADS_PER_TICK)):
             payload = self.inbox.popleft()
             try:
@@ -73,6 +75,7 @@ class ZenohPlane:
                 self.counters["wind_rejected"] += 1
                 continue
             self.counters["wind_accepted"] += 1
+            self.changed = True
             if cmd.kind == "pulse":
                 vehicle.wind = wind_model.add_pulse(vehicle.wind, vehicle.t, cmd.force_n, cmd.duration_s)
             elif cmd.kind == "wind":
@@ -82,6 +85,7 @@ class ZenohPlane:
                 vehicle.wind = wind_model.clear(vehicle.wind)
 
     def publish_status(self, vehicle, rtf: float, counters: dict) -> None:
+        self.changed = False
         if self._status_pub is None:
             return
         w = vehicle.wind

@@ -23,7 +23,7 @@ from sitl.vehicle_params import ModelParams
 
 LEADER_TIMEOUT_S = 0.5
 MAX_OWN_AGE_S = 0.25        # no setpoint from own telemetry older than this (its vehicle stalled)
-MAX_LEADER_EXTRAPOLATION_S = 0.1
+MAX_LEADER_EXTRAPOLATION_S = MAX_OWN_AGE_S   # the leader is brought to the same instant as our own state
 FORMUP_SPEED_M_S = 1.0      # peak speed of formation transitions
 GOTO_SPEED_M_S = 1.5        # peak speed of a leader's goto
 

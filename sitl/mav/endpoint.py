@@ -294,8 +294,6 @@ class VehicleMavlink:
 
     def send_due(self) -> None:
         """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst."""
-        if _announced(self.vehicle.commander) != self._announced:
-            self.send_heartbeat_now()     # a mode change the vehicle made itself (failsafe, landed): say so now
         now = self.vehicle.t
         s = None
         for link in self.links:
@@ -311,6 +309,8 @@ class VehicleMavlink:
         for severity, text in texts:
             for link in self.links:
                 link.send(link.mav.statustext_encode(severity, text[:MAX_STATUSTEXT].encode(), 0, 0))
+        if _announced(self.vehicle.commander) != self._announced:
+            self.send_heartbeat_now()     # a mode change the vehicle made itself (failsafe, landed): the why, then this
         self.params.pump()
 
 

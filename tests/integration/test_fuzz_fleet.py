@@ -31,6 +31,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from conftest import BIN
+from fleet.processes import pid_alive
 
 N = 3
 VIDS = [f"uav{i}" for i in range(N)]
@@ -62,12 +63,9 @@ def _json_of(r):
 
 
 def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+    """Running, and not a zombie (a dead child its parent has not reaped)."""
+    if not pid_alive(pid):
         return False
-    except PermissionError:
-        return True
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
         return stat.rsplit(")", 1)[1].split()[0] != "Z"
