@@ -55,7 +55,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         cpu0 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
         sim0 = {v: s.sim_time_s for v, s in m.sim.items()}
         sp0 = {a.vid: a.link.counters["setpoints"] for a in m.agents}
-        lat0 = {a.vid: len(a.latencies_ms) for a in m.agents}
+        lat0 = {a.vid: a.latencies_ms.count for a in m.agents}
         w0 = time.monotonic()
         time.sleep(seconds)
         wall = time.monotonic() - w0
@@ -65,7 +65,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
         followers = [a for a in m.agents if a.core.role == "follower"]
         rates = [(a.link.counters["setpoints"] - sp0[a.vid]) / wall for a in followers]
-        lats = np.array([x for a in followers for x in list(a.latencies_ms)[lat0[a.vid]:]])
+        lats = np.array([x for a in followers for x in a.latencies_ms.since(lat0[a.vid])])
         errs = [st.formation_error_m for v, st in m.states.items() if st.formation_error_m is not None]
     finally:
         m.stop.set()

@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+from array import array
 from collections import deque
 import select
 import threading
@@ -33,6 +34,25 @@ CSV_COLUMNS = ("wall_s", "sim_s", "mission_t_s", "phase", "role", "x", "vx", "y"
                "phi_rate", "theta", "theta_rate", "psi", "psi_rate", "phi_d", "theta_d", "psi_d", "thrust_n",
                "ref_x", "ref_y", "ref_z", "ex", "ey", "ez", "dx", "dy", "dz", "latency_ms")
 ACK_TIMEOUT_S = 2.0
+
+
+class LatencyLog:
+    """The latest latencies (ms) as 4-byte floats, at most `keep` of them (10 min at 100 Hz), with
+    a running count, so a long flight holds a bounded, small buffer and a benchmark takes the
+    samples since a count it noted."""
+
+    def __init__(self, keep: int = 60_000):
+        self.keep, self.count, self._a = keep, 0, array("f")
+
+    def append(self, ms: float) -> None:
+        self._a.append(ms)
+        self.count += 1
+        if len(self._a) >= 2 * self.keep:
+            del self._a[:self.keep]
+
+    def since(self, count: int) -> list:
+        n = min(self.count - count, len(self._a))
+        return self._a[len(self._a) - n:].tolist() if n > 0 else []
 
 
 class Agent:
@@ -59,7 +79,7 @@ class Agent:
         self.failures = 0
         self.max_thrust_n = 25.3
         self.events: list[str] = []
-        self.latencies_ms: deque = deque(maxlen=200_000)     # leader sample -> setpoint, for benchmarks
+        self.latencies_ms = LatencyLog()                     # leader sample -> setpoint, for benchmarks
         self.hub.add(self)
 
     def close(self) -> None:
