@@ -17,7 +17,7 @@ import zenoh
 
 from fleet import formation, recovery
 from fleet.keys import instance_of
-from fleet.wire import WireError, decode_json_object, finite_float
+from fleet.wire import WireError, decode_json_object, finite_float, finite_vector
 
 STATUS_KEY = "fleet/manager/status"
 MAX_MOVE_M = 1000.0          # farthest hover/goto point from the leader the operator may command
@@ -25,8 +25,8 @@ FORMATION_KEY = "fleet/formation"
 
 
 def _vec3(v, what: str) -> tuple:
-    out = tuple(finite_float(x) for x in v) if isinstance(v, list) and len(v) == 3 else (None,)
-    if None in out:
+    out = finite_vector(v)
+    if out is None:
         raise ValueError(f"{what}: expected three finite numbers")
     return out
 

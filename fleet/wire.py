@@ -27,12 +27,20 @@ def finite_float(x) -> float | None:
     return f if math.isfinite(f) else None
 
 
+def finite_vector(v, n: int = 3, limit: float = math.inf) -> tuple | None:
+    """v as a tuple of n finite floats each within +-limit, or None (not a list, wrong length, bad number)."""
+    if not isinstance(v, list) or len(v) != n:
+        return None
+    out = tuple(finite_float(x) for x in v)
+    return None if None in out or any(abs(x) > limit for x in out) else out
+
+
 def _vec(d: dict, key: str, n: int = 3) -> tuple:
     v = d.get(key)
     if not isinstance(v, list) or len(v) != n:
         raise WireError(f"{key}: expected {n} numbers")
-    out = tuple(finite_float(x) for x in v)
-    if None in out:
+    out = finite_vector(v, n)
+    if out is None:
         raise WireError(f"{key}: non-finite or non-numeric value")
     return out
 
