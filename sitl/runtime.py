@@ -85,8 +85,6 @@ class RealTimeLoop:
                 self.late_max_s = late
             if late > 0.005:
                 self.late_over_5ms += 1
-                for u in self.units:
-                    u.vehicle.note_host_lag(late)
             if (due - self.steps) * dt > MAX_LAG_S:                     # a stall: do not try to catch up
                 self.stalls += 1
                 base_steps, start = self.steps, now

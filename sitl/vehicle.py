@@ -40,10 +40,6 @@ def _advance(ref: AttitudeReference, tau: float) -> AttitudeReference:
                              tuple(r + q * tau for r, q in zip(ref.rates, ref.accels)), ref.accels)
 
 
-SETPOINT_EXTRAPOLATION_S = 0.05    # an attitude setpoint stream's trend is flown this long past its newest
-MAX_STALL_BRIDGE_S = 0.25          # and at most this much longer while catching up after a host stall
-
-
 class Vehicle:
     def __init__(self, instance: int, config: VehicleConfig, spawn_enu=(0.0, 0.0, 0.0), yaw_enu: float = 0.0):
         self.instance = instance
@@ -70,7 +66,6 @@ class Vehicle:
         self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
         self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0}
         self._last_reject_text_s = -math.inf
-        self.host_lag_s = 0.0          # how far behind wall time the host has put us since the newest setpoint
         self.touchdowns: list[float] = []
 
     # -- configuration ------------------------------------------------------------------------
@@ -159,7 +154,6 @@ class Vehicle:
             self.thrust_sp_n = sp.thrust_n
         self.attitude_sp = sp
         self.last_offboard_s = self.t
-        self.host_lag_s = 0.0
         self.offboard_is_position = False
         self.counters["setpoints_accepted"] += 1
         return True
@@ -185,11 +179,7 @@ class Vehicle:
         if not state.armed:
             return (0.0, 0.0, 0.0, 0.0), None
         if state.mode is Mode.OFFBOARD and not self.offboard_is_position:
-            # Between setpoints the stream's trend is flown for SETPOINT_EXTRAPOLATION_S. When the host
-            # froze (every process at once, a VM's vCPUs descheduled) and this loop catches up, the
-            # setpoints of that time were never sent, not lost: fly the trend over the backlog too.
-            ref = estimate(self.estimator, self.t,
-                           SETPOINT_EXTRAPOLATION_S + min(self.host_lag_s, MAX_STALL_BRIDGE_S))
+            ref = estimate(self.estimator, self.t)
             if ref is None:
                 return (0.0, 0.0, 0.0, 0.0), None
             u1 = self.thrust_sp_n
@@ -207,11 +197,6 @@ class Vehicle:
         u1 = min(max(u1, 0.0), self.config.thrust.max_thrust_n)
         torques = attitude_control(ps.chi, ref, ps.omega_r, self.config.attitude, self.c)
         return (u1,) + torques, ref
-
-    def note_host_lag(self, lag_s: float) -> None:
-        """The real-time loop fell lag_s behind wall time (a host stall) and is catching up."""
-        if lag_s > self.host_lag_s:
-            self.host_lag_s = lag_s
 
     def step(self, dt: float) -> None:
         self._apply(cm.tick(self.commander, self.situation(), self.config.commander))
