@@ -25,6 +25,23 @@ def profile(tau: float, duration: float):
             (-360 + 720 * tau) / d ** 4)
 
 
+def smooth_profile(tau: float, duration: float):
+    """The 7th-order smoothstep s = 35u^4 - 84u^5 + 70u^6 - 20u^7 and its time derivatives up to
+    the 4th: the first three vanish at both ends, so a blend weighted by it has no jerk step (a
+    quintic weight's third derivative, 60/T^3 at the end, times a 2.6 m chord is a 19 m/s^3 step)."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    u, d = tau, duration
+    u2, u3 = u * u, u * u * u
+    return (u2 * u2 * (35 - 84 * u + 70 * u2 - 20 * u3),
+            u3 * (140 - 420 * u + 420 * u2 - 140 * u3) / d,
+            u2 * (420 - 1680 * u + 2100 * u2 - 840 * u3) / d ** 2,
+            u * (840 - 5040 * u + 8400 * u2 - 4200 * u3) / d ** 3,
+            (840 - 10080 * u + 25200 * u2 - 16800 * u3) / d ** 4)
+
+
 @dataclass(frozen=True)
 class MinJerk:
     """From `a` (at t0) to `b` (at t0 + duration), holding each end outside that interval."""

@@ -108,9 +108,10 @@ class Lifted:
 
 @dataclass(frozen=True)
 class Blend:
-    """From `old` to `new` over [t0, t0 + duration] with a minimum-jerk weight s(t):
-    ref = (1 - s) old + s new, derivatives by the product rule up to snap, so a change of
-    trajectory is as smooth as the trajectories themselves (s', s'' vanish at both ends)."""
+    """From `old` to `new` over [t0, t0 + duration] with a 7th-order smoothstep weight s(t)
+    (fleet.minjerk.smooth_profile): ref = (1 - s) old + s new, derivatives by the product rule up
+    to snap, so a change of trajectory is as smooth as the trajectories themselves up to jerk (the
+    weight's first three derivatives vanish at both ends; a quintic weight left a jerk step)."""
 
     old: object
     new: object
@@ -118,12 +119,12 @@ class Blend:
     duration: float
 
     def sample(self, t: float) -> Flat:
-        from fleet.minjerk import profile
+        from fleet.minjerk import smooth_profile
         if t >= self.t0 + self.duration:
             return self.new.sample(t)
         if t <= self.t0:
             return self.old.sample(t)
-        s = profile((t - self.t0) / self.duration, self.duration)
+        s = smooth_profile((t - self.t0) / self.duration, self.duration)
         a, b = self.old.sample(t), self.new.sample(t)
         d = [tuple(y - x for x, y in zip(av, bv)) for av, bv in zip(a, b)]    # B^(k) - A^(k)
         binom = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
@@ -134,3 +135,37 @@ class Blend:
                 v = [vi + binom[k][j] * s[j] * di for vi, di in zip(v, d[k - j])]
             out.append(tuple(v))
         return Flat(*out)
+
+
+@dataclass(frozen=True)
+class RampedStart:
+    """`inner` flown from rest: the same path on a warped clock tau(t) whose rate tau' rises
+    from 0 to 1 over `duration` along the 7th-order smoothstep s (fleet.minjerk.smooth_profile),
+    tau(t) = T S(t/T) with S(u) = 7u^5 - 14u^6 + 10u^7 - 2.5u^8 the integral of s, and
+    tau = t - T/2 after the ramp. Chain rule up to snap (Faa di Bruno):
+    p' = P' tau',  p'' = P'' tau'^2 + P' tau'',  p''' = P''' tau'^3 + 3 P'' tau' tau'' + P' tau''',
+    p'''' = P'''' tau'^4 + 6 P''' tau'^2 tau'' + P'' (3 tau''^2 + 4 tau' tau''') + P' tau''''.
+    Unlike a blend from a hover (which cuts the chord and doubles the speed near its end), the
+    vehicle stays on the path and never flies faster than the trajectory does."""
+
+    inner: object
+    duration: float
+
+    def sample(self, t: float) -> Flat:
+        from fleet.minjerk import smooth_profile
+        T = self.duration
+        if t >= T:
+            return self.inner.sample(t - 0.5 * T)
+        if t <= 0.0:
+            return Flat(self.inner.sample(0.0).pos)
+        u = t / T
+        tau = T * u ** 5 * (7 - 14 * u + 10 * u * u - 2.5 * u ** 3)
+        w1, w2, w3, w4, _ = smooth_profile(u, T)          # tau' = s and its time derivatives
+        p = self.inner.sample(tau)
+        P1, P2, P3, P4 = p.vel, p.acc, p.jerk, p.snap
+        return Flat(p.pos,
+                    tuple(a * w1 for a in P1),
+                    tuple(b * w1 * w1 + a * w2 for a, b in zip(P1, P2)),
+                    tuple(c * w1 ** 3 + 3 * b * w1 * w2 + a * w3 for a, b, c in zip(P1, P2, P3)),
+                    tuple(d * w1 ** 4 + 6 * c * w1 * w1 * w2 + b * (3 * w2 * w2 + 4 * w1 * w3) + a * w4
+                          for a, b, c, d in zip(P1, P2, P3, P4)))

@@ -8,8 +8,10 @@ second derivatives. Per axis, over the last few samples (window):
 * angles + rates: the rates as given, accel from a least-squares quadratic through the rates.
 
 Robust to jittered and irregular timestamps (the fit uses them), yaw wrap (angles unwrapped against
-the newest sample), gaps and out-of-order samples (the window restarts) and spikes (estimates are
-clamped). Between samples the reference is extrapolated for at most `max_extrapolation_s`.
+the newest sample), gaps and out-of-order samples (the window restarts), steps (a sample further
+than STEP_RAD from where the window's fit puts it starts a new window: a cubic through a step
+would feed forward rates and accelerations that the step never had, and a 10 deg roll step swung
+the vehicle to -21 deg) and spikes (estimates are clamped). Between samples the reference is extrapolated for at most `max_extrapolation_s`.
 Pure: state in, state out.
 """
 from __future__ import annotations
@@ -24,6 +26,7 @@ WINDOW = 5
 GAP_S = 0.1
 MAX_RATE = 20.0        # rad/s
 MAX_ACCEL = 400.0      # rad/s^2
+STEP_RAD = 0.035       # 2 deg off the fit's prediction: a step. A smooth stream at 100 Hz is < 0.1 deg off
 
 
 class Sample(NamedTuple):
@@ -88,11 +91,19 @@ def _fit(samples: tuple) -> AttitudeReference:
                              tuple(min(max(a, -MAX_ACCEL), MAX_ACCEL) for a in accels))
 
 
+def is_step(fitted: AttitudeReference, dt: float, angles) -> bool:
+    """Whether angles, dt after the fit's time, are further than STEP_RAD from its prediction."""
+    return any(abs(wrap_pi(a - (a0 + r * dt + 0.5 * q * dt * dt))) > STEP_RAD
+               for a, a0, r, q in zip(angles, fitted.angles, fitted.rates, fitted.accels))
+
+
 def add_sample(state: EstimatorState, t: float, angles, rates=None) -> EstimatorState:
-    """Append a setpoint received at time t (s); restarts the window on a gap or a step back in time."""
+    """Append a setpoint received at time t (s); restarts the window on a gap, a step back in time
+    or a step in the angles."""
     sample = Sample(t, tuple(angles), None if rates is None else tuple(rates))
     kept = state.samples
-    if kept and (t <= kept[-1].t or t - kept[-1].t > GAP_S or (rates is None) != (kept[-1].rates is None)):
+    if kept and (t <= kept[-1].t or t - kept[-1].t > GAP_S or (rates is None) != (kept[-1].rates is None)
+                 or is_step(state.fitted, t - kept[-1].t, sample.angles)):
         kept = ()
     samples = (kept + (sample,))[-WINDOW:]
     return EstimatorState(samples, _fit(samples))

@@ -1,9 +1,10 @@
 """The real-time loop of a sitl process: physics at a fixed rate paced to wall clock x speed.
 
 Each wake-up: read what arrived on the sockets select() found readable (bounded per link), then
-for every physics step that is due (bounded, so a stall cannot spiral) step and send the telemetry
-due at that step's time; then sleep in select() until the next step is due or a packet arrives. Nothing blocks on I/O. The loop measures its own real-time
-factor (simulated seconds per wall second) over a sliding window.
+for every physics step that is due step and send the telemetry due at that step's time; then sleep
+in select() until the next step is due or a packet arrives. Nothing blocks on I/O. When steps are
+due is sitl/pacing.py's (a fixed-rate schedule, and a bounded catch-up after the host froze). The
+loop measures its own real-time factor (simulated seconds per wall second) over a sliding window.
 """
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ import time
 from collections import deque
 from dataclasses import dataclass
 
+from sitl.pacing import Pacer
+
 MAX_STEPS_PER_WAKE = 20        # at most 20 ms of sim time per wake-up at 1 kHz
-MAX_LAG_S = 1.0                # further behind than this (a host stall): drop the backlog (the RTF shows it)
 RTF_WINDOW_S = 2.0
 
 
@@ -73,24 +75,18 @@ class RealTimeLoop:
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
         readable = set(fds)
-        dt, speed = self.dt, self.speed
-        start = time.monotonic()
-        base_steps = 0
-        next_status = start
+        dt = self.dt
+        pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
+        next_status = pacer.origin
         while not self.stop.is_set():
             now = time.monotonic()
-            due = int((now - start) * speed / dt) + base_steps + 1    # steps whose start time has come
-            late = (now - start) * speed - (self.steps - base_steps) * dt
+            late = pacer.lag_s(now)
             if late > self.late_max_s:
                 self.late_max_s = late
             if late > 0.005:
                 self.late_over_5ms += 1
-            if (due - self.steps) * dt > MAX_LAG_S:                     # a stall: do not try to catch up
-                self.stalls += 1
-                base_steps, start = self.steps, now
-                due = self.steps + 1
-            n = 0
-            while self.steps < due and n < MAX_STEPS_PER_WAKE:
+            n = pacer.due(now)
+            for _ in range(min(n, MAX_STEPS_PER_WAKE)):
                 for u in self.units:
                     if readable:
                         u.mavlink.poll(readable)
@@ -98,9 +94,9 @@ class RealTimeLoop:
                         u.zenoh.apply_commands(u.vehicle)
                     u.vehicle.step(dt)
                     u.mavlink.send_due()      # per step: stream rates hold in sim time even after a late wake
-                self.steps += 1
-                n += 1
+                pacer.took(1)
                 readable = ()
+            self.steps, self.stalls = pacer.steps, pacer.stalls
             now = time.monotonic()
             self.meter.add(now, self.steps * dt)
             if now >= next_status:
@@ -113,8 +109,7 @@ class RealTimeLoop:
                 for u in self.units:          # the operator sees a wind command applied at once, not within 1 s
                     if u.zenoh is not None and u.zenoh.changed:
                         u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
-            wake = start + (self.steps - base_steps) * dt / speed
-            timeout = wake - time.monotonic()
+            timeout = pacer.wake(now) - time.monotonic()
             try:
                 readable = set(select.select(fds, [], [], max(0.0, timeout))[0])
             except InterruptedError:

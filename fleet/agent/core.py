@@ -5,7 +5,9 @@ Roles: the leader tracks the trajectory (d = 0); a follower tracks the leader's 
 over Zenoh with its offset d_i(t) (minimum-jerk transitions, derivatives fed to (12), (27)).
 Phases: idle (no setpoints) -> formup (offboard, moving into the slot) -> fly (leader on the
 trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost).
-Times: the leader's trajectory runs on its vehicle's clock; offsets and staleness on the wall clock.
+Times: the law works at its vehicle's instant (OwnEstimate.stamp_at: behind the wall clock while the
+vehicle catches up after a host freeze); the leader's trajectory runs on its vehicle's clock,
+offsets and staleness on the wall clock.
 """
 from __future__ import annotations
 
@@ -17,15 +19,16 @@ from fleet.flat import Flat, REST
 from fleet.gains import BacksteppingGains
 from fleet.laws.stt import Command, OwnState, stt_law
 from fleet.minjerk import Brake, MinJerk, min_jerk_duration
-from fleet.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted
+from fleet.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from sitl.model import Coefficients
 from sitl.vehicle_params import ModelParams
 
 LEADER_TIMEOUT_S = 0.5
 MAX_OWN_AGE_S = 0.25        # no setpoint from own telemetry older than this (its vehicle stalled)
-MAX_LEADER_EXTRAPOLATION_S = MAX_OWN_AGE_S   # the leader is brought to the same instant as our own state
+MAX_LEADER_EXTRAPOLATION_S = MAX_OWN_AGE_S   # the leader is brought to our vehicle's instant (either way)
 FORMUP_SPEED_M_S = 1.0      # peak speed of formation transitions
 GOTO_SPEED_M_S = 1.5        # peak speed of a leader's goto
+START_RAMP_S = 2.0          # the leader's ramp from rest to its trajectory's speed when the mission starts
 
 
 @dataclass
@@ -110,8 +113,12 @@ class AgentCore:
         self.phase = "formup"
 
     def fly(self) -> None:
+        """Start the mission. The leader, at rest on the trajectory's start, speeds up along it
+        over START_RAMP_S (RampedStart: same path, smooth up to snap) instead of stepping to its
+        initial speed: the step cost the leader 0.6 m and its followers 0.28 m on `live-circle`."""
         if self.role == "leader":
             self.mission_t0_sim = self.own.sim_time_s
+            self.trajectory = RampedStart(self.trajectory, START_RAMP_S)
         self.phase = "fly"
 
     def hold_here(self) -> None:
@@ -160,19 +167,22 @@ class AgentCore:
         """The command to send now, or None when not flying offboard."""
         if self.own is None or self.phase == "idle":
             return None
-        tau = max(0.0, now_wall - self.own.stamp_unix_s)
-        if tau > MAX_OWN_AGE_S:     # extrapolating further would guess; the vehicle holds the last setpoint
+        if now_wall - self.own.rx_unix_s > MAX_OWN_AGE_S:   # the vehicle went quiet: it holds the last setpoint
             return None
+        t_vehicle = self.own.stamp_at(now_wall)      # the vehicle's time now (behind the wall while it catches up)
+        tau = max(0.0, t_vehicle - self.own.stamp_unix_s)
         chi, acc = own_now(self.own, tau, self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0))
         own = OwnState(chi, acc)
         yaw = (self.yaw_rad, 0.0, 0.0)
         if self.role == "follower" and self.phase in ("formup", "fly"):
             ls = self.leader_state
-            lt = min(max(0.0, now_wall - ls.stamp_unix_s), MAX_LEADER_EXTRAPOLATION_S)
+            lt = min(max(-MAX_LEADER_EXTRAPOLATION_S, t_vehicle - ls.stamp_unix_s), MAX_LEADER_EXTRAPOLATION_S)
             leader = flat_now(leader_flat(ls), lt)
             offset = self.current_offset(now_wall)
             cmd = stt_law(leader, offset, own, yaw, self.gains, self.c)
-            self.last_latency_s, self.last_leader_stamp = now_wall - ls.stamp_unix_s, ls.stamp_unix_s
+            # the leader sample's age at the instant this setpoint is for, on the vehicles' clock:
+            # pipeline delays count, a host freeze that stopped every clock (and its catch-up) does not
+            self.last_latency_s, self.last_leader_stamp = t_vehicle - ls.stamp_unix_s, ls.stamp_unix_s
             self.last_reference_pos = tuple(p - d for p, d in zip(leader.pos, offset.pos))
         else:
             ref = self._reference_at(self.own.sim_time_s + tau)

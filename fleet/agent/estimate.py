@@ -9,16 +9,28 @@ from fleet.flat import Flat
 from sitl import frames
 
 
+MAX_TRANSPORT_S = 0.002     # a sample read later than this after its stamp: the vehicle lags its schedule
+
+
 class OwnEstimate(NamedTuple):
-    stamp_unix_s: float        # wall time the telemetry arrived
+    stamp_unix_s: float        # the sample's time on the wall clock the vehicle is paced to (see VehicleLink.stamp)
     sim_time_s: float          # the vehicle's clock at the sample
     chi: tuple                 # state of (7): ENU positions/velocities, Euler angles and their rates
     acc: tuple                 # world acceleration, ENU (from the specific force)
     rates_flu: tuple           # body rates, FLU
+    rx_unix_s: float           # wall time it was read
+
+    def stamp_at(self, now_unix_s: float) -> float:
+        """The vehicle's own time (stamp_unix_s's clock) at wall time now: the sample's stamp plus
+        its transport delay (<= MAX_TRANSPORT_S) plus the time since it was read. A vehicle
+        catching up after a host freeze runs behind the wall clock, and a setpoint is for the
+        vehicle's time, not the wall's (sitl/pacing.py)."""
+        return self.stamp_unix_s + min(self.rx_unix_s - self.stamp_unix_s, MAX_TRANSPORT_S) + (now_unix_s - self.rx_unix_s)
+
 
 
 def from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, gravity: float,
-                   sim_time_s: float, stamp_unix_s: float) -> OwnEstimate:
+                   sim_time_s: float, stamp_unix_s: float, rx_unix_s: float) -> OwnEstimate:
     """ODOMETRY (pos NED, q NED<-FRD, body velocity FRD, body rates FRD) + HIGHRES_IMU specific force."""
     phi, theta, psi = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(q_ned_frd))
     r = frames.rotation_matrix(phi, theta, psi)
@@ -29,7 +41,7 @@ def from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, g
     rates = frames.euler_rates_from_body_rates(phi, theta, *w_flu)  # T of (3)
     x, y, z = frames.ned_to_enu(pos_ned)
     chi = (x, vel[0], y, vel[1], z, vel[2], phi, rates[0], theta, rates[1], psi, rates[2])
-    return OwnEstimate(stamp_unix_s, sim_time_s, chi, acc, w_flu)
+    return OwnEstimate(stamp_unix_s, sim_time_s, chi, acc, w_flu, rx_unix_s)
 
 
 def own_now(est: OwnEstimate, tau: float, jerk=(0.0, 0.0, 0.0)) -> tuple[tuple, tuple]:

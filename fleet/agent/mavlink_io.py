@@ -152,7 +152,7 @@ class VehicleLink:
             sim = m.time_usec * 1e-6
             return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
                                   (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_at(sim), self.gravity,
-                                  sim, self.stamp(sim, now))
+                                  sim, self.stamp(sim, now), now)
         if t == "HIGHRES_IMU":
             self.imu_prev, self.imu_last = self.imu_last, (m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
         elif t == "HEARTBEAT" and m.get_srcComponent() == 1:

@@ -152,14 +152,16 @@ class Agent:
         target = attitude_target(cmd, self.max_thrust_n)
         if self.core.last_latency_s is not None:
             self.latencies_ms.append(self.core.last_latency_s * 1000.0)
-        self.link.attitude_target(target, int((self.core.own.sim_time_s + now - self.core.own.stamp_unix_s) * 1000))
+        own = self.core.own
+        self.link.attitude_target(target, int((own.sim_time_s + own.stamp_at(now) - own.stamp_unix_s) * 1000))
         if self.csv:
             self._log(now, cmd)
 
     def _log(self, now: float, cmd) -> None:
         core = self.core
-        chi, _ = own_now(core.own, max(0.0, now - core.own.stamp_unix_s), cmd.jerk_cmd)
-        sim = core.own.sim_time_s + now - core.own.stamp_unix_s
+        tau = max(0.0, core.own.stamp_at(now) - core.own.stamp_unix_s)
+        chi, _ = own_now(core.own, tau, cmd.jerk_cmd)
+        sim = core.own.sim_time_s + tau
         mission = sim - core.mission_t0_sim if core.mission_t0_sim is not None else NAN
         d = core.current_offset(now).pos if core.role == "follower" else (NAN, NAN, NAN)
         lat = core.last_latency_s * 1000 if core.last_latency_s is not None else NAN

@@ -97,8 +97,38 @@ def test_estimator_handles_yaw_wrap_gaps_and_reversed_time():
 
 
 def test_estimator_clamps_spikes():
+    # a 0.03 rad kink (below a step): the cubic's acceleration would be ~700 rad/s^2
     st = EstimatorState()
-    for k, v in enumerate((0.0, 0.0, 0.0, 3.0)):
+    for k, v in enumerate((0.0, 0.0, 0.0, 0.03)):
         st = add_sample(st, 0.01 * k, (v, 0.0, 0.0))
     ref = estimate(st, 0.03)
-    assert abs(ref.rates[0]) <= 20.0 and abs(ref.accels[0]) <= 400.0
+    assert len(st.samples) == 4
+    assert abs(ref.rates[0]) <= 20.0 and ref.accels[0] == 400.0
+
+
+def test_estimator_treats_an_angle_step_as_a_step():
+    # GIVEN a level hover stream at 50 Hz
+    st = EstimatorState()
+    for k in range(5):
+        st = add_sample(st, 0.02 * k, (0.0, 0.0, 1.0))
+    # WHEN the sender steps to 10 deg of roll (and yaw crosses nothing)
+    st = add_sample(st, 0.10, (math.radians(10), 0.0, 1.0))
+    # THEN the reference is the step itself: no invented rate or acceleration, no overshoot ahead
+    ref = estimate(st, 0.14)
+    assert len(st.samples) == 1
+    assert ref.rates == (0.0, 0.0, 0.0) and ref.accels == (0.0, 0.0, 0.0)
+    assert ref.angles[0] == pytest.approx(math.radians(10))
+    # AND a steady stream after it builds its window again
+    for k in range(1, 5):
+        st = add_sample(st, 0.10 + 0.02 * k, (math.radians(10), 0.0, 1.0))
+    assert len(st.samples) == 5 and estimate(st, 0.19).rates[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_estimator_keeps_a_fast_smooth_stream_in_one_window():
+    # GIVEN the fast circle's attitude: 36 deg of tilt turning at 1.9 rad/s, 100 Hz
+    st = EstimatorState()
+    for k in range(200):
+        t = 0.01 * k
+        st = add_sample(st, t, (0.63 * math.sin(1.9 * t), 0.63 * math.cos(1.9 * t), 0.0))
+        # THEN no sample is taken for a step once the window is full
+        assert len(st.samples) == min(k + 1, 5)

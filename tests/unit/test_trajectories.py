@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fleet.minjerk import Brake, MinJerk
-from fleet.trajectories import AscendingCircle, FigureEight, Waypoints
+from fleet.trajectories import AscendingCircle, Blend, FigureEight, Hover, RampedStart, Waypoints
 
 H = 1e-4
 
@@ -74,3 +74,37 @@ def test_brake_at_rest_stays_put():
     b = Brake.from_motion((1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
     assert b.duration == 0.5
     assert all(b.sample(t).pos == pytest.approx((1.0, 2.0, 3.0)) for t in (0.0, 0.2, 0.5, 3.0))
+
+
+def test_blend_from_rest_into_a_circle_is_smooth_up_to_jerk():
+    # GIVEN the leader at rest on the circle's start, blended into the circle over 2 s (fly start)
+    circle = AscendingCircle(2.0, 10.0, 0.0, (0.0, 1.0, 2.0))
+    b = Blend(Hover((0.0, 1.0, 2.0)), circle, 0.0, 2.0)
+    # THEN it starts at rest, every derivative matches its central difference inside the blend ...
+    s0 = b.sample(0.0)
+    assert s0.pos == pytest.approx((0.0, 1.0, 2.0)) and s0.vel == pytest.approx((0, 0, 0)) and s0.acc == (0, 0, 0)
+    check_derivatives(b, [0.3, 1.0, 1.7])
+    # ... and position, velocity, acceleration and jerk are continuous where the blend ends
+    inside, after = b.sample(2.0 - 1e-7), b.sample(2.0 + 1e-7)
+    for k in range(4):
+        assert np.array(inside[k]) == pytest.approx(np.array(after[k]), abs=1e-4), k
+
+
+def test_ramped_start_keeps_the_path_from_rest_to_full_speed():
+    # GIVEN the live-circle trajectory ramped in over 2 s (the leader's fly start)
+    circle = AscendingCircle(2.0, 10.0, 0.1, (0.0, 1.0, 2.0))
+    r = RampedStart(circle, 2.0)
+    # THEN it starts at rest on the start point, every derivative matches its central difference ...
+    s0 = r.sample(0.0)
+    assert s0.pos == pytest.approx((0.0, 1.0, 2.0)) and s0.vel == (0, 0, 0)
+    check_derivatives(r, [0.2, 1.0, 1.9, 2.5])
+    # ... it stays on the circle and never flies faster than the circle does ...
+    for t in np.linspace(0.0, 3.0, 61):
+        s = r.sample(t)
+        assert np.hypot(s.pos[0], s.pos[1] + 1.0) == pytest.approx(2.0, abs=1e-9)
+        assert np.linalg.norm(s.vel) <= np.linalg.norm(circle.sample(0.0).vel) + 1e-9
+    # ... is continuous up to snap where the ramp ends, and is the circle T/2 late after it
+    inside, after = r.sample(2.0 - 1e-7), r.sample(2.0 + 1e-7)
+    for k in range(5):
+        assert np.array(inside[k]) == pytest.approx(np.array(after[k]), abs=1e-4), k
+    assert r.sample(7.0) == circle.sample(6.0)
