@@ -67,6 +67,7 @@ class Manager:
         self.signing_key = load_key(s.signing_key) if s.signing_key else None
         self.separation: dict[str, tuple] = {}     # vehicle -> (the nearest too-close vehicle, distance)
         sc = s.scenario
+        formation.assignment_solver()              # now, not at the first preset (see there)
         self.offsets = formation.follower_offsets(sc.offsets, s.drones - 1)
         self.lift = formation.lift(sc.start, self.offsets, s.min_altitude_m)
         self.spawns = formation.spawn_points(sc.start, self.offsets)

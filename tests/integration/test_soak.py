@@ -36,7 +36,7 @@ def test_soak_ten_minutes_five_drones(cli_env, tmp_path):
         pids = sorted({p["pid"] for p in doc["processes"]})
         time.sleep(60)                                   # warm up: caches, buffers, JIT-free steady state
         rss0 = {p: rss_mb(p) for p in pids}
-        quiet_errors = []
+        quiet_errors, trace = [], []
         presets = ["wedge", "line", "circle", "square"]
         t0, k = time.monotonic(), 0
         while time.monotonic() - t0 < SOAK_S:
@@ -48,9 +48,13 @@ def test_soak_ten_minutes_five_drones(cli_env, tmp_path):
             v = gcs(cli_env, ep, "status")["vehicles"]
             assert all(not x.get("lost") and x["link"]["healthy"] for x in v.values()), v
             quiet_errors.append(max(x["formation_error_m"] for x in v.values() if x["formation_error_m"] is not None))
+            trace.append(round(max(rss_mb(p) - rss0[p] for p in pids), 1))
             k += 1
         rss1 = {p: rss_mb(p) for p in pids}
         growth = {p: (rss1[p] - rss0[p]) / rss0[p] for p in pids}
+        roles = {p["pid"]: p["role"] for p in doc["processes"]}
+        print("soak RSS MB at the start:", {f"{roles[p]} {p}": round(rss0[p], 1) for p in pids},
+              "largest growth every 20 s:", trace)
         print(f"soak {SOAK_S:.0f} s: RSS growth {max(growth.values()) * 100:.1f} % max; "
               f"settled formation error first {quiet_errors[0] * 1000:.1f} mm, last {quiet_errors[-1] * 1000:.1f} mm, "
               f"max {max(quiet_errors) * 1000:.1f} mm over {len(quiet_errors)} changes")
