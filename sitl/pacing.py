@@ -15,7 +15,9 @@ from dataclasses import dataclass
 
 CATCHUP_SPEED = 2.0      # behind schedule, sim time runs at most this many times wall x speed
 MAX_LAG_S = 1.0          # further behind than this: drop the backlog (counted as a stall)
-MAX_CREDIT_STEPS = 2.0   # on schedule, a late wake-up may still run two steps at once
+CATCHUP_BATCH = 4        # behind, steps run in batches of up to 4 (2 ms of wall at 2x): a wake-up per
+                         # step cost a sitl of 8 vehicles ~25 % more CPU; telemetry (every 10 steps at
+                         # 100 Hz) still leaves on time to within 2 ms
 
 
 @dataclass
@@ -42,7 +44,7 @@ class Pacer:
     def due(self, now: float) -> int:
         """How many steps to run now; call took(n) after running them."""
         self.credit = min(self.credit + (now - self.last) * self.speed * CATCHUP_SPEED / self.dt,
-                          MAX_CREDIT_STEPS)
+                          float(CATCHUP_BATCH))
         self.last = now
         scheduled = int((now - self.origin) * self.speed / self.dt) + self.base + 1   # steps whose start has come
         if (scheduled - self.steps) * self.dt > MAX_LAG_S:
@@ -56,9 +58,11 @@ class Pacer:
         self.credit -= n
 
     def wake(self, now: float) -> float:
-        """The wall time the next step may start: its scheduled time, or later if the catch-up
-        rate has not yet earned it."""
+        """The wall time the next step may start: its scheduled time, or, behind schedule, when
+        the catch-up rate has earned the next batch."""
         scheduled = self.origin + (self.steps - self.base) * self.dt / self.speed
-        if self.credit < 1.0:
-            return max(scheduled, now + (1.0 - self.credit) * self.dt / (self.speed * CATCHUP_SPEED))
+        backlog = int(self.lag_s(now) / self.dt)
+        need = min(CATCHUP_BATCH, max(1, backlog))
+        if self.credit < need:
+            return max(scheduled, now + (need - self.credit) * self.dt / (self.speed * CATCHUP_SPEED))
         return scheduled

@@ -4,7 +4,7 @@ for the instant the lagging vehicle is at, not for the wall clock's."""
 import pytest
 
 from fleet.agent.estimate import MAX_TRANSPORT_S, OwnEstimate
-from sitl.pacing import CATCHUP_SPEED, MAX_LAG_S, Pacer
+from sitl.pacing import CATCHUP_BATCH, CATCHUP_SPEED, MAX_LAG_S, Pacer
 
 pytestmark = pytest.mark.unit
 
@@ -39,9 +39,9 @@ def test_a_freeze_is_caught_up_at_the_bounded_rate_not_at_once():
     before = p.steps
     # WHEN the host freezes for 100 ms and the loop wakes at t = 0.6
     trace = run_until(p, 0.6, 1.0)
-    # THEN no wake-up ran more than two steps (no open-loop burst) ...
+    # THEN no wake-up ran more than a small batch (no open-loop burst) ...
     steps = [s for _, s, _ in trace]
-    assert max(b - a for a, b in zip([before] + steps, steps)) <= 2
+    assert max(b - a for a, b in zip([before] + steps, steps)) <= CATCHUP_BATCH
     # ... sim time advanced CATCHUP_SPEED x wall while behind: 20 ms of wall time, 20 x CATCHUP_SPEED steps
     at = {round(t, 4): (s, lag) for t, s, lag in trace}
     assert abs(at[0.62][0] - at[0.6][0] - 20 * CATCHUP_SPEED) <= 2
@@ -57,9 +57,27 @@ def test_the_next_wake_waits_for_the_catch_up_rate():
     p = Pacer.start(0.0, DT)
     p.took(p.due(0.05))
     assert p.lag_s(0.05) > 0.04
-    # THEN it asks to be woken when the next step is earned, not at once (the schedule is past)
+    # THEN it asks to be woken when the next batch is earned, not at once (the schedule is past)
     wake = p.wake(0.05)
-    assert 0.05 < wake <= 0.05 + DT / CATCHUP_SPEED + 1e-9
+    assert 0.05 < wake <= 0.05 + CATCHUP_BATCH * DT / CATCHUP_SPEED + 1e-9
+    # AND woken then, it runs that batch, and sim time has advanced CATCHUP_SPEED x the wall time
+    n = p.due(wake)
+    assert n == CATCHUP_BATCH
+
+
+def test_woken_by_the_loop_a_freeze_drains_at_the_catch_up_rate():
+    # GIVEN the loop's own wake-ups (wake() then due()), a 100 ms freeze at t = 0.5
+    p = Pacer.start(0.0, DT)
+    t = 0.0
+    while t < 0.5:
+        p.took(p.due(t))
+        t = max(p.wake(t), t + 1e-5)
+    t = 0.6
+    while p.lag_s(t) > DT:
+        p.took(p.due(t))
+        t = max(p.wake(t), t + 1e-5)
+    # THEN it drained in 100 / (CATCHUP_SPEED - 1) ms (+- a batch)
+    assert abs((t - 0.6) - 0.1 / (CATCHUP_SPEED - 1)) < 2 * CATCHUP_BATCH * DT
 
 
 def test_a_backlog_beyond_max_lag_is_dropped_and_counted():
