@@ -118,7 +118,8 @@ class AgentCore:
         initial speed: the step cost the leader 0.6 m and its followers 0.28 m on `live-circle`."""
         if self.role == "leader":
             self.mission_t0_sim = self.own.sim_time_s
-            self.trajectory = RampedStart(self.trajectory, START_RAMP_S)
+            base = self.trajectory.inner if isinstance(self.trajectory, RampedStart) else self.trajectory
+            self.trajectory = RampedStart(base, START_RAMP_S)     # a second fly (resume) does not nest ramps
         self.phase = "fly"
 
     def hold_here(self) -> None:

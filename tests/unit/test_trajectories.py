@@ -108,3 +108,18 @@ def test_ramped_start_keeps_the_path_from_rest_to_full_speed():
     for k in range(5):
         assert np.array(inside[k]) == pytest.approx(np.array(after[k]), abs=1e-4), k
     assert r.sample(7.0) == circle.sample(6.0)
+
+
+def test_a_leader_starting_twice_ramps_once():
+    # GIVEN a leader agent on the live circle (a resumed manager tells it to fly again)
+    from fleet.agent.core import START_RAMP_S, AgentCore
+    from fleet.agent.estimate import OwnEstimate
+    core = AgentCore("uav0")
+    circle = AscendingCircle(2.0, 10.0, 0.0, (0.0, 1.0, 2.0))
+    core.configure_leader(circle)
+    core.own = OwnEstimate(0.0, 5.0, (0.0,) * 12, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
+    core.fly()
+    core.fly()
+    # THEN its reference is the circle ramped once: START_RAMP_S / 2 late after the ramp, not twice that
+    assert isinstance(core.trajectory, RampedStart) and not isinstance(core.trajectory.inner, RampedStart)
+    assert core.trajectory.sample(10.0).pos == pytest.approx(circle.sample(10.0 - START_RAMP_S / 2).pos)
