@@ -6,7 +6,7 @@ tested on). Every process of the fleet stops, the offboard agents too. Running t
 flies it open loop on the last setpoint, and at the paper's fast circles that costs centimetres.
 Catching up at CATCHUP_SPEED x speed keeps the loop closed: the telemetry streams are stepped in
 sim time, so the agents, which answer each sample, keep their sim-time setpoint rate, and the lag
-drains in lag / (CATCHUP_SPEED - 1) (100 ms of freeze in 200 ms at 1.5x). A backlog beyond
+drains in lag / (CATCHUP_SPEED - 1) (100 ms of freeze in 100 ms at 2x). A backlog beyond
 MAX_LAG_S (a suspended process, a debugger) is dropped instead, and the real-time factor shows it.
 """
 from __future__ import annotations

@@ -28,7 +28,6 @@ class OwnEstimate(NamedTuple):
         return self.stamp_unix_s + min(self.rx_unix_s - self.stamp_unix_s, MAX_TRANSPORT_S) + (now_unix_s - self.rx_unix_s)
 
 
-
 def from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, gravity: float,
                    sim_time_s: float, stamp_unix_s: float, rx_unix_s: float) -> OwnEstimate:
     """ODOMETRY (pos NED, q NED<-FRD, body velocity FRD, body rates FRD) + HIGHRES_IMU specific force."""
