@@ -10,6 +10,7 @@
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -96,18 +97,13 @@ def preset_offsets(name: str, n: int, spacing: float) -> list[tuple]:
     return [(round(-x, 9) + 0.0, round(-y, 9) + 0.0, 0.0) for x, y in rel[:n]]
 
 
-_assignment_solver = None
-
-
+@functools.cache
 def assignment_solver():
     """scipy's linear_sum_assignment, imported once. The import takes 0.3 s with the GIL held and
     maps 41 MB: the manager calls this at start, so its first preset neither stalls the agents
     nor shows up as memory growth; the gcs CLI (which imports this module for PRESETS) never pays."""
-    global _assignment_solver
-    if _assignment_solver is None:
-        from scipy.optimize import linear_sum_assignment
-        _assignment_solver = linear_sum_assignment
-    return _assignment_solver
+    from scipy.optimize import linear_sum_assignment
+    return linear_sum_assignment
 
 
 def assign_slots(current: dict, slots: list) -> dict:

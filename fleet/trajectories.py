@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 
 from fleet.flat import Flat
-from fleet.minjerk import MinJerk
+from fleet.minjerk import MinJerk, smooth_profile
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,6 @@ class Blend:
     duration: float
 
     def sample(self, t: float) -> Flat:
-        from fleet.minjerk import smooth_profile
         if t >= self.t0 + self.duration:
             return self.new.sample(t)
         if t <= self.t0:
@@ -152,7 +151,6 @@ class RampedStart:
     duration: float
 
     def sample(self, t: float) -> Flat:
-        from fleet.minjerk import smooth_profile
         T = self.duration
         if t >= T:
             return self.inner.sample(t - 0.5 * T)

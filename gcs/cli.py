@@ -81,6 +81,78 @@ def cmd_status(args, bus) -> int:
         time.sleep(1.0)
 
 
+# -- requests from arguments: checked here, before any I/O (precheck) and again where they are sent --
+
+def offset_request(args) -> tuple[str, dict]:
+    if args.vehicle is None or len(args.d) != 3:
+        raise UserError("offset set: expected VEHICLE DX DY DZ")
+    req = {"op": "set", "offset_m": [finite(v, "offset") for v in args.d]}
+    if args.duration is not None:
+        req["duration_s"] = finite(args.duration, "--duration", positive=True)
+    return vehicle_id(args.vehicle), req
+
+
+def preset_request(args) -> dict:
+    if args.name not in PRESETS:
+        raise UserError(f"formation preset: expected one of {', '.join(PRESETS)}, got {args.name!r}")
+    return {"op": "preset", "name": args.name, "spacing_m": finite(args.spacing, "--spacing", positive=True)}
+
+
+def wind_message(args) -> dict:
+    if args.action == "pulse":
+        if args.force is None or args.duration is None:
+            raise UserError("wind pulse: --force FX,FY,FZ and --duration S are required")
+        return {"kind": "pulse", "force_n": floats(args.force, 3, "--force"),
+                "duration_s": finite(args.duration, "--duration", positive=True)}
+    if args.action == "set":
+        if args.velocity is None:
+            raise UserError("wind set: --velocity VX,VY,VZ is required")
+        return {"kind": "wind", "velocity_m_s": floats(args.velocity, 3, "--velocity"),
+                "gust_amplitude_m_s": finite(args.gust_amplitude, "--gust-amplitude"),
+                "gust_period_s": finite(args.gust_period, "--gust-period", positive=True)}
+    return {"kind": "clear"}
+
+
+def trajectory_params(args) -> dict:
+    if args.kind == "circle":          # a circle starts where the leader is; a stray point must still be a number
+        for v in args.point or []:
+            finite(v, "point")
+        return {"radius": finite(args.radius, "--radius", True), "period": finite(args.period, "--period", True),
+                "climb_rate": finite(args.climb_rate, "--climb-rate")}
+    if args.kind == "hover":
+        if args.point and len(args.point) != 3:
+            raise UserError("trajectory hover: expected X Y Z or nothing (hover where the leader is)")
+        return {"point": [finite(v, "point") for v in args.point] if args.point else None}
+    if not args.point or len(args.point) != 3:
+        raise UserError("trajectory goto: expected X Y Z")
+    return {"point": [finite(v, "point") for v in args.point]}
+
+
+def leader_vehicle(args) -> str:
+    if args.vehicle is None:
+        raise UserError("leader set: expected VEHICLE")
+    return vehicle_id(args.vehicle)
+
+
+def precheck(args) -> None:
+    """Every argument checked before any network I/O, so a typo is named even with no fleet up."""
+    if getattr(args, "vehicle", None) not in (None, "all"):
+        vehicle_id(args.vehicle)
+    g, action = args.group, getattr(args, "action", None)
+    if g == "offset" and action == "set":
+        offset_request(args)
+    elif g == "formation" and action == "preset":
+        preset_request(args)
+    elif g == "wind":
+        wind_message(args)
+    elif g == "trajectory":
+        trajectory_params(args)
+    elif g == "leader" and action == "set":
+        leader_vehicle(args)
+
+
+# -- commands ------------------------------------------------------------------------------------
+
 def cmd_offset(args, bus) -> int:
     if args.action == "get":
         vids = [vehicle_id(args.vehicle)] if args.vehicle else [
@@ -92,13 +164,7 @@ def cmd_offset(args, bus) -> int:
         text = "\n".join(f"{v}: offset {d['offset_m']} m (now {[round(c, 3) for c in d['current_m']]})"
                          for v, d in docs.items())
         return emit(args, {"ok": True, "offsets": {v: d["offset_m"] for v, d in docs.items()}}, text)
-    if args.vehicle is None or len(args.d) != 3:
-        raise UserError("offset set: expected VEHICLE DX DY DZ")
-    vid = vehicle_id(args.vehicle)
-    d = [finite(v, "offset") for v in args.d]
-    req = {"op": "set", "offset_m": d}
-    if args.duration is not None:
-        req["duration_s"] = finite(args.duration, "--duration", positive=True)
+    vid, req = offset_request(args)
     doc = bus.query(keys.offset(vid), req, timeout=5.0)
     return emit(args, doc, f"{vid}: offset {doc.get('offset_m')} m accepted, moving over "
                            f"{doc.get('duration_s', 0):.1f} s" if doc.get("ok") else "")
@@ -111,29 +177,14 @@ def cmd_formation(args, bus) -> int:
                           f"minimum separation {doc.get('min_separation_m')} m"] +
                          [f"{v}: d = {d}" for v, d in doc.get("offsets", {}).items()])
         return emit(args, doc, text)
-    if args.name not in PRESETS:
-        raise UserError(f"formation preset: expected one of {', '.join(PRESETS)}, got {args.name!r}")
-    doc = bus.query(FORMATION_KEY, {"op": "preset", "name": args.name,
-                                    "spacing_m": finite(args.spacing, "--spacing", positive=True)}, timeout=10.0)
+    doc = bus.query(FORMATION_KEY, preset_request(args), timeout=10.0)
     text = "\n".join(f"{v}: offset {a['offset_m']} m over {a['duration_s']:.1f} s"
                      for v, a in doc.get("vehicles", {}).items()) if doc.get("ok") else ""
     return emit(args, doc, f"preset {args.name} accepted\n{text}".rstrip())
 
 
 def cmd_wind(args, bus) -> int:
-    if args.action == "pulse":
-        if args.force is None or args.duration is None:
-            raise UserError("wind pulse: --force FX,FY,FZ and --duration S are required")
-        msg = {"kind": "pulse", "force_n": floats(args.force, 3, "--force"),
-               "duration_s": finite(args.duration, "--duration", positive=True)}
-    elif args.action == "set":
-        if args.velocity is None:
-            raise UserError("wind set: --velocity VX,VY,VZ is required")
-        msg = {"kind": "wind", "velocity_m_s": floats(args.velocity, 3, "--velocity"),
-               "gust_amplitude_m_s": finite(args.gust_amplitude, "--gust-amplitude"),
-               "gust_period_s": finite(args.gust_period, "--gust-period", positive=True)}
-    else:
-        msg = {"kind": "clear"}
+    msg = wind_message(args)
     vids = targets(bus, args.vehicle)
     for vid in vids:
         bus.put(keys.wind(vid), msg)
@@ -141,17 +192,7 @@ def cmd_wind(args, bus) -> int:
 
 
 def cmd_trajectory(args, bus) -> int:
-    if args.kind == "circle":
-        params = {"radius": finite(args.radius, "--radius", True), "period": finite(args.period, "--period", True),
-                  "climb_rate": finite(args.climb_rate, "--climb-rate")}
-    elif args.kind == "hover":
-        if args.point and len(args.point) != 3:
-            raise UserError("trajectory hover: expected X Y Z or nothing (hover where the leader is)")
-        params = {"point": [finite(v, "point") for v in args.point] if args.point else None}
-    else:
-        if not args.point or len(args.point) != 3:
-            raise UserError("trajectory goto: expected X Y Z")
-        params = {"point": [finite(v, "point") for v in args.point]}
+    params = trajectory_params(args)
     doc = bus.query(FORMATION_KEY, {"op": "trajectory", "kind": args.kind, "params": params}, timeout=5.0)
     return emit(args, doc, f"leader: {args.kind} {params} accepted" if doc.get("ok") else "")
 
@@ -160,9 +201,7 @@ def cmd_leader(args, bus) -> int:
     if args.action == "get":
         doc = bus.query(FORMATION_KEY, {"op": "show"})
         return emit(args, {"ok": True, "leader": doc.get("leader")}, f"leader {doc.get('leader')}")
-    if args.vehicle is None:
-        raise UserError("leader set: expected VEHICLE")
-    doc = bus.query(FORMATION_KEY, {"op": "leader", "vehicle": vehicle_id(args.vehicle)}, timeout=10.0)
+    doc = bus.query(FORMATION_KEY, {"op": "leader", "vehicle": leader_vehicle(args)}, timeout=10.0)
     text = "\n".join([f"{doc.get('leader')} leads now"] + [f"{v}: offset {d} m" for v, d in
                                                           (doc.get("offsets") or {}).items()])
     return emit(args, doc, text if doc.get("ok") else "")
@@ -248,47 +287,6 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the vehicles' MAVLink signing key file (as `sitl --signing-key`)")
         v.set_defaults(func=cmd_vehicle, command=name)
     return p
-
-
-def precheck(args) -> None:
-    """Every argument checked before any network I/O, so a typo is named even with no fleet up."""
-    if getattr(args, "vehicle", None) not in (None, "all"):
-        vehicle_id(args.vehicle)
-    g = args.group
-    if g == "offset" and args.action == "set":
-        if args.vehicle is None or len(args.d) != 3:
-            raise UserError("offset set: expected VEHICLE DX DY DZ")
-        for v in args.d:
-            finite(v, "offset")
-        if args.duration is not None:
-            finite(args.duration, "--duration", positive=True)
-    elif g == "formation" and args.action == "preset":
-        if args.name not in PRESETS:
-            raise UserError(f"formation preset: expected one of {', '.join(PRESETS)}, got {args.name!r}")
-        finite(args.spacing, "--spacing", positive=True)
-    elif g == "wind" and args.action == "pulse":
-        if args.force is None or args.duration is None:
-            raise UserError("wind pulse: --force FX,FY,FZ and --duration S are required")
-        floats(args.force, 3, "--force")
-        finite(args.duration, "--duration", positive=True)
-    elif g == "wind" and args.action == "set":
-        if args.velocity is None:
-            raise UserError("wind set: --velocity VX,VY,VZ is required")
-        floats(args.velocity, 3, "--velocity")
-        finite(args.gust_amplitude, "--gust-amplitude")
-        finite(args.gust_period, "--gust-period", positive=True)
-    elif g == "trajectory":
-        if args.kind == "circle":
-            finite(args.radius, "--radius", True), finite(args.period, "--period", True)
-            finite(args.climb_rate, "--climb-rate")
-        elif args.kind == "hover" and args.point and len(args.point) != 3:
-            raise UserError("trajectory hover: expected X Y Z or nothing (hover where the leader is)")
-        elif args.kind == "goto" and (not args.point or len(args.point) != 3):
-            raise UserError("trajectory goto: expected X Y Z")
-        for v in args.point or []:
-            finite(v, "point")
-    elif g == "leader" and args.action == "set" and args.vehicle is None:
-        raise UserError("leader set: expected VEHICLE")
 
 
 def main(argv=None) -> int:

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 
 from sitl.pacing import Pacer
 
-MAX_STEPS_PER_WAKE = 20        # at most 20 ms of sim time per wake-up at 1 kHz
 RTF_WINDOW_S = 2.0
 
 
@@ -50,11 +49,18 @@ class RealTimeLoop:
     def __init__(self, units: list[Unit], rate_hz: float = 1000.0, speed: float = 1.0):
         self.units, self.dt, self.speed = units, 1.0 / rate_hz, speed
         self.meter = RtfMeter()
-        self.steps = 0
-        self.stalls = 0
+        self.pacer = Pacer(self.dt, speed)   # restarted on the wall clock when run() starts
         self.late_max_s = 0.0          # how far the loop fell behind its schedule (max, this status period)
         self.late_over_5ms = 0         # wake-ups more than 5 ms late
         self.stop = threading.Event()
+
+    @property
+    def steps(self) -> int:
+        return self.pacer.steps
+
+    @property
+    def stalls(self) -> int:
+        return self.pacer.stalls
 
     @property
     def rtf(self) -> float:
@@ -86,7 +92,7 @@ class RealTimeLoop:
             if late > 0.005:
                 self.late_over_5ms += 1
             n = pacer.due(now)
-            for _ in range(min(n, MAX_STEPS_PER_WAKE)):
+            for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
                 for u in self.units:
                     if readable:
                         u.mavlink.poll(readable)
@@ -96,7 +102,6 @@ class RealTimeLoop:
                     u.mavlink.send_due()      # per step: stream rates hold in sim time even after a late wake
                 pacer.took(1)
                 readable = ()
-            self.steps, self.stalls = pacer.steps, pacer.stalls
             now = time.monotonic()
             self.meter.add(now, self.steps * dt)
             if now >= next_status:

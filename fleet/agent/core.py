@@ -171,7 +171,7 @@ class AgentCore:
         if now_wall - self.own.rx_unix_s > MAX_OWN_AGE_S:   # the vehicle went quiet: it holds the last setpoint
             return None
         t_vehicle = self.own.stamp_at(now_wall)      # the vehicle's time now (behind the wall while it catches up)
-        tau = max(0.0, t_vehicle - self.own.stamp_unix_s)
+        tau = self.own.tau_at(now_wall)
         chi, acc = own_now(self.own, tau, self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0))
         own = OwnState(chi, acc)
         yaw = (self.yaw_rad, 0.0, 0.0)

@@ -27,6 +27,10 @@ class OwnEstimate(NamedTuple):
         vehicle's time, not the wall's (sitl/pacing.py)."""
         return self.stamp_unix_s + min(self.rx_unix_s - self.stamp_unix_s, MAX_TRANSPORT_S) + (now_unix_s - self.rx_unix_s)
 
+    def tau_at(self, now_unix_s: float) -> float:
+        """How far past the sample its vehicle is at wall time now (>= 0): what own_now extrapolates."""
+        return max(0.0, self.stamp_at(now_unix_s) - self.stamp_unix_s)
+
 
 def from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, gravity: float,
                    sim_time_s: float, stamp_unix_s: float, rx_unix_s: float) -> OwnEstimate:

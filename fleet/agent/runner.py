@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-from array import array
 from collections import deque
 import select
 import threading
@@ -22,6 +21,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.agent.core import AgentCore
 from fleet.agent.estimate import own_now
+from fleet.agent.latency import LatencyLog
 from fleet.agent.mavlink_io import NAN, VehicleLink
 from fleet.agent.requests import invalid_request
 from fleet.agent.setpoint import attitude_target
@@ -35,25 +35,6 @@ CSV_COLUMNS = ("wall_s", "sim_s", "mission_t_s", "phase", "role", "x", "vx", "y"
                "phi_rate", "theta", "theta_rate", "psi", "psi_rate", "phi_d", "theta_d", "psi_d", "thrust_n",
                "ref_x", "ref_y", "ref_z", "ex", "ey", "ez", "dx", "dy", "dz", "latency_ms")
 ACK_TIMEOUT_S = 2.0
-
-
-class LatencyLog:
-    """The latest latencies (ms) as 4-byte floats, at most `keep` of them (10 min at 100 Hz), with
-    a running count, so a long flight holds a bounded, small buffer and a benchmark takes the
-    samples since a count it noted."""
-
-    def __init__(self, keep: int = 60_000):
-        self.keep, self.count, self._a = keep, 0, array("f")
-
-    def append(self, ms: float) -> None:
-        self._a.append(ms)
-        self.count += 1
-        if len(self._a) >= 2 * self.keep:
-            del self._a[:self.keep]
-
-    def since(self, count: int) -> list:
-        n = min(self.count - count, len(self._a))
-        return self._a[len(self._a) - n:].tolist() if n > 0 else []
 
 
 class Agent:
@@ -159,7 +140,7 @@ class Agent:
 
     def _log(self, now: float, cmd) -> None:
         core = self.core
-        tau = max(0.0, core.own.stamp_at(now) - core.own.stamp_unix_s)
+        tau = core.own.tau_at(now)
         chi, _ = own_now(core.own, tau, cmd.jerk_cmd)
         sim = core.own.sim_time_s + tau
         mission = sim - core.mission_t0_sim if core.mission_t0_sim is not None else NAN

@@ -1,0 +1,23 @@
+"""The agents' latency samples (leader sample -> follower setpoint), kept bounded on a long flight."""
+from __future__ import annotations
+
+from array import array
+
+
+class LatencyLog:
+    """The latest latencies (ms) as 4-byte floats, at most `keep` of them (10 min at 100 Hz), with
+    a running count, so a long flight holds a bounded, small buffer and a benchmark takes the
+    samples since a count it noted."""
+
+    def __init__(self, keep: int = 60_000):
+        self.keep, self.count, self._a = keep, 0, array("f")
+
+    def append(self, ms: float) -> None:
+        self._a.append(ms)
+        self.count += 1
+        if len(self._a) >= 2 * self.keep:
+            del self._a[:self.keep]
+
+    def since(self, count: int) -> list:
+        n = min(self.count - count, len(self._a))
+        return self._a[len(self._a) - n:].tolist() if n > 0 else []
