@@ -8,21 +8,17 @@ multiply-add), so it reproduces the Python engines bit for bit (the tests check 
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from fleet.gains import BacksteppingGains
+from sitl import native_build
 from sitl.model import Coefficients
+from sitl.native_build import KernelUnavailable
 from sitl.vehicle_params import AttitudeGains, ModelParams
 
 SOURCE = Path(__file__).resolve().parent / "native" / "batch_kernel.c"
-FLAGS = ["-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off"]
 FIELDS = ("inv_mass", "gravity", "roll_coupling", "pitch_coupling", "yaw_coupling", "roll_gyro", "pitch_gyro",
           "inv_ixx", "inv_iyy", "inv_izz", "ixx", "iyy", "izz", "k1", "k2", "k3", "k4", "min_collective",
           "max_tilt_rad", "k7", "k8", "k9", "k10", "k11", "k12", "radius", "omega", "climb", "cx", "cy", "z0")
@@ -32,52 +28,14 @@ class Params(ctypes.Structure):
     _fields_ = [(name, ctypes.c_double) for name in FIELDS]
 
 
-class KernelUnavailable(RuntimeError):
-    pass
-
-
-def _cache_dir() -> Path:
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    try:
-        d = base / "stt-fleet"
-        d.mkdir(parents=True, exist_ok=True)
-        return d
-    except OSError:
-        d = Path(tempfile.gettempdir()) / f"stt-fleet-{os.getuid()}"
-        d.mkdir(parents=True, exist_ok=True)
-        return d
-
-
-def build() -> Path:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        raise KernelUnavailable("no C compiler (cc, gcc) on PATH")
-    flags = FLAGS
-    digest = hashlib.sha256(SOURCE.read_bytes() + " ".join([cc] + flags).encode()).hexdigest()[:16]
-    out = _cache_dir() / f"batch_kernel-{digest}.so"
-    if out.exists():
-        return out
-    tmp = out.with_suffix(f".{os.getpid()}.tmp")
-    cmd = [cc, *flags, "-shared", "-fPIC", "-o", str(tmp), str(SOURCE), "-lm"]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        raise KernelUnavailable(f"{cc} failed: {r.stderr.strip().splitlines()[-1] if r.stderr else r.returncode}")
-    tmp.replace(out)
-    return out
-
-
-_LIBS: dict = {}
-
-
 def load():
-    if "lib" not in _LIBS:
-        lib = ctypes.CDLL(str(build()))
+    lib = native_build.load(SOURCE)
+    if lib.closed_loop.argtypes is None:
         dp = ctypes.POINTER(ctypes.c_double)
         lib.closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp, dp, dp,
                                     ctypes.POINTER(Params)]
         lib.closed_loop.restype = None
-        _LIBS["lib"] = lib
-    return _LIBS["lib"]
+    return lib
 
 
 def params(trajectory, model: ModelParams | None = None, gains: BacksteppingGains | None = None,
@@ -98,8 +56,6 @@ class KernelEngine:
     def __init__(self, chi: np.ndarray, offsets: np.ndarray, dt: float, trajectory=None,
                  model=None, gains=None, attitude=None):
         from fleet.batch import BENCH_TRAJECTORY
-        if not SOURCE.exists():
-            raise KernelUnavailable(f"{SOURCE} is missing")
         if (attitude or AttitudeGains()).feedforward is False:
             raise KernelUnavailable("the kernel always feeds the attitude reference's derivatives forward")
         self.trajectory = trajectory or BENCH_TRAJECTORY

@@ -33,6 +33,11 @@ class Parser(argparse.ArgumentParser):
         raise UserError(message)
 
 
+def engine_name(vehicle) -> str:
+    from sitl.tick import NativeTick
+    return "C" if isinstance(vehicle.tick, NativeTick) else "Python"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="sitl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--instance", type=int, default=0, help="instance number I (default 0)")
@@ -59,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MAVLink 2 signing (PX4's rules): sign everything, refuse unsigned input except "
                         "HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE, COLLISION. FILE: a passphrase (key = sha256 "
                         "of the stripped text, as MAVProxy's `signing setup`) or 64 hex digits (the key)")
+    p.add_argument("--engine", choices=("auto", "c", "python"), default="auto",
+                   help="the attitude + plant tick: C (bit for bit the Python reference, ~5x cheaper), the Python "
+                        "reference, or auto (C when a C compiler is there; default)")
     p.add_argument("--list-params", action="store_true", help="print every parameter with unit, range, default")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -80,6 +88,7 @@ def run(args) -> int:
     from sitl.mav.endpoint import VehicleMavlink, link_ports
     from sitl.mav.signing import load_key
     from sitl.onboard_params import HomeParams
+    from sitl.native_build import KernelUnavailable
     from sitl.runtime import RealTimeLoop, Unit
     from sitl.vehicle import Vehicle
     from sitl.vehicle_config import load_vehicle_config
@@ -111,7 +120,11 @@ def run(args) -> int:
         for k in range(args.count):
             inst = args.instance + k
             spawn = _floats(spawns[k if len(spawns) > 1 else 0], (3, 4), "--spawn")
-            vehicle = Vehicle(inst, cfg, spawn[:3], math.radians(spawn[3]) if len(spawn) == 4 else 0.0)
+            try:
+                vehicle = Vehicle(inst, cfg, spawn[:3], math.radians(spawn[3]) if len(spawn) == 4 else 0.0,
+                                  args.engine)
+            except (KernelUnavailable, OSError) as exc:
+                raise UserError(f"--engine c: the C tick is unavailable: {exc}") from None
             try:
                 mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host, args.stream_always, key)
             except OSError as exc:
@@ -133,7 +146,7 @@ def run(args) -> int:
         ports = link_ports(u.vehicle.instance)
         print(f"sitl uav{u.vehicle.instance}: sysid {u.vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
               f"API {ports['api_local']}->{ports['api_remote']}, {args.rate:g} Hz x{args.speed:g}, "
-              f"zenoh {args.zenoh}{', MAVLink signed' if key else ''}", flush=True)
+              f"zenoh {args.zenoh}{', MAVLink signed' if key else ''}, {engine_name(u.vehicle)} tick", flush=True)
     try:
         loop.run()
     finally:

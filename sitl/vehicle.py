@@ -4,7 +4,9 @@ No sockets here: the MAVLink and Zenoh adapters call the `handle_*` methods and 
 `step(dt)` is one tick of the onboard loop:
 
     commander.tick -> control (offboard attitude | onboard STT position control | idle)
-                   -> attitude control (36)-(44) -> forces (wind) -> plant step (mixer, RK4, ground)
+                   -> forces (wind) -> tick: attitude control (36)-(44), plant step (mixer, RK4, ground)
+
+The tick runs in C or Python (sitl/tick.py, bit for bit the same); `engine` picks.
 """
 from __future__ import annotations
 
@@ -15,12 +17,13 @@ from fleet.flat import REST
 from fleet.laws.stt import OwnState, stt_law
 from sitl import commander as cm
 from sitl import flight_tasks as ft
-from sitl.attitude import AttitudeReference, attitude_control
-from sitl.plant import Plant, PlantState, plant_step
+from sitl.attitude import AttitudeReference
+from sitl.plant import Plant, PlantState
 from sitl.px4modes import Mode
 from sitl.refderiv import EstimatorState, add_sample, estimate
 from sitl.sensors import BatteryState, battery_step
 from sitl.setpoints import AttitudeSetpoint, PositionSetpoint, Rejected
+from sitl.tick import make_tick
 from sitl.vehicle_config import VehicleConfig
 from sitl.wind import WindState, disturbance_force, expire
 
@@ -41,8 +44,10 @@ def _advance(ref: AttitudeReference, tau: float) -> AttitudeReference:
 
 
 class Vehicle:
-    def __init__(self, instance: int, config: VehicleConfig, spawn_enu=(0.0, 0.0, 0.0), yaw_enu: float = 0.0):
+    def __init__(self, instance: int, config: VehicleConfig, spawn_enu=(0.0, 0.0, 0.0), yaw_enu: float = 0.0,
+                 engine: str = "auto"):
         self.instance = instance
+        self.engine = engine
         self.sysid = instance + 1
         self.t = 0.0
         self.configure(config)
@@ -74,6 +79,7 @@ class Vehicle:
         self.config = config
         self.plant = Plant.create(config.model, config.mixer, ground=True)
         self.c = self.plant.coefficients
+        self.tick = make_tick(self.plant, config.attitude, self.engine)
         self.hover_thrust_n = self.c.mass_kg * self.c.gravity
 
     # -- situation ----------------------------------------------------------------------------
@@ -173,20 +179,20 @@ class Vehicle:
     # -- the onboard loop -------------------------------------------------------------------------
 
     def _control(self):
-        """Inputs (u1..u4) for this tick and the attitude reference they track."""
+        """Thrust u1 for this tick and the attitude reference to track (None: rotors idle)."""
         state = self.commander
         ps = self.plant_state
         if not state.armed:
-            return (0.0, 0.0, 0.0, 0.0), None
+            return 0.0, None
         if state.mode is Mode.OFFBOARD and not self.offboard_is_position:
             ref = estimate(self.estimator, self.t)
             if ref is None:
-                return (0.0, 0.0, 0.0, 0.0), None
+                return 0.0, None
             u1 = self.thrust_sp_n
         else:
             task = state.task
             if task is None or (ps.landed and isinstance(task, (ft.Hold, ft.Descend))):
-                return (0.0, 0.0, 0.0, 0.0), None       # armed on the ground: rotors idle
+                return 0.0, None                         # armed on the ground: rotors idle
             held = self._position_cmd
             if held is None or held[0] is not task or self.t - held[1] >= POSITION_PERIOD_S - 1e-9:
                 flat, yaw = ft.reference(task, self.t)
@@ -194,22 +200,22 @@ class Vehicle:
                 self._position_cmd = held = (task, self.t, cmd)
             _, t0, cmd = held
             ref, u1 = _advance(cmd.attitude, self.t - t0), cmd.u1
-        u1 = min(max(u1, 0.0), self.config.thrust.max_thrust_n)
-        torques = attitude_control(ps.chi, ref, ps.omega_r, self.config.attitude, self.c)
-        return (u1,) + torques, ref
+        return min(max(u1, 0.0), self.config.thrust.max_thrust_n), ref
 
     def step(self, dt: float) -> None:
-        self._apply(cm.tick(self.commander, self.situation(), self.config.commander))
-        u, ref = self._control()
+        outcome = cm.tick(self.commander, self.situation(), self.config.commander)
+        if outcome.state is not self.commander or outcome.texts:     # most ticks change nothing
+            self._apply(outcome)
+        u1, ref = self._control()
         if ref is not None:
             self.reference = ref
-        self.thrust_cmd_n = u[0]
+        self.thrust_cmd_n = u1
         wind = self.wind
         force = ZERO_FORCE if not wind.pulses and wind.velocity_m_s is None else \
             disturbance_force(wind, self.t, self.vel, self.config.model.linear_drag_n_s_m)
-        self.plant_state, events = plant_step(self.plant_state, u, force, dt, self.plant)
-        if events.touchdown_speed_m_s is not None:
-            self.touchdowns.append(events.touchdown_speed_m_s)
+        self.plant_state, touchdown = self.tick(self.plant_state, u1, ref, force, dt)
+        if touchdown is not None:
+            self.touchdowns.append(touchdown)
         self._battery_dt += dt
         if self._battery_dt >= BATTERY_PERIOD_S:       # the charge changes slowly: integrate at 100 Hz
             self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n,

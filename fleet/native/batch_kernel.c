@@ -9,6 +9,8 @@
  */
 #include <math.h>
 
+#include "../../sitl/native/pyfloat.h"
+
 typedef struct {
     double inv_mass, gravity, roll_coupling, pitch_coupling, yaw_coupling, roll_gyro, pitch_gyro;
     double inv_ixx, inv_iyy, inv_izz, ixx, iyy, izz;
@@ -16,16 +18,6 @@ typedef struct {
     double k7, k8, k9, k10, k11, k12;
     double radius, omega, climb, cx, cy, z0;   /* the circle; omega signed (clockwise < 0) */
 } Params;
-
-#define TWO_PI 6.283185307179586
-#define PI 3.141592653589793
-
-static inline double wrap_pi(double a) {
-    /* (a + pi) % 2pi - pi with Python's float % (the sign of the divisor) */
-    double x = a + PI, r = fmod(x, TWO_PI);
-    if (r != 0.0) { if (r < 0.0) r += TWO_PI; } else { r = 0.0; }
-    return r - PI;
-}
 
 /* one backstepping channel: (11)-(14) / (26)-(29) and the derivatives of the commanded acceleration */
 static inline void channel(double l0, double l1, double l2, double l3, double l4, double d0,

@@ -1,0 +1,126 @@
+/* One onboard tick of a sitl vehicle after its controller chose the thrust and the attitude
+ * reference, in C: attitude (36)-(44) -> mixer (6) -> RK4 of (7) -> ground -> acceleration.
+ *
+ * It mirrors the Python chain line for line (sitl/attitude.py attitude_control, sitl/plant.py
+ * plant_step with sitl/mixer.py, sitl/rk4.py, sitl/model.py and sitl/ground.py): same expressions
+ * in the same order, Python's min/max and float % semantics, built with strict IEEE arithmetic. It
+ * reproduces the Python chain bit for bit (tests/test_native_step.py). sitl/native_step.py loads it.
+ *
+ * io (doubles), in:  [0..11] chi, [12..14] reference angles, [15..17] their rates, [18..20] their
+ *                    accelerations, [21] u1 (N, clamped), [22] Omega_r of the last step, [23..25]
+ *                    world force (N), [26] landed (0/1), [27] a reference is flown (0/1)
+ *               out: [0..11] chi, [22] Omega_r of this step, [26] landed, [28..31] realised u,
+ *                    [32..34] world acceleration, [35] touchdown speed (m/s, -1 when none)
+ */
+#include <math.h>
+
+#include "pyfloat.h"
+
+typedef struct {
+    double inv_mass, gravity, roll_coupling, pitch_coupling, yaw_coupling, roll_gyro, pitch_gyro;
+    double inv_ixx, inv_iyy, inv_izz, ixx, iyy, izz;
+    double k7, k8, k9, k10, k11, k12, feedforward;
+    double mixer, thrust_factor, drag_factor, arm_length, w_min, w_max, ground;
+} VehicleParams;
+
+static inline void deriv(const double *x, const double *u, double omega_r, const double *f,
+                         const VehicleParams *p, double *k) {
+    double phi = x[6], phid = x[7], th = x[8], thd = x[9], psi = x[10], psid = x[11];
+    double cphi = cos(phi), sphi = sin(phi), cth = cos(th), sth = sin(th), cpsi = cos(psi), spsi = sin(psi);
+    double thrust = u[0] * p->inv_mass;
+    k[0] = x[1];
+    k[1] = (cphi * sth * cpsi + sphi * spsi) * thrust + f[0] * p->inv_mass;
+    k[2] = x[3];
+    k[3] = (cphi * sth * spsi - sphi * cpsi) * thrust + f[1] * p->inv_mass;
+    k[4] = x[5];
+    k[5] = (cphi * cth) * thrust - p->gravity + f[2] * p->inv_mass;
+    k[6] = phid;
+    k[7] = thd * psid * p->roll_coupling - p->roll_gyro * thd * omega_r + u[1] * p->inv_ixx;
+    k[8] = thd;
+    k[9] = psid * phid * p->pitch_coupling + p->pitch_gyro * phid * omega_r + u[2] * p->inv_iyy;
+    k[10] = psid;
+    k[11] = thd * phid * p->yaw_coupling + u[3] * p->inv_izz;
+}
+
+/* (40)-(41) for one axis: I (-k_rate e_2 - f + chi_bar' - e_1) */
+static inline double axis(double angle, double rate, double ref, double ref_rate, double ref_acc, double ka,
+                          double kb, double f, double inertia) {
+    double e1 = wrap_pi(angle - ref);                 /* (37) */
+    double virtual_rate = -ka * e1 + ref_rate;        /* (38) */
+    double e2 = rate - virtual_rate;                  /* (39) */
+    double virtual_rate_dot = -ka * (rate - ref_rate) + ref_acc;
+    return inertia * (-kb * e2 - f + virtual_rate_dot - e1);
+}
+
+void vehicle_tick(double *io, const VehicleParams *p, double dt) {
+    double *x = io, *f = io + 23;
+    double omega_r = io[22];
+    double uc[4] = {io[21], 0.0, 0.0, 0.0};
+    if (io[27] != 0.0) {                              /* attitude control (36)-(44) */
+        double r0 = 0.0, r1 = 0.0, r2 = 0.0, a0 = 0.0, a1 = 0.0, a2 = 0.0;
+        if (p->feedforward != 0.0) { r0 = io[15]; r1 = io[16]; r2 = io[17]; a0 = io[18]; a1 = io[19]; a2 = io[20]; }
+        double f1 = x[9] * x[11] * p->roll_coupling - p->roll_gyro * x[9] * omega_r;
+        double f2 = x[11] * x[7] * p->pitch_coupling + p->pitch_gyro * x[7] * omega_r;
+        double f3 = x[9] * x[7] * p->yaw_coupling;
+        uc[1] = axis(x[6], x[7], io[12], r0, a0, p->k7, p->k8, f1, p->ixx);
+        uc[2] = axis(x[8], x[9], io[13], r1, a1, p->k9, p->k10, f2, p->iyy);
+        uc[3] = axis(x[10], x[11], io[14], r2, a2, p->k11, p->k12, f3, p->izz);
+    }
+    double u[4] = {uc[0], uc[1], uc[2], uc[3]};
+    omega_r = 0.0;
+    if (p->mixer != 0.0) {                            /* mixer (6) */
+        double total = uc[0] / p->thrust_factor;
+        double roll = uc[1] / (p->arm_length * p->thrust_factor);
+        double pitch = uc[2] / (p->arm_length * p->thrust_factor);
+        double yaw = uc[3] / p->drag_factor;
+        double pair13 = 0.5 * (total + yaw), pair24 = 0.5 * (total - yaw);
+        double w[4] = {0.5 * (pair13 + roll), 0.5 * (pair24 + pitch), 0.5 * (pair13 - roll), 0.5 * (pair24 - pitch)};
+        double o[4];
+        for (int j = 0; j < 4; j++) o[j] = sqrt(py_min(py_max(w[j], p->w_min), p->w_max));
+        omega_r = o[0] + o[2] - o[1] - o[3];
+        double w1 = o[0] * o[0], w2 = o[1] * o[1], w3 = o[2] * o[2], w4 = o[3] * o[3];
+        double b = p->thrust_factor, l = p->arm_length, d = p->drag_factor;
+        u[0] = b * (w1 + w2 + w3 + w4);
+        u[1] = l * b * (w1 - w3);
+        u[2] = l * b * (w2 - w4);
+        u[3] = d * (w1 + w3 - w2 - w4);
+    }
+    double k1[12], k2[12], k3[12], k4[12], y[12];    /* RK4 of (7), inputs held */
+    const double hh = 0.5 * dt, h6 = dt / 6.0;
+    deriv(x, u, omega_r, f, p, k1);
+    for (int j = 0; j < 12; j++) y[j] = x[j] + hh * k1[j];
+    deriv(y, u, omega_r, f, p, k2);
+    for (int j = 0; j < 12; j++) y[j] = x[j] + hh * k2[j];
+    deriv(y, u, omega_r, f, p, k3);
+    for (int j = 0; j < 12; j++) y[j] = x[j] + dt * k3[j];
+    deriv(y, u, omega_r, f, p, k4);
+    for (int j = 0; j < 12; j++) x[j] = x[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+    int was_landed = io[26] != 0.0, landed = 0;
+    double touchdown = -1.0;
+    if (p->ground != 0.0 && !(x[4] > 0.0)) {         /* ground at z = 0 */
+        double vz = x[5];
+        double lift = cos(x[6]) * cos(x[8]) * u[0] * p->inv_mass + f[2] * p->inv_mass - p->gravity;
+        if (!was_landed && vz < 0.0) touchdown = -vz;
+        if (lift > 0.0) {
+            x[4] = 0.0;
+            x[5] = py_max(vz, 0.0);
+        } else {
+            landed = 1;
+            for (int j = 1; j < 10; j++) if (j != 2) x[j] = 0.0;
+            x[11] = 0.0;
+        }
+    }
+    if (landed) {
+        io[32] = io[33] = io[34] = 0.0;
+    } else {                                          /* (5): world acceleration under the realised u1 */
+        double cphi = cos(x[6]), sphi = sin(x[6]), cth = cos(x[8]), sth = sin(x[8]);
+        double cpsi = cos(x[10]), spsi = sin(x[10]), thrust = u[0] * p->inv_mass;
+        io[32] = (cphi * sth * cpsi + sphi * spsi) * thrust + f[0] * p->inv_mass;
+        io[33] = (cphi * sth * spsi - sphi * cpsi) * thrust + f[1] * p->inv_mass;
+        io[34] = (cphi * cth) * thrust - p->gravity + f[2] * p->inv_mass;
+    }
+    io[22] = omega_r;
+    io[26] = landed;
+    io[28] = u[0]; io[29] = u[1]; io[30] = u[2]; io[31] = u[3];
+    io[35] = touchdown;
+}

@@ -1,0 +1,93 @@
+"""The inner tick of a vehicle, once its controller has chosen the thrust u1 and the attitude
+reference: attitude control (36)-(44) -> plant step (mixer, RK4 of (7), ground).
+
+Two engines compute the same numbers:
+
+* `python_tick`: the reference, the pure functions of sitl/attitude.py and sitl/plant.py;
+* `NativeTick`: sitl/native/vehicle_kernel.c, the same chain line for line in C with strict IEEE
+  arithmetic. It reproduces `python_tick` bit for bit (tests/unit/test_tick.py) at about a tenth of
+  the CPU, which is what lets one laptop core fly tens of vehicles at 1 kHz.
+
+`make_tick` picks one: "c" (or an error naming why not), "python", or "auto" (C when a compiler
+is there, else Python).
+"""
+from __future__ import annotations
+
+import ctypes
+import struct
+from pathlib import Path
+
+from sitl import native_build
+from sitl.attitude import AttitudeReference, attitude_control
+from sitl.native_build import KernelUnavailable
+from sitl.plant import Plant, PlantState, plant_step
+from sitl.vehicle_params import AttitudeGains
+
+SOURCE = Path(__file__).resolve().parent / "native" / "vehicle_kernel.c"
+ENGINES = ("auto", "c", "python")
+ZERO_TORQUES = (0.0, 0.0, 0.0)
+_IN = struct.Struct("=28d")      # the kernel's io layout, documented in vehicle_kernel.c
+_OUT = struct.Struct("=36d")
+
+
+def python_tick(state: PlantState, u1: float, ref: AttitudeReference | None, force_n, dt: float, plant: Plant,
+                gains: AttitudeGains) -> tuple[PlantState, float | None]:
+    """New plant state and the touchdown speed (m/s) if the vehicle touched down in this tick."""
+    torques = ZERO_TORQUES if ref is None else attitude_control(state.chi, ref, state.omega_r, gains,
+                                                                plant.coefficients)
+    new, events = plant_step(state, (u1,) + torques, force_n, dt, plant)
+    return new, events.touchdown_speed_m_s
+
+
+class _Params(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_double) for name in (
+        "inv_mass", "gravity", "roll_coupling", "pitch_coupling", "yaw_coupling", "roll_gyro", "pitch_gyro",
+        "inv_ixx", "inv_iyy", "inv_izz", "ixx", "iyy", "izz", "k7", "k8", "k9", "k10", "k11", "k12",
+        "feedforward", "mixer", "thrust_factor", "drag_factor", "arm_length", "w_min", "w_max", "ground")]
+
+
+class NativeTick:
+    """`python_tick` in C for one vehicle's plant and gains. Holds its own io buffer, so one
+    instance per vehicle (a sitl process steps its vehicles one after another)."""
+
+    def __init__(self, plant: Plant, gains: AttitudeGains):
+        lib = native_build.load(SOURCE)
+        fn = lib.vehicle_tick
+        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
+        fn.restype = None
+        c, m = plant.coefficients, plant.mixer
+        self._params = _Params(c.inv_mass, c.gravity, c.roll_coupling, c.pitch_coupling, c.yaw_coupling,
+                               c.roll_gyro, c.pitch_gyro, c.inv_ixx, c.inv_iyy, c.inv_izz, c.ixx, c.iyy, c.izz,
+                               gains.k7, gains.k8, gains.k9, gains.k10, gains.k11, gains.k12,
+                               float(gains.feedforward), float(m.enabled), m.thrust_factor, m.drag_factor,
+                               m.arm_length_m, m.rotor_speed_min_rad_s ** 2, m.rotor_speed_max_rad_s ** 2,
+                               float(plant.ground))
+        self._io = (ctypes.c_double * _OUT.size)()
+        self._fn, self._io_ptr, self._params_ptr = fn, ctypes.addressof(self._io), ctypes.addressof(self._params)
+
+    def __call__(self, state: PlantState, u1: float, ref: AttitudeReference | None, force_n,
+                 dt: float) -> tuple[PlantState, float | None]:
+        io = self._io
+        if ref is None:
+            _IN.pack_into(io, 0, *state.chi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, u1, state.omega_r,
+                          *force_n, float(state.landed), 0.0)
+        else:
+            _IN.pack_into(io, 0, *state.chi, *ref.angles, *ref.rates, *ref.accels, u1, state.omega_r, *force_n,
+                          float(state.landed), 1.0)
+        self._fn(self._io_ptr, self._params_ptr, dt)
+        out = _OUT.unpack_from(io)
+        return (PlantState(out[0:12], out[26] != 0.0, out[22], out[28:32], out[32:35]),
+                out[35] if out[35] >= 0.0 else None)
+
+
+def make_tick(plant: Plant, gains: AttitudeGains, engine: str = "auto"):
+    """A tick(state, u1, ref, force_n, dt) -> (PlantState, touchdown) for this plant and gains."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine != "python":
+        try:
+            return NativeTick(plant, gains)
+        except (KernelUnavailable, OSError):
+            if engine == "c":
+                raise
+    return lambda state, u1, ref, force_n, dt: python_tick(state, u1, ref, force_n, dt, plant, gains)
