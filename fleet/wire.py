@@ -4,6 +4,7 @@ readers count and drop (a process never dies of a bad payload).
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, fields
@@ -71,14 +72,21 @@ def _load(payload: bytes) -> dict:
     return d
 
 
+_JSON = json.JSONEncoder(separators=(",", ":"))   # one encoder: json.dumps with options builds one per call
+
+
+@functools.cache
+def _field_names(cls) -> tuple:
+    return tuple(f.name for f in fields(cls))
+
+
 def encode(msg) -> bytes:
     """JSON of a message dataclass with its schema version (fields read directly: asdict's deep
-    copy costs more than the JSON itself at 100 Hz per vehicle)."""
+    copy costs more than the JSON itself at 100 Hz per vehicle; tuples encode as arrays)."""
     d = {"schema": SCHEMA}
-    for f in fields(msg):
-        v = getattr(msg, f.name)
-        d[f.name] = list(v) if isinstance(v, tuple) else v
-    return json.dumps(d, separators=(",", ":")).encode()
+    for name in _field_names(type(msg)):
+        d[name] = getattr(msg, name)
+    return _JSON.encode(d).encode()
 
 
 # -- fleet/<vid>/sim/wind : gcs -> sitl --------------------------------------------------------
@@ -198,4 +206,4 @@ def decode_json_object(payload: bytes) -> dict:
 def encode_json(d: dict) -> bytes:
     out = {"schema": SCHEMA}
     out.update(d)
-    return json.dumps(out, separators=(",", ":")).encode()
+    return _JSON.encode(out).encode()

@@ -16,6 +16,7 @@ Pure: state in, state out.
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -56,19 +57,31 @@ def _solve(m: list, rhs: list) -> list:
     return [[x / a[i][i] for x in a[i][n:]] for i in range(n)]
 
 
+WEIGHT_CACHE = 512       # distinct (taus, degree) kept; setpoints stamped in whole ms repeat a few
+
+
+@functools.lru_cache(maxsize=WEIGHT_CACHE)
+def _weights(taus: tuple, degree: int) -> tuple:
+    """Least-squares polynomial of `degree` through points at `taus`, as weights: derivative k at
+    tau = 0 is sum_j w[k][j] y_j. They depend on the sample times only, and the times repeat
+    (an agent stamps each setpoint with the vehicle's time_boot_ms), so they are solved once."""
+    powers = [[t ** k for k in range(degree + 1)] for t in taus]
+    normal = [[sum(p[i] * p[j] for p in powers) for j in range(degree + 1)] for i in range(degree + 1)]
+    rhs = [[p[i] for p in powers] for i in range(degree + 1)]           # A^T: one column per sample
+    coef = _solve(normal, rhs)                                          # (A^T A)^-1 A^T
+    return tuple(tuple(c * math.factorial(k) for c in coef[k]) for k in range(degree + 1))
+
+
 def _derivatives_at_newest(taus: list, columns: list, degree: int) -> list:
     """Least-squares polynomial of `degree` through (taus, each column), as derivatives at tau = 0:
     one list per derivative order, each with a value per column. Plain floats: it runs for every
     setpoint of every vehicle."""
     degree = min(degree, len(taus) - 1)
-    powers = [[t ** k for k in range(degree + 1)] for t in taus]
-    normal = [[sum(p[i] * p[j] for p in powers) for j in range(degree + 1)] for i in range(degree + 1)]
-    rhs = [[sum(p[i] * row[c] for p, row in zip(powers, columns)) for c in range(3)] for i in range(degree + 1)]
     try:
-        coef = _solve(normal, rhs)
+        weights = _weights(tuple(taus), degree)
     except ZeroDivisionError:
         return [list(columns[-1])] + [[0.0, 0.0, 0.0]] * degree
-    return [[c * math.factorial(k) for c in coef[k]] for k in range(degree + 1)]
+    return [[sum(w * row[c] for w, row in zip(wk, columns)) for c in range(3)] for wk in weights]
 
 
 def _fit(samples: tuple) -> AttitudeReference:
@@ -76,7 +89,8 @@ def _fit(samples: tuple) -> AttitudeReference:
     if len(samples) == 1:
         rates = last.rates if last.rates is not None else (0.0, 0.0, 0.0)
         return AttitudeReference(last.angles, tuple(rates), (0.0, 0.0, 0.0))
-    taus = [s.t - last.t for s in samples]
+    # to the ns: the float noise of the stamps' differences would defeat the weight cache
+    taus = [round(s.t - last.t, 9) for s in samples]
     if last.rates is not None:
         # rates as given; accel = slope at the newest sample of a quadratic through the rates
         d = _derivatives_at_newest(taus, [s.rates for s in samples], 2)
@@ -121,6 +135,7 @@ def estimate(state: EstimatorState, t_now: float, max_extrapolation_s: float = 0
     if ref is None:
         return None
     tau = min(max(t_now - state.samples[-1].t, -max_lookback_s), max_extrapolation_s)
-    angles = [a + r * tau + 0.5 * q * tau * tau for a, r, q in zip(ref.angles, ref.rates, ref.accels)]
-    angles[2] = wrap_pi(angles[2])
-    return AttitudeReference(tuple(angles), tuple(r + q * tau for r, q in zip(ref.rates, ref.accels)), ref.accels)
+    (a0, a1, a2), (r0, r1, r2), (q0, q1, q2) = ref     # unrolled: this runs at the physics rate
+    return AttitudeReference((a0 + r0 * tau + 0.5 * q0 * tau * tau, a1 + r1 * tau + 0.5 * q1 * tau * tau,
+                              wrap_pi(a2 + r2 * tau + 0.5 * q2 * tau * tau)),
+                             (r0 + q0 * tau, r1 + q1 * tau, r2 + q2 * tau), ref.accels)

@@ -92,6 +92,10 @@ class RealTimeLoop:
             if late > 0.005:
                 self.late_over_5ms += 1
             n = pacer.due(now)
+            if n == 0 and readable:          # a packet between steps: read it now. Left unread, the
+                for u in self.units:         # socket stays readable and select() spins until the step
+                    u.mavlink.poll(readable)
+                readable = ()
             for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
                 for u in self.units:
                     if readable:

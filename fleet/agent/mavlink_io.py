@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.agent.estimate import from_telemetry
 from sitl.mav import signing
+from sitl.mav.fastframe import FastFrames
 from sitl.px4modes import decode_custom_mode
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
@@ -27,6 +28,9 @@ UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITU
                   mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
                   mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
                   mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
+
+# the 100 Hz telemetry, unpacked without pymavlink's parser when unsigned (sitl/mav/fastframe.py)
+TELEMETRY_FRAMES = FastFrames((mavlink.MAVLink_odometry_message, mavlink.MAVLink_highres_imu_message))
 
 
 class VehicleLink:
@@ -89,8 +93,9 @@ class VehicleLink:
             except OSError:
                 break
             now = time.time()
+            fast = None if self.signed else TELEMETRY_FRAMES.decode(data)
             try:
-                msgs = signing.parse(self.mav, data)
+                msgs = ((fast, None),) if fast is not None else signing.parse(self.mav, data)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["bad"] += 1
                 self.mav.buf, self.mav.buf_index = bytearray(), 0

@@ -73,6 +73,7 @@ class VehicleMavlink:
         self.params = ParamServer(vehicle)
         self.recent_commands: dict = {}
         self._announced = _announced(vehicle.commander)
+        self._commander_seen = None
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
         self.handlers = {
             "COMMAND_LONG": self._command_long, "COMMAND_INT": self._command_int,
@@ -286,6 +287,10 @@ class VehicleMavlink:
 
     # -- outbound -------------------------------------------------------------------------------
 
+    def _earliest_due(self) -> float:
+        gcs, api = self.schedulers[self.gcs], self.schedulers[self.api]
+        return gcs.earliest if gcs.earliest < api.earliest else api.earliest
+
     def send_heartbeat_now(self) -> None:
         s = snap.take(self.vehicle)
         self._announced = _announced(self.vehicle.commander)
@@ -295,6 +300,12 @@ class VehicleMavlink:
     def send_due(self) -> None:
         """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst."""
         now = self.vehicle.t
+        # Most physics steps have nothing to send: say so in one test (this runs at 1 kHz per vehicle).
+        # A peer's expiry is then checked at the next stream due (a heartbeat at least every second).
+        if now < self._earliest_due() and not self.vehicle.texts and not self.params.queue and \
+                self.vehicle.commander is self._commander_seen:
+            return
+        self._commander_seen = self.vehicle.commander
         s = None
         for link in self.links:
             link.expire_peer()

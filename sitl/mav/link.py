@@ -24,10 +24,14 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.mav import signing
+from sitl.mav.fastframe import FastFrames
 
 MAX_DATAGRAMS_PER_POLL = 64     # bounded work per tick, so a flood cannot stall the physics
 PEER_TIMEOUT_S = 5.0
 MAV_AUTOPILOT_INVALID = 8
+# the offboard setpoint streams (>= 100 Hz), unpacked without pymavlink's parser when unsigned
+SETPOINT_FRAMES = FastFrames((mavlink.MAVLink_set_attitude_target_message,
+                              mavlink.MAVLink_set_position_target_local_ned_message))
 
 
 class UdpLink:
@@ -67,8 +71,9 @@ class UdpLink:
             except OSError:       # e.g. ICMP port unreachable reported on a connected path
                 break
             self.counters["rx_packets"] += 1
+            fast = None if self.signed else SETPOINT_FRAMES.decode(data)
             try:
-                msgs = signing.parse(self.mav, data)
+                msgs = ((fast, None),) if fast is not None else signing.parse(self.mav, data)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["rx_bad"] += 1
                 self.mav.buf = bytearray()

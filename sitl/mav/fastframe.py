@@ -1,0 +1,77 @@
+"""Unpacking the few MAVLink 2 messages a link receives at 100 Hz per vehicle without pymavlink's
+byte-at-a-time parser, which costs 8-12 us a frame in Python: the agents of a 30-vehicle fleet
+read 6,000 frames a second.
+
+`FastFrames(classes).decode(datagram)` takes a datagram that is exactly one unsigned MAVLink 2
+frame of one of those messages, checks its length and CRC (with the message's CRC_EXTRA, through
+pymavlink's x25crc) and unpacks the payload, zero-extended as MAVLink 2 truncates trailing zeros,
+with the message's own struct format from pymavlink. For anything else (signed frames, several
+frames in one datagram, other messages, a bad CRC or length) it returns None and the caller
+parses the datagram with pymavlink, which drops and counts what is bad, as before.
+
+The result has the fields of the pymavlink message (arrays as tuples) and its get_type(),
+get_srcSystem(), get_srcComponent() and get_msgbuf().
+"""
+from __future__ import annotations
+
+from collections import namedtuple
+
+from pymavlink.dialects.v20 import common as mavlink
+
+STX_V2 = 0xFD
+HEADER_LEN = 10        # STX, len, incompat, compat, seq, sysid, compid, msgid (3)
+CRC_LEN = 2
+
+
+def _message_type(cls):
+    """A namedtuple of the message's fields (declaration order) plus where the frame came from."""
+    base = namedtuple(f"Fast{cls.msgname.title().replace('_', '')}",
+                      list(cls.fieldnames) + ["src_system", "src_component", "msgbuf"])
+    name = cls.msgname
+
+    def get_type(self):
+        return name
+
+    def get_srcSystem(self):          # noqa: N802 (pymavlink's names)
+        return self.src_system
+
+    def get_srcComponent(self):       # noqa: N802
+        return self.src_component
+
+    def get_msgbuf(self):
+        return self.msgbuf
+
+    return type(base.__name__, (base,), {"__slots__": (), "get_type": get_type, "get_srcSystem": get_srcSystem,
+                                          "get_srcComponent": get_srcComponent, "get_msgbuf": get_msgbuf})
+
+
+class FastFrames:
+    def __init__(self, classes):
+        self.types = {}
+        for cls in classes:
+            where, pos = {}, 0
+            for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
+                where[name] = slice(pos, pos + n) if n else pos
+                pos += n or 1
+            picks = tuple(where[f] for f in cls.fieldnames)
+            self.types[cls.id] = (bytes((cls.crc_extra,)), cls.unpacker, picks, _message_type(cls))
+
+    def decode(self, data: bytes):
+        n = len(data)
+        if n < HEADER_LEN + CRC_LEN or data[0] != STX_V2 or data[2] != 0:    # incompat flags 0: unsigned
+            return None
+        plen = data[1]
+        if n != HEADER_LEN + plen + CRC_LEN:
+            return None
+        kind = self.types.get(data[7] | data[8] << 8 | data[9] << 16)
+        if kind is None:
+            return None
+        crc_extra, unpacker, picks, make = kind
+        end = HEADER_LEN + plen
+        if plen > unpacker.size or mavlink.x25crc(data[1:end] + crc_extra).crc != data[end] | data[end + 1] << 8:
+            return None
+        payload = data[HEADER_LEN:end]
+        if plen < unpacker.size:
+            payload += bytes(unpacker.size - plen)
+        values = unpacker.unpack(payload)
+        return make(*[tuple(values[p]) if type(p) is slice else values[p] for p in picks], data[5], data[6], data)
