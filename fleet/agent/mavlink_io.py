@@ -95,7 +95,7 @@ class VehicleLink:
             now = time.time()
             fast = None if self.signed else TELEMETRY_FRAMES.decode(data)
             try:
-                msgs = ((fast, None),) if fast is not None else signing.parse(self.mav, data)
+                msgs = [(m, None) for m in fast] if fast is not None else signing.parse(self.mav, data)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["bad"] += 1
                 self.mav.buf, self.mav.buf_index = bytearray(), 0

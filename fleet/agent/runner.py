@@ -305,6 +305,7 @@ class AgentHub:
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.run, name="agents", daemon=True)
         self._next_timer = 0.0
+        self._signalled = False              # a byte is in the wake pipe
         self._feeds: LeaderFeeds | None = None
 
     def feeds_for(self, session) -> LeaderFeeds:
@@ -318,12 +319,15 @@ class AgentHub:
         self.by_fd[agent.link.fileno()] = agent
 
     def wake(self, agent) -> None:
-        """From any thread: `agent` has news; wake the loop."""
+        """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
+        a leader sample wakes its thirty followers with one write, not thirty system calls."""
         self.pending.append(agent)
-        try:
-            os.write(self.wake_w, b"x")
-        except (BlockingIOError, OSError):
-            pass
+        if not self._signalled:
+            self._signalled = True
+            try:
+                os.write(self.wake_w, b"x")
+            except (BlockingIOError, OSError):
+                pass
 
     def start(self) -> "AgentHub":
         self.thread.start()
@@ -340,7 +344,8 @@ class AgentHub:
             if agent is not None:
                 self._guard(agent, agent.on_telemetry, now)
         if self.wake_r in ready:
-            try:
+            self._signalled = False          # before the drain and the pending queue: a wake from now on
+            try:                             # writes again, and one before is in the queue read below
                 while os.read(self.wake_r, 4096):
                     pass
             except (BlockingIOError, OSError):

@@ -310,12 +310,15 @@ class VehicleMavlink:
         for link in self.links:
             link.expire_peer()
             quiet = not (link.peer_seen or self.stream_always)
+            due = []
             for name in self.schedulers[link].due(now):
                 if quiet and name != "HEARTBEAT":
                     continue              # nobody has said hello on this link yet: heartbeats only
                 if s is None:
                     s = snap.take(self.vehicle)
-                link.send(telemetry.ENCODERS[name](link.mav, s))
+                due.append(telemetry.ENCODERS[name](link.mav, s))
+            if due:
+                link.send_frames(due)     # one datagram per tick, as PX4 fills its network buffer
         texts, self.vehicle.texts = self.vehicle.texts, []
         for severity, text in texts:
             for link in self.links:

@@ -2,12 +2,13 @@
 byte-at-a-time parser, which costs 8-12 us a frame in Python: the agents of a 30-vehicle fleet
 read 6,000 frames a second.
 
-`FastFrames(classes).decode(datagram)` takes a datagram that is exactly one unsigned MAVLink 2
-frame of one of those messages, checks its length and CRC (with the message's CRC_EXTRA, through
-pymavlink's x25crc) and unpacks the payload, zero-extended as MAVLink 2 truncates trailing zeros,
-with the message's own struct format from pymavlink. For anything else (signed frames, several
-frames in one datagram, other messages, a bad CRC or length) it returns None and the caller
-parses the datagram with pymavlink, which drops and counts what is bad, as before.
+`FastFrames(classes).decode(datagram)` takes a datagram of unsigned MAVLink 2 frames of those
+messages (a vehicle sends a tick's telemetry in one), checks each frame's length and CRC (with
+the message's CRC_EXTRA, through pymavlink's x25crc) and unpacks its payload, zero-extended as
+MAVLink 2 truncates trailing zeros, with the message's own struct format from pymavlink. If any
+frame is anything else (signed, another message, a bad CRC or length, trailing bytes) it returns
+None and the caller parses the whole datagram with pymavlink, which drops and counts what is bad,
+as before.
 
 The result has the fields of the pymavlink message (arrays as tuples) and its get_type(),
 get_srcSystem(), get_srcComponent() and get_msgbuf().
@@ -57,21 +58,33 @@ class FastFrames:
             self.types[cls.id] = (bytes((cls.crc_extra,)), cls.unpacker, picks, _message_type(cls))
 
     def decode(self, data: bytes):
-        n = len(data)
-        if n < HEADER_LEN + CRC_LEN or data[0] != STX_V2 or data[2] != 0:    # incompat flags 0: unsigned
+        """The messages of `data` (a tuple), or None unless it is wholly good fast frames."""
+        out, at, n = [], 0, len(data)
+        while at < n:
+            m = self._frame(data, at)
+            if m is None:
+                return None
+            out.append(m)
+            at += HEADER_LEN + data[at + 1] + CRC_LEN
+        return tuple(out) if out else None
+
+    def _frame(self, data: bytes, at: int):
+        if len(data) - at < HEADER_LEN + CRC_LEN or data[at] != STX_V2 or data[at + 2] != 0:  # incompat 0: unsigned
             return None
-        plen = data[1]
-        if n != HEADER_LEN + plen + CRC_LEN:
+        plen = data[at + 1]
+        end = at + HEADER_LEN + plen
+        if end + CRC_LEN > len(data):
             return None
-        kind = self.types.get(data[7] | data[8] << 8 | data[9] << 16)
+        kind = self.types.get(data[at + 7] | data[at + 8] << 8 | data[at + 9] << 16)
         if kind is None:
             return None
         crc_extra, unpacker, picks, make = kind
-        end = HEADER_LEN + plen
-        if plen > unpacker.size or mavlink.x25crc(data[1:end] + crc_extra).crc != data[end] | data[end + 1] << 8:
+        if plen > unpacker.size or \
+                mavlink.x25crc(data[at + 1:end] + crc_extra).crc != data[end] | data[end + 1] << 8:
             return None
-        payload = data[HEADER_LEN:end]
+        payload = data[at + HEADER_LEN:end]
         if plen < unpacker.size:
             payload += bytes(unpacker.size - plen)
         values = unpacker.unpack(payload)
-        return make(*[tuple(values[p]) if type(p) is slice else values[p] for p in picks], data[5], data[6], data)
+        return make(*[tuple(values[p]) if type(p) is slice else values[p] for p in picks], data[at + 5],
+                    data[at + 6], data[at:end + CRC_LEN])

@@ -28,6 +28,7 @@ from sitl.mav.fastframe import FastFrames
 
 MAX_DATAGRAMS_PER_POLL = 64     # bounded work per tick, so a flood cannot stall the physics
 PEER_TIMEOUT_S = 5.0
+MAX_DATAGRAM_BYTES = 1200       # below the Ethernet MTU once the IP and UDP headers are added
 MAV_AUTOPILOT_INVALID = 8
 # the offboard setpoint streams (>= 100 Hz), unpacked without pymavlink's parser when unsigned
 SETPOINT_FRAMES = FastFrames((mavlink.MAVLink_set_attitude_target_message,
@@ -73,7 +74,7 @@ class UdpLink:
             self.counters["rx_packets"] += 1
             fast = None if self.signed else SETPOINT_FRAMES.decode(data)
             try:
-                msgs = ((fast, None),) if fast is not None else signing.parse(self.mav, data)
+                msgs = [(m, None) for m in fast] if fast is not None else signing.parse(self.mav, data)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["rx_bad"] += 1
                 self.mav.buf = bytearray()
@@ -118,6 +119,32 @@ class UdpLink:
             self.counters["tx_messages"] += 1
         except OSError:           # nobody listening (ECONNREFUSED), buffer full: drop, count
             self.counters["tx_errors"] += 1
+
+    def send_frames(self, msgs) -> None:
+        """Send messages to the peer packed into as few datagrams as fit MAX_DATAGRAM_BYTES: like
+        PX4, which fills a network buffer per loop, a tick's telemetry leaves in one datagram
+        (every MAVLink parser reads several frames from one; a datagram per frame cost each side
+        a system call and a wake-up per message)."""
+        frames, size = [], 0
+        for msg in msgs:
+            if self.signed:
+                signing.refresh(self.mav)
+            data = msg.pack(self.mav)
+            self.mav.seq = (self.mav.seq + 1) % 256
+            if frames and size + len(data) > MAX_DATAGRAM_BYTES:
+                self._send_datagram(frames)
+                frames, size = [], 0
+            frames.append(data)
+            size += len(data)
+        if frames:
+            self._send_datagram(frames)
+
+    def _send_datagram(self, frames: list) -> None:
+        try:
+            self.sock.sendto(b"".join(frames), self.remote)
+            self.counters["tx_messages"] += len(frames)
+        except OSError:
+            self.counters["tx_errors"] += len(frames)
 
     def close(self) -> None:
         self.sock.close()

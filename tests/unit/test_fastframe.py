@@ -45,7 +45,9 @@ def test_every_field_equals_pymavlinks_decode():
         data = bytes(msg.pack(sender()))
         want = rx.parse_char(data)
         got = FRAMES.decode(data)
-        assert got is not None and got.get_type() == want.get_type()
+        assert got is not None and len(got) == 1
+        got = got[0]
+        assert got.get_type() == want.get_type()
         assert (got.get_srcSystem(), got.get_srcComponent()) == (7, 1) and got.get_msgbuf() == data
         for name in want.fieldnames:
             assert same(getattr(want, name), getattr(got, name)), (want.get_type(), name)
@@ -59,7 +61,9 @@ def odometry_frame() -> bytes:
 @pytest.mark.parametrize("mangle, why", [
     (lambda d: d[:20] + bytes([d[20] ^ 1]) + d[21:], "a flipped payload bit (CRC)"),
     (lambda d: d[:-1], "a truncated frame"),
-    (lambda d: d + d, "two frames in one datagram"),
+    (lambda d: d + d[:-1], "a good frame and a truncated one"),
+    (lambda d: d + b"\x00", "a trailing byte"),
+    (lambda d: d + bytes(sender().heartbeat_encode(6, 8, 0, 0, 0).pack(sender())), "a frame it does not take"),
     (lambda d: d[:2] + b"\x01" + d[3:] + bytes(13), "a signed frame"),
     (lambda d: b"\xfe" + d[1:], "a MAVLink 1 start byte"),
     (lambda d: bytes(sender().heartbeat_encode(6, 8, 0, 0, 0).pack(sender())), "a message it does not take"),
@@ -70,3 +74,16 @@ def test_anything_else_goes_to_pymavlink(mangle, why):
     THEN None: the caller parses it with pymavlink, which counts and drops the bad ones."""
     assert FRAMES.decode(odometry_frame()) is not None
     assert FRAMES.decode(mangle(odometry_frame())) is None, why
+
+
+def test_a_ticks_telemetry_in_one_datagram_decodes_in_order():
+    """GIVEN ODOMETRY and HIGHRES_IMU packed into one datagram (as the vehicle sends a tick) WHEN
+    decoded THEN both, in order, with their own bytes."""
+    tx = sender()
+    odom = bytes(tx.odometry_encode(5, 1, 12, 1.0, 2.0, 3.0, [1.0, 0.0, 0.0, 0.0], 0.1, 0.2, 0.3, 0.0, 0.0, 0.0,
+                                    [0.0] * 21, [0.0] * 21, 0, 0, 100).pack(tx))
+    imu = bytes(tx.highres_imu_encode(5, 0.5, 0.25, -9.75, *[0.0] * 10, 0, 0).pack(tx))
+    got = FRAMES.decode(odom + imu)
+    assert [m.get_type() for m in got] == ["ODOMETRY", "HIGHRES_IMU"]
+    assert got[0].get_msgbuf() == odom and got[1].get_msgbuf() == imu
+    assert (got[0].z, got[1].zacc) == (3.0, -9.75)
