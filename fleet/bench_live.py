@@ -2,7 +2,8 @@
 
 Keys: drones, rtf_min / rtf_median (each vehicle's simulated seconds per wall second over the
 window), setpoint_rate_hz_min (the lowest follower setpoint rate), latency_ms_p50 / _p99 (leader
-state sample -> the follower setpoint that used it), cpu_percent and rss_mb per process role
+state sample -> the follower setpoint that used it), sitl_stalls_max (the most backlogs over
+MAX_LAG_S any vehicle's process dropped in the window), cpu_percent and rss_mb per process role
 (manager = the manager with its agent threads and the embedded router; sitl = all vehicle
 processes). Everything is shut down after.
 """
@@ -54,6 +55,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         pids = {"manager": [os.getpid()], "sitl": [c.pid for c in m.children if c.role == "sitl"]}
         cpu0 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
         sim0 = {v: s.sim_time_s for v, s in m.sim.items()}
+        stalls0 = {v: s.counters.get("stalls", 0) for v, s in m.sim.items()}
         sp0 = {a.vid: a.link.counters["setpoints"] for a in m.agents}
         lat0 = {a.vid: a.latencies_ms.count for a in m.agents}
         w0 = time.monotonic()
@@ -62,6 +64,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         cpu1 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
         rss = {r: round(sum(rss_mb(p) for p in ps), 1) for r, ps in pids.items()}
         sim1 = {v: s.sim_time_s for v, s in m.sim.items()}
+        stalls = [s.counters.get("stalls", 0) - stalls0[v] for v, s in m.sim.items() if v in stalls0]
         rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
         followers = [a for a in m.agents if a.core.role == "follower"]
         rates = [(a.link.counters["setpoints"] - sp0[a.vid]) / wall for a in followers]
@@ -77,5 +80,6 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
             "latency_ms_p50": round(float(np.percentile(lats, 50)), 3) if lats.size else None,
             "latency_ms_p99": round(float(np.percentile(lats, 99)), 3) if lats.size else None,
             "formation_error_m_max": round(max(errs), 4) if errs else None,
+            "sitl_stalls_max": max(stalls) if stalls else None,
             "cpu_percent": {r: round(100.0 * (cpu1[r] - cpu0[r]) / wall, 1) for r in pids},
             "rss_mb": rss}

@@ -1,10 +1,13 @@
 """The real-time loop of a sitl process: physics at a fixed rate paced to wall clock x speed.
 
-Each wake-up: read what arrived on the sockets select() found readable (bounded per link), then
-for every physics step that is due step and send the telemetry due at that step's time; then sleep
-in select() until the next step is due or a packet arrives. Nothing blocks on I/O. When steps are
-due is sitl/pacing.py's (a fixed-rate schedule, and a bounded catch-up after the host froze). The
-loop measures its own real-time factor (simulated seconds per wall second) over a sliding window.
+Each wake-up: read what arrived on the sockets (a select() that does not wait, then bounded reads
+per link), then for every physics step that is due step and send the telemetry due at that step's
+time; then sleep until the next step is due. Nothing blocks on I/O. The loop does not wake for a
+packet: the vehicle only moves at its steps, so a setpoint read at the next step flies exactly as
+one read at arrival, and not waiting on the sockets spares every sender (thirty agents at 100 Hz)
+the wake-up of a sleeping process. When steps are due is sitl/pacing.py's (a fixed-rate schedule,
+and a bounded catch-up after the host froze). The loop measures its own real-time factor
+(simulated seconds per wall second) over a sliding window.
 """
 from __future__ import annotations
 
@@ -80,7 +83,6 @@ class RealTimeLoop:
 
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
-        readable = set(fds)
         dt = self.dt
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
         next_status = pacer.origin
@@ -92,10 +94,11 @@ class RealTimeLoop:
             if late > 0.005:
                 self.late_over_5ms += 1
             n = pacer.due(now)
-            if n == 0 and readable:          # a packet between steps: read it now. Left unread, the
-                for u in self.units:         # socket stays readable and select() spins until the step
-                    u.mavlink.poll(readable)
-                readable = ()
+            if n:
+                try:                         # what arrived since the last step (see the module docstring)
+                    readable = set(select.select(fds, [], [], 0.0)[0])
+                except InterruptedError:
+                    readable = set(fds)
             for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
                 for u in self.units:
                     if readable:
@@ -119,7 +122,5 @@ class RealTimeLoop:
                     if u.zenoh is not None and u.zenoh.changed:
                         u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
             timeout = pacer.wake(now) - time.monotonic()
-            try:
-                readable = set(select.select(fds, [], [], max(0.0, timeout))[0])
-            except InterruptedError:
-                readable = set(fds)
+            if timeout > 0.0:
+                time.sleep(timeout)
