@@ -26,6 +26,7 @@ from fleet.scenario import Scenario
 from fleet.wire import SimStatus, VehicleState, WireError, decode_json_object, encode_json
 from fleet.operator import OperatorDesk
 from fleet.zsession import open_client, open_router
+from sitl import gcpause
 from sitl.mav.signing import load_key
 from sitl.errors import UserError
 
@@ -253,6 +254,7 @@ class Manager:
             s.ready_timeout_s)
         self._wait("telemetry from every vehicle", lambda: all(
             st.get("connected") and st.get("pos_enu_m") for st in self._statuses().values()), s.ready_timeout_s)
+        gcpause.settle()                         # every agent is set up (sitl/gcpause.py)
         for i, vid in enumerate(self.vids):
             if i == 0:
                 r = self.call(vid, "configure", role="leader", trajectory=sc.trajectory_table,
@@ -280,6 +282,7 @@ class Manager:
         for vid in self.vids:
             self._ok(self.call(vid, "fly"))
         self.phase, self.t_fly = "fly", time.monotonic()
+        gcpause.settle()                         # and what takeoff and form-up made
         self._say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
         next_line = next_check = time.monotonic()
         self.supervisor = recovery.Supervisor(self)

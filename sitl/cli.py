@@ -88,6 +88,7 @@ def run(args) -> int:
     from sitl.mav.endpoint import VehicleMavlink, link_ports
     from sitl.mav.signing import load_key
     from sitl.onboard_params import HomeParams
+    from sitl import gcpause
     from sitl.native_build import KernelUnavailable
     from sitl.runtime import RealTimeLoop, Unit
     from sitl.vehicle import Vehicle
@@ -147,6 +148,7 @@ def run(args) -> int:
         print(f"sitl uav{u.vehicle.instance}: sysid {u.vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
               f"API {ports['api_local']}->{ports['api_remote']}, {args.rate:g} Hz x{args.speed:g}, "
               f"zenoh {args.zenoh}{', MAVLink signed' if key else ''}, {engine_name(u.vehicle)} tick", flush=True)
+    gcpause.settle()
     try:
         loop.run()
     finally:

@@ -339,10 +339,6 @@ class AgentHub:
         except (InterruptedError, ValueError, OSError):
             return
         now = time.time()
-        for fd in ready:
-            agent = self.by_fd.get(fd)
-            if agent is not None:
-                self._guard(agent, agent.on_telemetry, now)
         if self.wake_r in ready:
             self._signalled = False          # before the drain and the pending queue: a wake from now on
             try:                             # writes again, and one before is in the queue read below
@@ -350,16 +346,26 @@ class AgentHub:
                     pass
             except (BlockingIOError, OSError):
                 pass
+        self._serve_leaders(now)             # leader samples first: the followers' setpoints wait on them
+        for fd in ready:
+            agent = self.by_fd.get(fd)
+            if agent is not None:
+                self._guard(agent, agent.on_telemetry, now)
+                if self.pending:             # a leader sample that came in meanwhile goes next
+                    now = time.time()
+                    self._serve_leaders(now)
+        if time.monotonic() >= self._next_timer:
+            self._next_timer = time.monotonic() + self.TIMER_S
+            for agent in self.agents:
+                self._guard(agent, agent.on_timer, now)
+
+    def _serve_leaders(self, now: float) -> None:
         woken = set()
         while self.pending:
             agent = self.pending.popleft()
             if agent not in woken:
                 woken.add(agent)
                 self._guard(agent, agent.on_leader, now)
-        if time.monotonic() >= self._next_timer:
-            self._next_timer = time.monotonic() + self.TIMER_S
-            for agent in self.agents:
-                self._guard(agent, agent.on_timer, now)
 
     def _guard(self, agent, fn, *args) -> None:
         """One agent's failure (a bug, a state no check foresaw) must not stop the others: it is

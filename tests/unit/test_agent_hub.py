@@ -1,0 +1,65 @@
+"""AgentHub's wake-up pipe: one byte per wake-up, no wake lost, every woken agent served once."""
+import array
+import fcntl
+import os
+import select
+import termios
+import threading
+
+from fleet.agent.runner import AgentHub
+
+
+class Follower:
+    def __init__(self, name, log):
+        self.name, self.log = name, log
+
+    def on_leader(self, now):
+        self.log.append(self.name)
+
+
+def waiting(hub) -> int:
+    """Bytes in the wake pipe, not consumed (FIONREAD)."""
+    n = array.array("i", [0])
+    fcntl.ioctl(hub.wake_r, termios.FIONREAD, n)
+    return n[0]
+
+
+def pipe_bytes(hub) -> int:
+    n = 0
+    while select.select([hub.wake_r], [], [], 0)[0]:
+        n += len(os.read(hub.wake_r, 4096))
+    return n
+
+
+def test_a_leader_sample_wakes_thirty_followers_with_one_byte():
+    """GIVEN a hub WHEN thirty followers are woken before it runs THEN one byte is in the pipe and
+    the next iteration serves each follower once."""
+    hub, log = AgentHub(), []
+    try:
+        followers = [Follower(f"uav{i}", log) for i in range(1, 31)]
+        for f in followers:
+            hub.wake(f)
+        hub.wake(followers[0])                     # woken twice: served once
+        assert waiting(hub) == 1
+        hub.iterate(0.0)
+        assert sorted(log) == sorted(f.name for f in followers)
+        assert pipe_bytes(hub) == 0 and not hub.pending
+    finally:
+        hub.close()
+
+
+def test_a_wake_after_the_pipe_is_drained_writes_again():
+    """GIVEN a hub that has drained its pipe WHEN an agent is woken THEN a byte is written, so the
+    hub's next select() returns and serves it (no lost wake-up)."""
+    hub, log = AgentHub(), []
+    try:
+        hub.wake(Follower("uav1", log))
+        hub.iterate(0.0)
+        assert log == ["uav1"] and pipe_bytes(hub) == 0
+        done = threading.Event()
+        threading.Thread(target=lambda: (hub.wake(Follower("uav2", log)), done.set())).start()
+        done.wait(2.0)
+        hub.iterate(1.0)                            # returns at once: the byte is there
+        assert log == ["uav1", "uav2"]
+    finally:
+        hub.close()
