@@ -57,7 +57,7 @@ def _solve(m: list, rhs: list) -> list:
     return [[x / a[i][i] for x in a[i][n:]] for i in range(n)]
 
 
-WEIGHT_CACHE = 512       # distinct (taus, degree) kept; setpoints stamped in whole ms repeat a few
+WEIGHT_CACHE = 4096      # distinct (taus, degree) kept: setpoints 8-12 ms apart, stamped in whole ms, make ~650
 
 
 @functools.lru_cache(maxsize=WEIGHT_CACHE)

@@ -132,3 +132,27 @@ def test_estimator_keeps_a_fast_smooth_stream_in_one_window():
         st = add_sample(st, t, (0.63 * math.sin(1.9 * t), 0.63 * math.cos(1.9 * t), 0.0))
         # THEN no sample is taken for a step once the window is full
         assert len(st.samples) == min(k + 1, 5)
+
+
+def test_estimator_weights_give_a_cubics_exact_derivatives_at_irregular_times():
+    """GIVEN a cubic sampled at irregular, whole-ms times WHEN fitted THEN the rate and acceleration
+    at the newest sample are exact, and the same spacing later reuses the solved weights."""
+    from sitl import refderiv
+
+    def cubic(t):                             # slow enough not to read as a step (STEP_RAD)
+        return 0.2 + 0.5 * t - 0.15 * t * t + 0.01 * t ** 3
+
+    def fit_at(t0):
+        st = EstimatorState()
+        for gap in (0.0, 0.009, 0.011, 0.010, 0.012):
+            t0 = round(t0 + gap, 3)
+            st = add_sample(st, t0, (cubic(t0), 0.0, 0.0))
+        return t0, st.fitted
+
+    t, ref = fit_at(3.0)
+    assert ref.rates[0] == pytest.approx(0.5 - 0.3 * t + 0.03 * t * t, abs=1e-8)
+    assert ref.accels[0] == pytest.approx(-0.3 + 0.06 * t, abs=1e-6)
+    hits = refderiv._weights.cache_info().hits
+    t, ref = fit_at(7.0)                      # the same gaps an hour of flight later: no new solve
+    assert refderiv._weights.cache_info().hits > hits
+    assert ref.accels[0] == pytest.approx(-0.3 + 0.06 * t, abs=1e-5)
