@@ -5,8 +5,8 @@ Two engines compute the same numbers:
 
 * `python_tick`: the reference, the pure functions of sitl/attitude.py and sitl/plant.py;
 * `NativeTick`: sitl/native/vehicle_kernel.c, the same chain line for line in C with strict IEEE
-  arithmetic. It reproduces `python_tick` bit for bit (tests/unit/test_tick.py) at about a tenth of
-  the CPU, which is what lets one laptop core fly tens of vehicles at 1 kHz.
+  arithmetic. It reproduces `python_tick` bit for bit (tests/unit/test_tick.py) at about a fifth of
+  the CPU (12.3 -> 2.5 us a step, the ctypes call included).
 
 `make_tick` picks one: "c" (or an error naming why not), "python", or "auto" (C when a compiler
 is there, else Python).
