@@ -45,6 +45,7 @@ class AgentCore:
     own: OwnEstimate | None = None
     leader_state: object = None            # latest VehicleState of the leader
     leader_rx_wall: float = -math.inf
+    leader_lost_wall: float = -math.inf    # when the leader's liveliness went (wall)
     offset_path: MinJerk | None = None     # follower: d(t), wall-clock time base
     reference: object = None               # leader / hold: a MinJerk, Brake or Flat in vehicle time
     mission_t0_sim: float | None = None
@@ -153,8 +154,18 @@ class AgentCore:
     def leader_fresh(self, now_wall: float) -> bool:
         return self.leader_state is not None and now_wall - self.leader_rx_wall <= LEADER_TIMEOUT_S
 
-    def on_leader_state(self, state, now_wall: float) -> None:
+    def on_leader_lost(self, now_wall: float) -> None:
+        self.leader_rx_wall, self.leader_lost_wall = -math.inf, now_wall
+
+    def on_leader_state(self, state, now_wall: float) -> bool:
+        """Take a leader sample; False for one taken before its leader was lost. Liveliness and
+        state come on different subscriptions, so the last sample of a dead leader can arrive after
+        the loss: taken, it made the leader fresh again and a holding follower flew back towards
+        that stale position for LEADER_TIMEOUT_S."""
+        if state.stamp_unix_s <= self.leader_lost_wall:
+            return False
         self.leader_state, self.leader_rx_wall = state, now_wall
+        return True
 
     # -- the law -------------------------------------------------------------------------------------
 

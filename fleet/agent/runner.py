@@ -95,11 +95,10 @@ class Agent:
         while self.bus.leader_inbox:
             item = self.bus.leader_inbox.popleft()      # decoded once per process (LeaderFeeds)
             if item is LEADER_GONE:
-                core.leader_rx_wall = -math.inf
+                core.on_leader_lost(now)
             elif isinstance(item, WireError):
                 self.bad_payloads += 1
-            else:
-                core.on_leader_state(item, now)
+            elif core.on_leader_state(item, now):
                 fresh = True
         if fresh and core.role == "follower" and core.phase in ("formup", "fly"):
             self._send_setpoint(now)          # at once, with the newest leader sample

@@ -10,6 +10,7 @@ import time
 import pytest
 
 from conftest import next_instance
+from fleet.agent.core import START_RAMP_S
 from mavclient import MavClient
 
 HOLD = (4 << 16) | (3 << 24)
@@ -123,6 +124,9 @@ def test_leader_lost_followers_hold_and_a_new_leader_reforms_them(cli_env, detac
     ep = detached()
     doc = fleet_status(cli_env, ep)
     wait_converged(cli_env, ep, ["uav1", "uav2"])
+    # GIVEN the leader at circle speed, past its start ramp, as the brake figures below assume (a
+    # hold during the ramp, while the formation still speeds up, overshoots ~0.3 m and comes back)
+    time.sleep(START_RAMP_S + 0.5)
     os.kill(sitl_pid(doc, "uav0"), signal.SIGKILL)
     t_kill = time.monotonic()
     # THEN the followers notice (liveliness or state timeout) and hold within 1 s
