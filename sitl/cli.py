@@ -16,6 +16,7 @@ import sys
 from fleet.keys import DEFAULT_ROUTER
 from sitl.errors import UserError, run_cli
 from sitl.paramspec import describe
+from sitl.tick import ENGINES, NativeTick
 
 
 def _floats(text: str, n: tuple[int, ...], what: str) -> tuple:
@@ -34,7 +35,6 @@ class Parser(argparse.ArgumentParser):
 
 
 def engine_name(vehicle) -> str:
-    from sitl.tick import NativeTick
     return "C" if isinstance(vehicle.tick, NativeTick) else "Python"
 
 
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="MAVLink 2 signing (PX4's rules): sign everything, refuse unsigned input except "
                         "HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE, COLLISION. FILE: a passphrase (key = sha256 "
                         "of the stripped text, as MAVProxy's `signing setup`) or 64 hex digits (the key)")
-    p.add_argument("--engine", choices=("auto", "c", "python"), default="auto",
+    p.add_argument("--engine", choices=ENGINES, default="auto",
                    help="the attitude + plant tick: C (bit for bit the Python reference, ~5x cheaper), the Python "
                         "reference, or auto (C when a C compiler is there; default)")
     p.add_argument("--list-params", action="store_true", help="print every parameter with unit, range, default")

@@ -93,9 +93,8 @@ class VehicleLink:
             except OSError:
                 break
             now = time.time()
-            fast = None if self.signed else TELEMETRY_FRAMES.decode(data)
             try:
-                msgs = [(m, None) for m in fast] if fast is not None else signing.parse(self.mav, data)
+                msgs = TELEMETRY_FRAMES.parse(self.mav, data, self.signed)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["bad"] += 1
                 self.mav.buf, self.mav.buf_index = bytearray(), 0

@@ -19,6 +19,8 @@ from collections import namedtuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.mav import signing
+
 STX_V2 = 0xFD
 HEADER_LEN = 10        # STX, len, incompat, compat, seq, sysid, compid, msgid (3)
 CRC_LEN = 2
@@ -56,6 +58,12 @@ class FastFrames:
                 pos += n or 1
             picks = tuple(where[f] for f in cls.fieldnames)
             self.types[cls.id] = (bytes((cls.crc_extra,)), cls.unpacker, picks, _message_type(cls))
+
+    def parse(self, mav, data: bytes, signed: bool) -> list:
+        """A datagram as signing.parse gives it, [(message, verdict)]: through decode when the link
+        is unsigned and every frame is a fast one, else through pymavlink (whose exceptions pass)."""
+        fast = None if signed else self.decode(data)
+        return [(m, None) for m in fast] if fast is not None else signing.parse(mav, data)
 
     def decode(self, data: bytes):
         """The messages of `data` (a tuple), or None unless it is wholly good fast frames."""

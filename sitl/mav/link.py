@@ -72,9 +72,8 @@ class UdpLink:
             except OSError:       # e.g. ICMP port unreachable reported on a connected path
                 break
             self.counters["rx_packets"] += 1
-            fast = None if self.signed else SETPOINT_FRAMES.decode(data)
             try:
-                msgs = [(m, None) for m in fast] if fast is not None else signing.parse(self.mav, data)
+                msgs = SETPOINT_FRAMES.parse(self.mav, data, self.signed)
             except Exception:     # pymavlink raises on some malformed frames even when robust
                 self.counters["rx_bad"] += 1
                 self.mav.buf = bytearray()
@@ -111,14 +110,18 @@ class UdpLink:
     def send(self, msg, to=None) -> None:
         """Send to `to` (a request's sender) or to the link's peer."""
         try:
-            if self.signed:
-                signing.refresh(self.mav)
-            data = msg.pack(self.mav)
-            self.mav.seq = (self.mav.seq + 1) % 256      # pack() does not advance the sequence
+            data = self._pack(msg)
             self.sock.sendto(data, to or self.remote)
             self.counters["tx_messages"] += 1
         except OSError:           # nobody listening (ECONNREFUSED), buffer full: drop, count
             self.counters["tx_errors"] += 1
+
+    def _pack(self, msg) -> bytes:
+        if self.signed:
+            signing.refresh(self.mav)
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256      # pack() does not advance the sequence
+        return data
 
     def send_frames(self, msgs) -> None:
         """Send messages to the peer packed into as few datagrams as fit MAX_DATAGRAM_BYTES: like
@@ -127,10 +130,7 @@ class UdpLink:
         a system call and a wake-up per message)."""
         frames, size = [], 0
         for msg in msgs:
-            if self.signed:
-                signing.refresh(self.mav)
-            data = msg.pack(self.mav)
-            self.mav.seq = (self.mav.seq + 1) % 256
+            data = self._pack(msg)
             if frames and size + len(data) > MAX_DATAGRAM_BYTES:
                 self._send_datagram(frames)
                 frames, size = [], 0
