@@ -61,3 +61,23 @@ def alive_any(v: str) -> str:        # every liveliness token of one vehicle (it
 
 def alive_all(role: str) -> str:     # every token of one role
     return f"fleet/alive/{role}/*"
+
+
+# -- lockstep (flightlink/lockstep.py): one simulation clock for every vehicle and agent ----------
+
+CLOCK_GRANT = "fleet/clock/grant"      # the clock -> everyone: run your simulation up to this instant
+
+
+def clock_agent(v: str) -> str:      # the agent -> its vehicle and the clock: frame answered
+    return f"fleet/clock/agent/{v}"
+
+
+def clock_sitl(v: str) -> str:       # the vehicle -> the clock: the granted instant is reached
+    return f"fleet/clock/sitl/{v}"
+
+
+CLOCK_SITL_ALL = "fleet/clock/sitl/*"
+
+
+def vehicle_of_alive(key: str) -> str:   # fleet/alive/<role>/<vid> -> <vid>
+    return key.split("/")[3]

@@ -31,6 +31,7 @@ class AgentStatusReply(AgentReply, total=False):
     bad_payloads: int
     failures: int
     events: list
+    clock_ready: bool             # lockstep: linked to its vehicle (streams set, parameters read), ready for the clock
 
 
 class MoveReply(TypedDict, total=False):

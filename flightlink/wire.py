@@ -226,6 +226,80 @@ class VehicleState:
             raise WireError(f"missing {exc}") from None
 
 
+# -- lockstep: fleet/clock/* (flightlink/lockstep.py) -----------------------------------------------
+# Times are integers (microseconds of simulation time, milliseconds for telemetry frames, as
+# MAVLink's time_boot_ms) so that both ends compare them exactly.
+
+def _int(d: dict, key: str, lo: int = 0, hi: int = 2 ** 62) -> int:
+    v = d.get(key)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+        raise WireError(f"{key}: expected an integer in [{lo}, {hi}]")
+    return v
+
+
+@dataclass(frozen=True)
+class ClockGrant:
+    """fleet/clock/grant, the clock -> every participant: step your simulation up to until_us; a
+    setpoint answering telemetry of instant t applies at t + link_delay_us (the modelled transport
+    delay); epoch_unix_s + sim time is the fleet's Unix time (SYSTEM_TIME). Republished while it
+    holds, so a participant that joins late or lost one catches up."""
+
+    seq: int
+    until_us: int
+    link_delay_us: int
+    epoch_unix_s: float
+    speed: float                   # x wall clock; 0: as fast as the slowest participant ("max")
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "ClockGrant":
+        d = _load(payload)
+        return cls(_int(d, "seq"), _int(d, "until_us"), _int(d, "link_delay_us", 0, 1_000_000),
+                   _num(d, "epoch_unix_s", 0.0), _num(d, "speed", 0.0, 1000.0))
+
+
+@dataclass(frozen=True)
+class FrameDone:
+    """fleet/clock/agent/<vid>, an agent -> its vehicle (and anyone watching): the telemetry frame of
+    frame_ms is answered; setpoint_ms is the time_boot_ms of the setpoint sent for it over
+    MAVLink, or None (no setpoint: idle). The vehicle does not step past frame_ms + delay without it."""
+
+    vehicle: str
+    frame_ms: int
+    setpoint_ms: int | None
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "FrameDone":
+        d = _load(payload)
+        sp = d.get("setpoint_ms")
+        return cls(_short_str(d, "vehicle"), _int(d, "frame_ms"), None if sp is None else _int(d, "setpoint_ms"))
+
+
+@dataclass(frozen=True)
+class Reached:
+    """fleet/clock/sitl/<vid>, a vehicle -> the clock: its simulation stands at t_us, the grant of
+    grant_seq; waiting_s: how long (wall) it has waited on its agent, the stuck participant's name."""
+
+    vehicle: str
+    t_us: int
+    grant_seq: int
+    waiting_on: str | None = None
+
+    @classmethod
+    def decode(cls, payload: bytes) -> "Reached":
+        d = _load(payload)
+        w = d.get("waiting_on")
+        if w is not None and (not isinstance(w, str) or len(w) > 64):
+            raise WireError("waiting_on: expected a short string or null")
+        return cls(_short_str(d, "vehicle"), _int(d, "t_us"), _int(d, "grant_seq"), w)
+
+
+def _short_str(d: dict, key: str) -> str:
+    v = d.get(key)
+    if not isinstance(v, str) or not 0 < len(v) <= 64:
+        raise WireError(f"{key}: expected a string of 1..64 characters")
+    return v
+
+
 def decode_json_object(payload: bytes) -> dict:
     """A schema-checked JSON object (for requests whose fields the receiver validates itself)."""
     return _load(payload)

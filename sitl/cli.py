@@ -89,6 +89,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "> 0 turns the rotor mixer on")
     p.add_argument("--truth-dir", metavar="DIR",
                    help="with non-ideal sensors, write DIR/uav<I>-truth.csv: the truth beside the estimate")
+    p.add_argument("--lockstep", action="store_true",
+                   help="step on the fleet's lockstep clock over Zenoh (fleet up --lockstep, fleet clock) instead "
+                        "of the wall clock: wait for the clock's grant and for each agent's setpoint of every "
+                        "telemetry frame (flightlink/lockstep.py)")
     p.add_argument("--list-params", action="store_true", help="print every parameter with unit, range, default")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -139,6 +143,10 @@ def run(args) -> int:
         raise UserError(f"--speed: must be within 0.01..100, got {args.speed}")
     if not (50.0 <= args.rate <= 10000.0):
         raise UserError(f"--rate: must be within 50..10000 Hz, got {args.rate}")
+    if args.lockstep and args.zenoh.lower() == "none":
+        raise UserError("--lockstep: the clock comes over Zenoh; give --zenoh ENDPOINT, not none")
+    if args.lockstep and args.speed != 1.0:
+        raise UserError("--speed: a lockstep vehicle runs at the clock's speed (fleet up --lockstep --speed F|max)")
     key = load_key(args.signing_key) if args.signing_key else None    # before binding anything
     cfg = load_vehicle_config(args.config, args.sensors, args.motor_tau)
     if args.home:
@@ -183,7 +191,13 @@ def run(args) -> int:
         if shared is not None:
             shared.close()
         raise
-    loop = RealTimeLoop(units, args.rate, args.speed)
+    if args.lockstep:
+        from sitl.clock_plane import ClockPlane
+        from sitl.lockstep_loop import LockstepLoop
+        clock = shared.add(ClockPlane([f"uav{u.vehicle.instance}" for u in units]))
+        loop = LockstepLoop(units, args.rate, clock)
+    else:
+        loop = RealTimeLoop(units, args.rate, args.speed)
 
     def stop(signum, frame):
         loop.stop.set()
@@ -193,7 +207,7 @@ def run(args) -> int:
         ports = link_ports(u.vehicle.instance, args.gcs_port)
         print(f"sitl uav{u.vehicle.instance}: sysid {u.vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
               f"API {ports['api_local']}->{ports['api_remote']}, modes {args.gcs_mode}/{args.api_mode}, "
-              f"{args.rate:g} Hz x{args.speed:g}, "
+              f"{args.rate:g} Hz {'lockstep' if args.lockstep else f'x{args.speed:g}'}, "
               f"zenoh {args.zenoh}{', MAVLink signed' if key else ''}, {engine_name(u.vehicle)}", flush=True)
     gcpause.settle()
     try:

@@ -9,7 +9,6 @@ AHRS health bit after an estimator fault, as PX4 does.
 from __future__ import annotations
 
 import math
-import time
 
 from flightcore import frames
 from flightlink.px4modes import STATE_ACTIVE, STATE_CRITICAL, STATE_STANDBY, base_mode
@@ -38,13 +37,13 @@ class Snapshot:
 
     def __init__(self, vehicle):
         self.v = vehicle
-        t_us = int(vehicle.t * 1e6)
+        t_us = int(round(vehicle.t * 1e6))   # the step's instant: t accumulates dt, 0.00999.. is 10 ms
         self.time_usec = t_us
         self.time_boot_ms = t_us // 1000
 
     @_lazy
     def time_unix_usec(self) -> int:
-        return int(time.time() * 1e6)
+        return int(self.v.unix_time_s() * 1e6)       # the wall clock, or lockstep's epoch + sim time
 
     @_lazy
     def pos_ned_m(self) -> tuple:

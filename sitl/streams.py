@@ -102,18 +102,25 @@ def mode_rates(mode: str, rates, link: str) -> dict[str, float]:
 
 
 class Scheduler:
-    """Which streams of one link are due. Intervals in sim seconds; state is the next due time."""
+    """Which streams of one link are due. Intervals in sim seconds; state is the next due time,
+    kept as a whole number k of periods (k / hz), so a stream's instants are exact multiples of its
+    period: two vehicles stepped to the same instants send on the same tick (lockstep needs it)."""
 
     def __init__(self, rates_hz: dict[str, float]):
         self.rates_hz = dict(rates_hz)
         self.next_due = {name: 0.0 for name in self.rates_hz}
+        self._k = {name: 0 for name in self.rates_hz}
         self.earliest = 0.0            # min of next_due over the active streams: one test per tick
 
     def set_rate(self, name: str, hz: float, now: float) -> None:
         """New rate from `now`, phase-aligned to multiples of the period in sim time, so streams of
         the same rate go out on the same tick (a client pairing them sees one instant)."""
         self.rates_hz[name] = hz
-        self.next_due[name] = math.ceil(now * hz - 1e-9) / hz if hz > 0 else now
+        if hz > 0:
+            self._k[name] = math.ceil(now * hz - 1e-9)
+            self.next_due[name] = self._k[name] / hz
+        else:
+            self.next_due[name] = now
         self.earliest = min(self.earliest, self.next_due[name])
 
     def due(self, now: float) -> list[str]:
@@ -122,11 +129,14 @@ class Scheduler:
         out = []
         for name, hz in self.rates_hz.items():
             if hz > 0.0 and now >= self.next_due[name]:
-                period = 1.0 / hz
-                nxt = self.next_due[name] + period
+                k = self._k.get(name, 0) + 1
                 # late by less than a period: keep the phase (the rate holds under jitter);
                 # later than that (a stall): resume from now rather than bursting to catch up
-                self.next_due[name] = nxt if nxt > now - period else now
+                if k / hz <= now - 1.0 / hz:
+                    k = math.ceil(now * hz - 1e-9)
+                    k = k + 1 if k / hz <= now else k
+                self._k[name] = k
+                self.next_due[name] = k / hz
                 out.append(name)
         active = [self.next_due[n] for n, hz in self.rates_hz.items() if hz > 0.0]
         self.earliest = min(active) if active else math.inf

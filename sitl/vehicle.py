@@ -17,6 +17,7 @@ drag). An estimator fault triggers the commander's Descend failsafe (sitl/comman
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 from flightcore.control.attitude import AttitudeReference
@@ -81,6 +82,11 @@ class Vehicle:
         self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0}
         self._last_reject_text_s = -math.inf
         self.touchdowns: list[float] = []
+        self.clock_epoch_unix_s: float | None = None   # lockstep: Unix time = this + t (SYSTEM_TIME)
+
+    def unix_time_s(self) -> float:
+        """The vehicle's Unix time: the wall clock, or in lockstep the fleet's epoch plus sim time."""
+        return time.time() if self.clock_epoch_unix_s is None else self.clock_epoch_unix_s + self.t
 
     # -- configuration ------------------------------------------------------------------------
 

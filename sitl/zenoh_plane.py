@@ -32,6 +32,13 @@ class SharedSession:
         for plane in list(self.planes):
             plane.attach(session)
 
+    def add(self, plane):
+        """Another plane (sitl/clock_plane.py) attached to this session when it is up."""
+        self.planes.append(plane)
+        if self.session is not None:
+            plane.attach(self.session)
+        return plane
+
     def plane(self, instance: int) -> "ZenohPlane":
         p = ZenohPlane(instance)
         self.planes.append(p)

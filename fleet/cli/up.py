@@ -19,6 +19,7 @@ from flightcore.errors import UserError
 from flightcore.laws.registry import LAW_NAMES
 from flightcore.sensors import PROFILES
 from flightlink import keys
+from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
 from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT, check_port
 from sitl.streams import MODES
 
@@ -72,6 +73,14 @@ def add_up(p) -> None:
                         "each vehicle reports and flies on its estimator's output, its truth in LOGDIR/uav<I>-truth.csv")
     p.add_argument("--motor-tau", type=float, metavar="S",
                    help="every vehicle's rotor-speed time constant, s (PX4 SIH: 0.05; default 0); turns the mixer on")
+    p.add_argument("--lockstep", action="store_true",
+                   help="one simulation clock for every vehicle and agent (over Zenoh): deterministic, and as "
+                        "fast as --speed allows (flightlink/lockstep.py)")
+    p.add_argument("--speed", default=None, metavar="F|max",
+                   help="with --lockstep: F x wall clock, or max (as fast as the slowest participant; default)")
+    p.add_argument("--link-delay-ms", type=int, default=None, metavar="MS",
+                   help="with --lockstep: the modelled leader-sample-to-setpoint delay, whole ms "
+                        f"(default {DEFAULT_LINK_DELAY_MS}, the real-time path's p50)")
     p.add_argument("--formup-tolerance", type=float, metavar="M",
                    help="form-up ends once every formation error is below M (default 0.05 m; 0.5 m with non-ideal "
                         "--sensors, whose estimates are centimetres off)")
@@ -121,6 +130,7 @@ def add_agent(p) -> None:
     add_law(p)
     p.add_argument("--motor-tau", type=float, default=0.0, metavar="S",
                    help="the vehicle's rotor lag, s, which stt-dob's observer models (default 0)")
+    p.add_argument("--lockstep", action="store_true", help="answer every telemetry frame on the lockstep clock")
     p.set_defaults(func=run_agent)
 
 
@@ -152,6 +162,7 @@ def run_up(args) -> int:
         tol = FORMED_M if args.sensors in (None, "ideal") else NOISY_FORMED_M
     if not (math.isfinite(tol) and 0.01 <= tol <= 5.0):
         raise UserError(f"--formup-tolerance: must be 0.01..5 m, got {tol}")
+    speed = lockstep_speed(args)
     if args.detach:                            # every check above runs here, in the foreground
         return _detach(args)
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
@@ -160,8 +171,32 @@ def run_up(args) -> int:
                              signing_key=args.signing_key, agent_port_base=args.agent_port_base,
                              first_instance=args.first_instance, gcs_port=args.gcs_port,
                              gcs_mode=args.gcs_mode, api_mode=args.api_mode, law=args.law,
-                             sensors=args.sensors, motor_tau_s=args.motor_tau, formed_tol_m=tol)
+                             sensors=args.sensors, motor_tau_s=args.motor_tau, formed_tol_m=tol,
+                             lockstep=args.lockstep, speed=speed,
+                             link_delay_ms=DEFAULT_LINK_DELAY_MS if args.link_delay_ms is None else args.link_delay_ms)
     return Manager(settings).run()
+
+
+def lockstep_speed(args) -> float:
+    """--speed / --link-delay-ms checked: the clock's speed (0: max). Both need --lockstep."""
+    if not args.lockstep:
+        for flag, v in (("--speed", args.speed), ("--link-delay-ms", args.link_delay_ms)):
+            if v is not None:
+                raise UserError(f"{flag}: only with --lockstep (real time runs at the wall clock)")
+        return 0.0
+    if args.restart_crashed:
+        raise UserError("--restart-crashed: not with --lockstep (a restarted vehicle's clock starts at 0)")
+    if args.link_delay_ms is not None and not 0 <= args.link_delay_ms <= 100:
+        raise UserError(f"--link-delay-ms: must be 0..100, got {args.link_delay_ms}")
+    if args.speed is None or args.speed == "max":
+        return 0.0
+    try:
+        f = float(args.speed)
+    except ValueError:
+        raise UserError(f"--speed: expected a number or max, got {args.speed!r}") from None
+    if not (math.isfinite(f) and 0.01 <= f <= 1000.0):
+        raise UserError(f"--speed: must be 0.01..1000 or max, got {args.speed}")
+    return f
 
 
 def run_resume(args) -> int:
@@ -286,7 +321,7 @@ def run_agent(args) -> int:
     hub = AgentHub()
     try:
         Agent(args.vehicle, session, args.rate, args.log_dir, hub=hub, signing_key=key, port_base=args.port_base,
-              law=args.law, motor_tau_s=args.motor_tau)
+              law=args.law, motor_tau_s=args.motor_tau, lockstep=args.lockstep)
     except OSError as exc:
         session.close()
         raise FleetError(exc.strerror) from None

@@ -9,7 +9,6 @@ leader's state over Zenoh too. A one-line status every second; `fleet/manager/st
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import threading
@@ -19,7 +18,7 @@ from pathlib import Path
 
 from fleet.live import monitor
 from fleet.live import processes as procs
-from fleet.live import recovery
+from fleet.live import recovery, spawn, timebase
 from fleet.live.errors import FleetError
 from fleet.live.fleet_state import FleetState
 from fleet.live.latest_states import LatestStates
@@ -64,6 +63,9 @@ class FleetSettings:
     sensors: str | None = None             # every vehicle's sensors profile (None: sitl's default, ideal)
     motor_tau_s: float | None = None       # every vehicle's rotor lag (None: sitl's default, 0)
     formed_tol_m: float = monitor.FORMED_M  # formup ends when every error is below this
+    lockstep: bool = False                 # one simulation clock for the fleet (flightlink/lockstep.py)
+    speed: float = 0.0                     # lockstep: x wall clock, 0 = max
+    link_delay_ms: int = 2                 # lockstep: the modelled leader-sample-to-setpoint delay
 
 
 class Manager:
@@ -90,6 +92,7 @@ class Manager:
         self.router = self.session = self.desk = self.hub = self.supervisor = None
         self._entities = []
         self._latest: LatestStates | None = None
+        self.clock = None                          # the lockstep clock (fleet/live/clock.py), or None
 
     # -- plumbing -----------------------------------------------------------------------------
 
@@ -115,6 +118,27 @@ class Manager:
             ses.declare_subscriber(keys.SIM_STATUS_ALL, self._on_sim),
             ses.liveliness().declare_subscriber(keys.ALIVE_ALL, self._on_alive, history=True)]
         self.desk = OperatorDesk(self, ses)
+        if self.s.lockstep:
+            from fleet.live.clock import LockstepClock
+            self.clock = LockstepClock(ses, self.vids, self.s.speed, self.s.link_delay_ms)
+
+    # -- time: the wall clock, or the lockstep clock (fleet/live/timebase.py) ----------------------
+
+    def now(self) -> float:
+        return timebase.now(self.clock)
+
+    def elapsed(self) -> float:
+        return timebase.elapsed(self.clock)
+
+    def pass_time(self, dt: float) -> None:
+        live = [v for v in self.vids if v not in self.fleet.lost and keys.alive("agent", v) in self.alive]
+        timebase.pass_time(self.clock, dt, self._serve_waiting, live, lambda: self.states)
+
+    def _serve_waiting(self) -> None:
+        self.desk.serve()
+        self._check_children()
+        if self.stop.is_set() and self.phase != "landing":     # Ctrl-C while landing: land still
+            raise KeyboardInterrupt
 
     @property
     def states(self) -> dict:
@@ -148,57 +172,15 @@ class Manager:
 
     # -- start ----------------------------------------------------------------------------------
 
-    def _zenoh_config_args(self) -> list[str]:
-        """What every child gets: the Zenoh config and the MAVLink signing key, if any."""
-        out = ["--zenoh-config", os.path.abspath(self.s.zenoh_config)] if self.s.zenoh_config else []
-        return out + (["--signing-key", os.path.abspath(self.s.signing_key)] if self.s.signing_key else [])
-
     def vehicles_per_sitl(self) -> int:
-        """Vehicles hosted by each sitl process: one each for a handful, else about two processes
-        per core (one Python process per vehicle cannot hold dozens in real time on a laptop)."""
-        if self.s.vehicles_per_sitl:
-            return self.s.vehicles_per_sitl
-        n = self.s.drones
-        return 1 if n <= 4 else math.ceil(n / (2 * (os.cpu_count() or 2)))
+        return spawn.vehicles_per_sitl(self.s.drones, self.s.vehicles_per_sitl)
 
     def _spawn(self) -> None:
-        log = Path(self.s.log_dir) if self.s.log_dir else None
-        k = self.vehicles_per_sitl()
-        yaw = math.degrees(self.s.scenario.yaw_rad)
-        for first in range(0, self.s.drones, k):
-            count = min(k, self.s.drones - first)
-            spawns = [f"--spawn={x},{y},{z},{yaw}" for x, y, z in self.spawns[first:first + count]]
-            argv = procs.python_module("sitl.cli", "--instance", self.instances[first], "--count", count,
-                                       "--zenoh", self.endpoint, "--gcs-port", self.s.gcs_port,
-                                       *procs.sitl_link_modes(self.s.drones, self.s.gcs_mode, self.s.api_mode),
-                                       *spawns, *self._zenoh_config_args(),
-                                       *procs.sitl_realism_args(self.s.sensors, self.s.motor_tau_s, self.s.log_dir))
-            vid = self.vids[first] if count == 1 else f"{self.vids[first]}-{self.vids[first + count - 1]}"
-            self.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None,
-                                             self.vids[first:first + count]))
+        spawn.start_vehicles(self)
         self.start_agents()
 
     def start_agents(self) -> None:
-        log = Path(self.s.log_dir) if self.s.log_dir else None
-        if self.s.agent_processes:
-            for i, vid in zip(self.instances, self.vids):
-                argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", self.endpoint,
-                                           *self._zenoh_config_args(), "--port-base", self.s.agent_port_base,
-                                           "--rate", self.s.rate_hz, "--law", self.s.law,
-                                           "--motor-tau", self.s.motor_tau_s or 0.0,
-                                           *(["--log-dir", self.s.log_dir] if log else []))
-                self.children.append(procs.start("agent", vid, argv, log / f"{vid}-agent.log" if log else None))
-        else:
-            from fleet.live.agent.runner import Agent, AgentHub
-            self.hub = AgentHub()
-            for i in self.instances:
-                try:
-                    self.agents.append(Agent(i, self.session, self.s.rate_hz, self.s.log_dir, hub=self.hub,
-                                             signing_key=self.signing_key, port_base=self.s.agent_port_base,
-                                             law=self.s.law, motor_tau_s=self.s.motor_tau_s or 0.0))
-                except OSError as exc:
-                    raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
-            self.hub.start()
+        spawn.start_agents(self)
 
     def _check_children(self) -> None:
         for c in self.children:
@@ -206,16 +188,19 @@ class Manager:
                 hint = f"; see {c.log_path}" if c.log_path else ""
                 raise FleetError(f"{c.vehicle}: {c.role} exited with code {c.returncode}{hint}")
 
-    def _wait(self, what: str, cond, timeout: float) -> None:
-        end = time.monotonic() + timeout
+    def _wait(self, what: str, cond, timeout: float, on_clock: bool = True) -> None:
+        """Until cond(), checked every 0.1 s of the fleet's time (lockstep: sim time, the fleet still
+        while cond is read, so it holds at the same instant in every run); on_clock False: wall time."""
+        clock = self.elapsed if on_clock else time.monotonic
+        end = clock() + timeout
         while not cond():
-            self.desk.serve()
-            self._check_children()
-            if self.stop.is_set():
-                raise KeyboardInterrupt
-            if time.monotonic() > end:
+            self._serve_waiting()
+            if clock() > end:
                 raise FleetError(f"timed out after {timeout:.0f} s waiting for {what}")
-            time.sleep(0.1)
+            if on_clock:
+                self.pass_time(0.1)
+            else:
+                time.sleep(0.1)
 
     def _statuses(self) -> dict:
         return {vid: self.call(vid, rq.Status(), timeout=2.0) for vid in self.vids}
@@ -229,7 +214,9 @@ class Manager:
         sc = self.s.scenario
         doc = {"scenario": sc.name, "scenario_source": sc.source, "drones": self.s.drones, "leader": self.vids[0],
                "followers": {v: list(d) for v, d in self.fleet.slots.items()}, "lift_m": list(self.lift),
-               "rate_hz": self.s.rate_hz, "started_unix_s": time.time(), "dt_s": 0.001}
+               "rate_hz": self.s.rate_hz, "started_unix_s": time.time(), "dt_s": 0.001,
+               "lockstep": {"speed": "max" if self.s.speed <= 0 else self.s.speed,
+                            "link_delay_ms": self.s.link_delay_ms} if self.s.lockstep else None}
         (Path(self.s.log_dir) / "fleet.json").write_text(json.dumps(doc, indent=2) + "\n")
 
     def fly(self) -> None:
@@ -244,7 +231,10 @@ class Manager:
         self.phase = "connecting"
         self._wait("every vehicle's sitl and agent", lambda: all(
             keys.alive("sitl", v) in self.alive and keys.alive("agent", v) in self.alive for v in self.vids),
-            s.ready_timeout_s)
+            s.ready_timeout_s, on_clock=False)
+        if self.clock is not None:               # linked up before the clock runs: every run starts alike
+            self._wait("every agent linked to its vehicle", lambda: all(
+                st.get("clock_ready") for st in self._statuses().values()), s.ready_timeout_s, on_clock=False)
         self._wait("telemetry from every vehicle", lambda: all(
             st.get("connected") and st.get("pos_enu_m") for st in self._statuses().values()), s.ready_timeout_s)
         gcpause.settle()                         # every agent is set up (sitl/gcpause.py)
@@ -272,26 +262,26 @@ class Manager:
         self._wait(f"the formation to converge ({s.formed_tol_m * 100:g} cm)", self.formed, s.formup_timeout_s)
         for vid in self.vids:
             self._ok(self.call(vid, rq.Fly()))
-        self.phase, self.t_fly = "fly", time.monotonic()
+        self.phase, self.t_fly = "fly", self.elapsed()
         gcpause.settle()                         # and what takeoff and form-up made
         self.say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
-        next_line = next_check = time.monotonic()
+        next_line, next_check = time.monotonic(), self.elapsed()
         self.supervisor = recovery.Supervisor(self)
         while not self.stop.is_set():
             self.desk.serve()
             self.supervisor.watch()
-            if time.monotonic() >= next_check:
-                next_check = time.monotonic() + 0.2
+            if self.elapsed() >= next_check:
+                next_check = self.elapsed() + 0.2
                 why = monitor.divergence(self.states, self.fleet)
                 if why is not None:
                     raise FleetError(why)
                 self._watch_separation()
-            if s.duration_s is not None and time.monotonic() - self.t_fly >= s.duration_s:
+            if s.duration_s is not None and self.elapsed() - self.t_fly >= s.duration_s - 1e-9:
                 break
             if time.monotonic() >= next_line:
                 next_line += 1.0
                 self.say(monitor.status_line(self))
-            time.sleep(0.05)
+            self.pass_time(0.05)
 
     def _ok(self, reply: dict) -> None:
         if not reply.get("ok"):
@@ -299,7 +289,7 @@ class Manager:
 
     def formed(self, vids=None) -> bool:
         """vids (default: every follower, and the leader at the trajectory's start) within formed_tol_m."""
-        states, now, tol = self.states, time.time(), self.s.formed_tol_m
+        states, now, tol = self.states, self.now(), self.s.formed_tol_m
         if vids is not None:
             return monitor.formed(states, vids, now, tol)
         start = tuple(a + b for a, b in zip(self.s.scenario.start, self.lift))
@@ -337,12 +327,15 @@ class Manager:
                 self.call(vid, rq.Land(), timeout=3.0)
             except FleetError:
                 pass
-        end = time.monotonic() + 30.0
-        while time.monotonic() < end and any(st.armed for v, st in self.states.items()
-                                              if v in self.vids and v not in self.fleet.lost):
+        end = self.elapsed() + 30.0
+        while self.elapsed() < end and any(st.armed for v, st in self.states.items()
+                                           if v in self.vids and v not in self.fleet.lost):
             if not any(c.alive() for c in self.children if c.role == "sitl"):
                 break
-            time.sleep(0.2)
+            try:
+                self.pass_time(0.2)
+            except (FleetError, KeyboardInterrupt):
+                break
 
     # -- run --------------------------------------------------------------------------------------
 
@@ -373,6 +366,8 @@ class Manager:
         return code
 
     def shutdown(self) -> None:
+        if self.clock is not None:
+            self.clock.close()
         if self.desk is not None:
             self.desk.close()
         if self.hub is not None:

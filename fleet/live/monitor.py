@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from dataclasses import dataclass
 
 from fleet.live.fleet_state import FleetState
@@ -74,7 +73,7 @@ def new_alarms(old: dict, alarms: dict) -> list[SeparationAlarm]:
 
 
 def status_line(m) -> str:
-    t = time.monotonic() - m.t_fly if m.t_fly else 0.0
+    t = m.elapsed() - m.t_fly if m.t_fly else 0.0
     rtfs = [s.rtf for s in m.sim.values()]
     rtf = min(rtfs) if rtfs else float("nan")
     states = m.states
@@ -85,7 +84,7 @@ def status_line(m) -> str:
 
 
 def status(m) -> dict:
-    states, fleet = m.states, m.fleet
+    states, fleet, now = m.states, m.fleet, m.now()
     vehicles = {}
     for i, vid in zip(m.instances, m.vids):
         st, sim, p = states.get(vid), m.sim.get(vid), link_ports(i, m.s.gcs_port)
@@ -98,10 +97,10 @@ def status(m) -> dict:
             "mode": st.mode if st else None, "armed": st.armed if st else None,
             "position_enu_m": list(st.pos_enu_m) if st else None,
             "offset_m": list(st.offset_m) if st and st.offset_m else None,
-            "formation_error_m": st.formation_error_m if st and time.time() - st.stamp_unix_s < 1.0 else None,
+            "formation_error_m": st.formation_error_m if st and now - st.stamp_unix_s < 1.0 else None,
             "wind_m_s": list(sim.wind_m_s) if sim and sim.wind_m_s else None,
             "pulse_active": sim.pulse_active if sim else False,
-            "link": {"telemetry_age_s": round(time.time() - st.stamp_unix_s, 3) if st else None,
+            "link": {"telemetry_age_s": round(now - st.stamp_unix_s, 3) if st else None,
                      "sitl_alive": keys.alive("sitl", vid) in m.alive,
                      "agent_alive": keys.alive("agent", vid) in m.alive,
                      "rtf": sim.rtf if sim else None}}
@@ -112,4 +111,5 @@ def status(m) -> dict:
     processes += [{"role": c.role, "pid": c.pid, "vehicle": v} for c in m.children for v in c.vehicles]
     processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in m.agents]
     return {"manager_pid": me, "router": m.endpoint, "phase": m.phase, "scenario": m.s.scenario.name,
-            "leader": fleet.leader, "log_dir": m.s.log_dir, "vehicles": vehicles, "processes": processes}
+            "leader": fleet.leader, "log_dir": m.s.log_dir, "vehicles": vehicles, "processes": processes,
+            "lockstep": m.clock.status() if m.clock is not None else None}

@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
+from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -71,6 +72,9 @@ class VehicleMavlink:
         self._announced = _announced(vehicle.commander)
         self._text_ids = itertools.count()
         self._commander_seen = None
+        self.last_setpoint_ms = -1      # time_boot_ms of the newest SET_ATTITUDE_TARGET for us
+        self.deferred: deque | None = None   # lockstep: setpoints for a later instant (fly_deferred)
+        self.api_frame_ms: int | None = None   # time_boot_ms of ODOMETRY just sent on the API link (lockstep)
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
         self.handlers = {
             "COMMAND_LONG": self._command_long, "COMMAND_INT": self._command_int,
@@ -127,10 +131,29 @@ class VehicleMavlink:
     def _attitude_target(self, link, msg) -> None:
         if not self._for_us(msg, allow_broadcast=True):
             return
+        self.last_setpoint_ms = max(self.last_setpoint_ms, msg.time_boot_ms)   # what lockstep waits for
+        if self.deferred is not None and msg.time_boot_ms > round(self.vehicle.t * 1000.0):
+            # lockstep: a setpoint for a later instant (the modelled link delay) flies from that
+            # instant, whenever the host delivered it; its arrival keeps the offboard stream alive
+            self.deferred.append(msg)
+            self.vehicle.last_offboard_s = self.vehicle.t
+            return
+        self._fly_attitude_target(msg)
+
+    def _fly_attitude_target(self, msg) -> None:
         sp = setpoints.attitude_setpoint(tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
                                          msg.thrust, msg.type_mask, self.vehicle.config.thrust.max_thrust_n,
                                          getattr(msg, "thrust_body", None))
         self.vehicle.handle_attitude_setpoint(sp, msg.time_boot_ms / 1000.0)
+
+    def fly_deferred(self, t_ms: int) -> None:
+        """Lockstep: the deferred setpoints whose instant has come, in order."""
+        q = self.deferred
+        while q and q[0].time_boot_ms <= t_ms:
+            try:
+                self._fly_attitude_target(q.popleft())
+            except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
+                self.counters["ignored"] += 1
 
     def _position_target(self, link, msg) -> None:
         if not self._for_us(msg, allow_broadcast=True):
@@ -328,12 +351,15 @@ class VehicleMavlink:
         s = None
         for link in self.links:
             due = []
-            for name in self.schedulers[link].due(now):     # to the partner, from boot (PX4's send_finish)
+            names = self.schedulers[link].due(now)
+            for name in names:     # to the partner, from boot (PX4's send_finish)
                 if s is None:
                     s = snap.take(self.vehicle)
                 due.append(telemetry.ENCODERS[name](link.mav, s))
             if due:
                 link.send_frames(due)     # one datagram per tick, as PX4 fills its network buffer
+                if link is self.api and "ODOMETRY" in names:
+                    self.api_frame_ms = s.time_boot_ms      # a frame the agent answers (lockstep)
         texts, self.vehicle.texts = self.vehicle.texts, []
         for severity, text in texts:
             for text_id, seq, chunk in _chunks(text, self._text_ids):

@@ -79,6 +79,7 @@ class VehicleLink:
         self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0}
         self.tlog = open(tlog_path, "wb") if tlog_path else None
         self._next_heartbeat = 0.0
+        self.sim_clock = False                        # lockstep: samples are stamped and read at their sim time
         self.clock_offset_s: float | None = None     # wall - sim (see stamp())
         self._offsets: deque = deque()                # (arrival, offset), increasing offsets: a min-queue
 
@@ -164,6 +165,10 @@ class VehicleLink:
         t = m.get_type()
         if t == "ODOMETRY":
             sim = m.time_usec * 1e-6
+            if self.sim_clock:               # lockstep: the fleet's one clock is the vehicles' (flightlink/lockstep.py)
+                return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
+                                      (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_at(sim), self.gravity,
+                                      sim, sim, sim)
             return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
                                   (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_at(sim), self.gravity,
                                   sim, self.stamp(sim, now), now)
@@ -207,9 +212,10 @@ class VehicleLink:
             return
         self.mav.seq = (self.mav.seq + 1) % 256
 
-    def housekeeping(self) -> None:
-        """1 Hz companion HEARTBEAT; once connected, ask for the streams and parameters it needs."""
-        now = time.monotonic()
+    def housekeeping(self, now: float | None = None) -> None:
+        """1 Hz companion HEARTBEAT; once connected, ask for the streams and parameters it needs.
+        now: the agent's clock (lockstep: sim time), default the monotonic clock."""
+        now = time.monotonic() if now is None else now
         if self.peer is None or now < self._next_heartbeat:
             return
         self._next_heartbeat = now + (1.0 if self.heartbeat is not None else 0.2)
@@ -225,6 +231,10 @@ class VehicleLink:
                 self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
             self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
             self.streams_requested = True
+
+    def next_heartbeat_at(self, now: float) -> None:
+        """Housekeeping's schedule moves to another clock (lockstep's): next heartbeat at now."""
+        self._next_heartbeat = now
 
     def command_long(self, command: int, *params) -> None:
         p = list(params) + [0.0] * (7 - len(params))

@@ -8,22 +8,19 @@ manager's operations. Many agents run in one process (one thread each) or one pe
 from __future__ import annotations
 
 import math
-import os
-import select
-import threading
 import time
-from collections import deque
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.core import AgentCore
 from fleet.live.agent.estimate import own_now
+from fleet.live.agent.hub import AgentHub
 from fleet.live.agent.latency import LatencyLog
 from fleet.live.agent.mavlink_io import NAN, VehicleLink
 from fleet.live.agent.setpoint import attitude_target
 from fleet.live.agent.ulog_log import AgentLog
-from fleet.live.agent.zenoh_io import LEADER_GONE, AgentBus, LeaderFeeds
+from fleet.live.agent.zenoh_io import LEADER_GONE, AgentBus
 from fleet.planning.scenario import trajectory_from_table
 from flightcore.laws.stt_dob import DobGains
 from flightcore.vehicle_params import MAX_THRUST_N, ModelParams
@@ -42,11 +39,12 @@ class Agent:
     def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
                  model: ModelParams | None = None, hub: "AgentHub | None" = None,
                  signing_key: bytes | None = None, port_base: int = API_REMOTE_BASE, law: str = "stt",
-                 motor_tau_s: float = 0.0):
+                 motor_tau_s: float = 0.0, lockstep: bool = False):
         """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None;
         port_base: the agent listens on port_base+I (PX4's 14540+I unless a proxy sits in between);
         law: the followers' law (flightcore/laws/registry.py); motor_tau_s: the vehicle's rotor lag,
-        which stt-dob's observer models (DobGains.actuator_tau_s)."""
+        which stt-dob's observer models (DobGains.actuator_tau_s); lockstep: answer every frame on the
+        fleet's lockstep clock (fleet/live/agent/lockstep.py) instead of flying on the wall clock."""
         self.instance, self.vid = instance, vid_of(instance)
         self.core = AgentCore(self.vid, model=model or ModelParams(), law=law,
                               dob=DobGains(actuator_tau_s=motor_tau_s))
@@ -64,9 +62,20 @@ class Agent:
         self.max_thrust_n = MAX_THRUST_N
         self.events: list[str] = []
         self.latencies_ms = LatencyLog()                     # leader sample -> setpoint, for benchmarks
+        self.lockstep = None
+        if lockstep:
+            from fleet.live.agent.lockstep import AgentLockstep
+            self.link.sim_clock = True
+            self.lockstep = AgentLockstep(self, session)
         self.hub.add(self)
 
+    def now(self) -> float:
+        """The agent's clock: the wall clock, or in lockstep the instant of the frame it answered last."""
+        return time.time() if self.lockstep is None else self.lockstep.now_s
+
     def close(self) -> None:
+        if self.lockstep is not None:
+            self.lockstep.close()
         self.bus.close()
         self.link.close()
         if self.log:
@@ -83,18 +92,27 @@ class Agent:
     def on_telemetry(self, now: float) -> None:
         core = self.core
         estimates = self.link.poll()
+        if self.lockstep is not None:
+            if estimates:
+                self.lockstep.on_estimates(estimates)
+            return
         if estimates:                         # after a burst only the newest sample matters
             core.own = estimates[-1]
-            self._learn_vehicle()
+            self.learn_vehicle()
             if self.log:
                 self.log.telemetry(estimates)
             if core.role == "leader" or core.phase == "hold" or (core.role == "follower" and core.phase != "idle"
                                                                  and not core.leader_fresh(now)):
-                self._send_setpoint(now)
-            self._publish(core.own)
+                self.send_setpoint(now)
+            self.publish(core.own)
 
     def on_leader(self, now: float) -> None:
         core = self.core
+        if self.lockstep is not None:
+            items = list(self.bus.leader_inbox)
+            self.bus.leader_inbox.clear()
+            self.lockstep.on_leader_items(items)
+            return
         fresh = False
         while self.bus.leader_inbox:
             item = self.bus.leader_inbox.popleft()      # decoded once per process (LeaderFeeds)
@@ -105,18 +123,22 @@ class Agent:
             elif core.on_leader_state(item, now):
                 fresh = True
         if fresh and core.role == "follower" and core.phase in ("formup", "fly"):
-            self._send_setpoint(now)          # at once, with the newest leader sample
+            self.send_setpoint(now)          # at once, with the newest leader sample
 
     def on_timer(self, now: float) -> None:
-        self._watch_leader(now)
+        if self.lockstep is not None:        # on the frames' clock once the clock runs (fleet/live/agent/lockstep.py)
+            if not self.lockstep.counters["frames_answered"]:
+                self.link.housekeeping()     # before: link up on the wall clock (the fleet waits for it)
+            return
+        self.watch_leader(now)
         self.link.housekeeping()
 
-    def _learn_vehicle(self) -> None:
+    def learn_vehicle(self) -> None:
         thr = self.link.params.get("SIM_THR_MAX_N")
         if thr and thr > 0:
             self.max_thrust_n = thr
 
-    def _watch_leader(self, now: float) -> None:
+    def watch_leader(self, now: float) -> None:
         core = self.core
         if core.role != "follower" or core.own is None:
             return
@@ -129,17 +151,22 @@ class Agent:
             core.formup(now)
             self.events.append("leader back: re-forming")
 
-    def _send_setpoint(self, now: float) -> None:
+    def send_setpoint(self, now: float, time_boot_ms: int | None = None) -> int | None:
+        """The law's setpoint for now, sent; its time_boot_ms (the vehicle's instant it is for), or None."""
         cmd = self.core.command(now)
         if cmd is None:
-            return
+            return None
         target = attitude_target(cmd, self.max_thrust_n)
         if self.core.last_latency_s is not None:
             self.latencies_ms.append(self.core.last_latency_s * 1000.0)
         own = self.core.own
-        self.link.attitude_target(target, int((own.sim_time_s + own.stamp_at(now) - own.stamp_unix_s) * 1000))
+        if time_boot_ms is None:
+            time_boot_ms = self.lockstep.apply_ms if self.lockstep is not None else \
+                int((own.sim_time_s + own.stamp_at(now) - own.stamp_unix_s) * 1000)
+        self.link.attitude_target(target, time_boot_ms)
         if self.log:
             self._log(now, cmd)
+        return time_boot_ms
 
     def _log(self, now: float, cmd) -> None:
         core = self.core
@@ -154,7 +181,7 @@ class Agent:
                           + [f"{cmd.u1:.6g}"] + [f"{v:.7g}" for v in core.last_reference_pos]
                           + [f"{v:.6g}" for v in cmd.e1] + [f"{v:.6g}" for v in d] + [f"{lat:.4f}"])
 
-    def _publish(self, est) -> None:
+    def publish(self, est) -> None:
         core = self.core
         cmd = core.last_command
         zero, err = (0.0, 0.0, 0.0), None
@@ -200,7 +227,7 @@ class Agent:
 
     def _operate(self, req: rq.AgentRequest) -> AgentReply:
         """One typed request (flightlink/requests.py), already validated, acted on."""
-        core, now = self.core, time.time()
+        core, now = self.core, self.now()
         match req:
             case rq.Status():
                 return self.status()
@@ -208,10 +235,14 @@ class Agent:
                 traj, _ = trajectory_from_table(req.trajectory, req.duration_s)
                 core.configure_leader(traj, req.lift_m)
                 self.bus.follow(None)
+                if self.lockstep is not None:
+                    self.lockstep.reset_leader()
                 core.yaw_rad = req.yaw_rad
                 return {"ok": True}
             case rq.ConfigureFollower():
                 core.configure_follower(req.leader, req.offset_m)
+                if self.lockstep is not None and req.leader != self.bus.leader:
+                    self.lockstep.reset_leader()
                 self.bus.follow(req.leader)
                 core.yaw_rad = req.yaw_rad
                 return {"ok": True}
@@ -267,12 +298,12 @@ class Agent:
             self.held_for_leader = True       # no leader state yet: re-form as soon as it comes
         r = None
         for _ in range(5):            # OFFBOARD needs a fresh setpoint: send one, switch, retry
-            self._send_setpoint(time.time())
+            self.send_setpoint(self.now())
             r = self._set_mode(*Mode.OFFBOARD.value)
             if r == 0:
                 break
             self.hub.iterate(0.1)
-        age = time.time() - core.own.stamp_unix_s
+        age = self.now() - core.own.stamp_unix_s
         return {"ok": r == 0, "error": None if r == 0 else
                 f"{self.vid}: offboard refused ({r}); telemetry age {age * 1000:.0f} ms, phase {core.phase}"}
 
@@ -284,117 +315,8 @@ class Agent:
                 "mode": self.link.mode, "phase": core.phase, "role": core.role, "leader": core.leader,
                 "pos_enu_m": None if est is None else [est.chi[0], est.chi[2], est.chi[4]],
                 "sim_time_s": None if est is None else est.sim_time_s,
-                "telemetry_age_s": None if est is None else time.time() - est.stamp_unix_s,
-                "offset_m": list(core.current_offset(time.time()).pos) if core.role == "follower" else None,
+                "telemetry_age_s": None if est is None else self.now() - est.stamp_unix_s,
+                "offset_m": list(core.current_offset(self.now()).pos) if core.role == "follower" else None,
                 "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
-                "bad_payloads": self.bad_payloads, "failures": self.failures, "events": self.events[-5:]}
-
-
-class AgentHub:
-    """One thread for every agent of a process: a single select() over their vehicle links and one
-    wake pipe, so dozens of agents do not contend for the GIL as threads would (that contention
-    is what makes latency tails). Zenoh callbacks queue an agent as pending and wake the pipe."""
-
-    TIMER_S = 0.02
-
-    def __init__(self):
-        self.agents: list = []
-        self.by_fd: dict = {}
-        self.pending: deque = deque()
-        self.wake_r, self.wake_w = os.pipe()
-        os.set_blocking(self.wake_r, False)
-        os.set_blocking(self.wake_w, False)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.run, name="agents", daemon=True)
-        self._next_timer = 0.0
-        self._signalled = False              # a byte is in the wake pipe
-        self._feeds: LeaderFeeds | None = None
-
-    def feeds_for(self, session) -> LeaderFeeds:
-        """The process-wide leader subscriptions of `session` (created with the first agent)."""
-        if self._feeds is None:
-            self._feeds = LeaderFeeds(session, self.wake)
-        return self._feeds
-
-    def add(self, agent) -> None:
-        self.agents.append(agent)
-        self.by_fd[agent.link.fileno()] = agent
-
-    def wake(self, agent) -> None:
-        """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
-        a leader sample wakes its thirty followers with one write, not thirty system calls."""
-        self.pending.append(agent)
-        if not self._signalled:
-            self._signalled = True
-            try:
-                os.write(self.wake_w, b"x")
-            except (BlockingIOError, OSError):
-                pass
-
-    def start(self) -> "AgentHub":
-        self.thread.start()
-        return self
-
-    def iterate(self, timeout: float) -> None:
-        try:
-            ready = select.select(list(self.by_fd) + [self.wake_r], [], [], timeout)[0]
-        except (InterruptedError, ValueError, OSError):
-            return
-        now = time.time()
-        if self.wake_r in ready:
-            self._signalled = False          # before the drain and the pending queue: a wake from now on
-            try:                             # writes again, and one before is in the queue read below
-                while os.read(self.wake_r, 4096):
-                    pass
-            except (BlockingIOError, OSError):
-                pass
-        self._serve_leaders(now)             # leader samples first: the followers' setpoints wait on them
-        for fd in ready:
-            agent = self.by_fd.get(fd)
-            if agent is not None:
-                self._guard(agent, agent.on_telemetry, now)
-                if self.pending:             # a leader sample that came in meanwhile goes next
-                    now = time.time()
-                    self._serve_leaders(now)
-        if time.monotonic() >= self._next_timer:
-            self._next_timer = time.monotonic() + self.TIMER_S
-            for agent in self.agents:
-                self._guard(agent, agent.on_timer, now)
-
-    def _serve_leaders(self, now: float) -> None:
-        woken = set()
-        while self.pending:
-            agent = self.pending.popleft()
-            if agent not in woken:
-                woken.add(agent)
-                self._guard(agent, agent.on_leader, now)
-
-    def _guard(self, agent, fn, *args) -> None:
-        """One agent's failure (a bug, a state no check foresaw) must not stop the others: it is
-        counted, the agent holds where it is, and the hub goes on."""
-        try:
-            fn(*args)
-        except Exception as exc:
-            agent.failures += 1
-            agent.events.append(f"error: {type(exc).__name__}: {str(exc)[:80]}")
-            try:
-                if agent.core.own is not None:
-                    agent.core.hold_here()
-            except Exception:
-                pass
-
-    def run(self) -> None:
-        while not self.stop.is_set():
-            self.iterate(self.TIMER_S)
-            for agent in list(self.agents):
-                self._guard(agent, agent.serve_queries)
-
-    def close(self) -> None:
-        self.stop.set()
-        if self.thread.is_alive() and threading.current_thread() is not self.thread:
-            self.thread.join(2.0)
-        for agent in self.agents:
-            agent.close()
-        self.agents.clear()
-        os.close(self.wake_r)
-        os.close(self.wake_w)
+                "bad_payloads": self.bad_payloads, "failures": self.failures, "events": self.events[-5:],
+                "clock_ready": self.link.peer is not None and "SIM_THR_MAX_N" in self.link.params}

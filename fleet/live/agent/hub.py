@@ -1,0 +1,121 @@
+"""One thread for every agent of a process (fleet/live/agent/runner.py's Agent): a single select()
+over their vehicle links and one wake pipe."""
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+from collections import deque
+
+from fleet.live.agent.zenoh_io import LeaderFeeds
+
+
+class AgentHub:
+    """One thread for every agent of a process: a single select() over their vehicle links and one
+    wake pipe, so dozens of agents do not contend for the GIL as threads would (that contention
+    is what makes latency tails). Zenoh callbacks queue an agent as pending and wake the pipe."""
+
+    TIMER_S = 0.02
+
+    def __init__(self):
+        self.agents: list = []
+        self.by_fd: dict = {}
+        self.pending: deque = deque()
+        self.wake_r, self.wake_w = os.pipe()
+        os.set_blocking(self.wake_r, False)
+        os.set_blocking(self.wake_w, False)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.run, name="agents", daemon=True)
+        self._next_timer = 0.0
+        self._signalled = False              # a byte is in the wake pipe
+        self._feeds: LeaderFeeds | None = None
+
+    def feeds_for(self, session) -> LeaderFeeds:
+        """The process-wide leader subscriptions of `session` (created with the first agent)."""
+        if self._feeds is None:
+            self._feeds = LeaderFeeds(session, self.wake)
+        return self._feeds
+
+    def add(self, agent) -> None:
+        self.agents.append(agent)
+        self.by_fd[agent.link.fileno()] = agent
+
+    def wake(self, agent) -> None:
+        """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
+        a leader sample wakes its thirty followers with one write, not thirty system calls."""
+        self.pending.append(agent)
+        if not self._signalled:
+            self._signalled = True
+            try:
+                os.write(self.wake_w, b"x")
+            except (BlockingIOError, OSError):
+                pass
+
+    def start(self) -> "AgentHub":
+        self.thread.start()
+        return self
+
+    def iterate(self, timeout: float) -> None:
+        try:
+            ready = select.select(list(self.by_fd) + [self.wake_r], [], [], timeout)[0]
+        except (InterruptedError, ValueError, OSError):
+            return
+        now = time.time()
+        if self.wake_r in ready:
+            self._signalled = False          # before the drain and the pending queue: a wake from now on
+            try:                             # writes again, and one before is in the queue read below
+                while os.read(self.wake_r, 4096):
+                    pass
+            except (BlockingIOError, OSError):
+                pass
+        self._serve_leaders(now)             # leader samples first: the followers' setpoints wait on them
+        for fd in ready:
+            agent = self.by_fd.get(fd)
+            if agent is not None:
+                self._guard(agent, agent.on_telemetry, now)
+                if self.pending:             # a leader sample that came in meanwhile goes next
+                    now = time.time()
+                    self._serve_leaders(now)
+        if time.monotonic() >= self._next_timer:
+            self._next_timer = time.monotonic() + self.TIMER_S
+            for agent in self.agents:
+                self._guard(agent, agent.on_timer, now)
+
+    def _serve_leaders(self, now: float) -> None:
+        woken = set()
+        while self.pending:
+            agent = self.pending.popleft()
+            if agent not in woken:
+                woken.add(agent)
+                self._guard(agent, agent.on_leader, now)
+
+    def _guard(self, agent, fn, *args) -> None:
+        """One agent's failure (a bug, a state no check foresaw) must not stop the others: it is
+        counted, the agent holds where it is, and the hub goes on."""
+        try:
+            fn(*args)
+        except Exception as exc:
+            agent.failures += 1
+            agent.events.append(f"error: {type(exc).__name__}: {str(exc)[:80]}")
+            try:
+                if agent.core.own is not None:
+                    agent.core.hold_here()
+            except Exception:
+                pass
+
+    def run(self) -> None:
+        while not self.stop.is_set():
+            self.iterate(self.TIMER_S)
+            for agent in list(self.agents):
+                self._guard(agent, agent.serve_queries)
+
+    def close(self) -> None:
+        self.stop.set()
+        if self.thread.is_alive() and threading.current_thread() is not self.thread:
+            self.thread.join(2.0)
+        for agent in self.agents:
+            agent.close()
+        self.agents.clear()
+        os.close(self.wake_r)
+        os.close(self.wake_w)

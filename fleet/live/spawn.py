@@ -1,0 +1,66 @@
+"""The processes a fleet starts: sitl processes (several vehicles each in a big fleet) and the
+agents, as threads of the manager or processes of their own (`--agent-processes`)."""
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+from fleet.live import processes as procs
+from fleet.live.errors import FleetError
+
+
+def child_args(m) -> list[str]:
+    """What every child gets: the Zenoh config and the MAVLink signing key, if any."""
+    out = ["--zenoh-config", os.path.abspath(m.s.zenoh_config)] if m.s.zenoh_config else []
+    return out + (["--signing-key", os.path.abspath(m.s.signing_key)] if m.s.signing_key else [])
+
+
+def vehicles_per_sitl(drones: int, asked: int | None) -> int:
+    """Vehicles hosted by each sitl process: one each for a handful, else about two processes
+    per core (one Python process per vehicle cannot hold dozens in real time on a laptop)."""
+    if asked:
+        return asked
+    return 1 if drones <= 4 else math.ceil(drones / (2 * (os.cpu_count() or 2)))
+
+
+def start_vehicles(m) -> None:
+    log = Path(m.s.log_dir) if m.s.log_dir else None
+    k = m.vehicles_per_sitl()
+    yaw = math.degrees(m.s.scenario.yaw_rad)
+    for first in range(0, m.s.drones, k):
+        count = min(k, m.s.drones - first)
+        spawns = [f"--spawn={x},{y},{z},{yaw}" for x, y, z in m.spawns[first:first + count]]
+        argv = procs.python_module("sitl.cli", "--instance", m.instances[first], "--count", count,
+                                   *(["--lockstep"] if m.s.lockstep else []),
+                                   "--zenoh", m.endpoint, "--gcs-port", m.s.gcs_port,
+                                   *procs.sitl_link_modes(m.s.drones, m.s.gcs_mode, m.s.api_mode),
+                                   *spawns, *child_args(m),
+                                   *procs.sitl_realism_args(m.s.sensors, m.s.motor_tau_s, m.s.log_dir))
+        vid = m.vids[first] if count == 1 else f"{m.vids[first]}-{m.vids[first + count - 1]}"
+        m.children.append(procs.start("sitl", vid, argv, log / f"{vid}-sitl.log" if log else None,
+                                      m.vids[first:first + count]))
+
+
+def start_agents(m) -> None:
+    log = Path(m.s.log_dir) if m.s.log_dir else None
+    if m.s.agent_processes:
+        for i, vid in zip(m.instances, m.vids):
+            argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", m.endpoint,
+                                       *child_args(m), "--port-base", m.s.agent_port_base,
+                                       "--rate", m.s.rate_hz, "--law", m.s.law,
+                                       "--motor-tau", m.s.motor_tau_s or 0.0,
+                                       *(["--lockstep"] if m.s.lockstep else []),
+                                       *(["--log-dir", m.s.log_dir] if log else []))
+            m.children.append(procs.start("agent", vid, argv, log / f"{vid}-agent.log" if log else None))
+        return
+    from fleet.live.agent.runner import Agent, AgentHub
+    m.hub = AgentHub()
+    for i in m.instances:
+        try:
+            m.agents.append(Agent(i, m.session, m.s.rate_hz, m.s.log_dir, hub=m.hub,
+                                  signing_key=m.signing_key, port_base=m.s.agent_port_base,
+                                  law=m.s.law, motor_tau_s=m.s.motor_tau_s or 0.0, lockstep=m.s.lockstep))
+        except OSError as exc:
+            raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
+    m.hub.start()

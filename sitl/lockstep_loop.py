@@ -1,0 +1,200 @@
+"""The lockstep loop of a sitl process (`sitl --lockstep`): physics stepped on the fleet's one
+simulation clock instead of the wall clock (flightlink/lockstep.py has the protocol and a diagram).
+
+Each physics step from t needs: the clock's grant beyond t, and for every vehicle of the process
+whose agent is alive, that agent's answer (and setpoint) to every telemetry frame due by t (the
+frame's instant + the link delay). Waiting, the loop reads its MAVLink sockets and the clock's
+events (one select() on both), so commands, parameters and clients are served while it stands.
+Setpoints stamped for a later instant wait for it (VehicleMavlink.deferred), so a run's numbers
+do not depend on when the host delivered them. Vehicle time is steps / rate exactly, so streams
+of every vehicle fall on the same instants (sitl/streams.py).
+"""
+from __future__ import annotations
+
+import select
+import threading
+import time
+from collections import deque
+
+from flightlink.lockstep import SETPOINT_WAIT_S, STUCK_AFTER_S, FrameGate
+from sitl.runtime import RtfMeter
+
+
+class LockstepLoop:
+    def __init__(self, units: list, rate_hz: float, clock):
+        self.units, self.rate, self.dt = units, rate_hz, 1.0 / rate_hz
+        self.dt_us = int(round(1e6 / rate_hz))
+        self.clock = clock
+        self.gates = {u.vehicle.instance: FrameGate() for u in units}
+        self.by_vid = {f"uav{u.vehicle.instance}": u for u in units}
+        self.grant = None
+        self.delay_ms = 0
+        self.steps = 0
+        self.stop = threading.Event()
+        self.meter = RtfMeter()
+        self.stalls = self.late_over_5ms = 0     # what `sitl` prints on exit, for either loop
+        self.counters_ = {"lockstep_agent_waits": 0, "lockstep_agent_wait_ms": 0.0, "lockstep_setpoints_lost": 0}
+        self._blocked_since: dict = {}           # (instance, frame, what) -> wall time first seen
+        for u in units:
+            u.mavlink.deferred = deque()
+
+    @property
+    def rtf(self) -> float:
+        return self.meter.rtf
+
+    @property
+    def t_us(self) -> int:
+        return self.steps * self.dt_us
+
+    def counters(self, unit) -> dict:
+        out = dict(self.counters_)
+        out["lockstep_grant_s"] = None if self.grant is None else self.grant.until_us / 1e6
+        for link in unit.mavlink.links:
+            for k, v in link.counters.items():
+                out[f"{link.name.lower()}_{k}"] = v
+        out.update(unit.mavlink.counters)
+        out.update(unit.vehicle.counters)
+        out.update(self.clock.counters)
+        if unit.zenoh is not None:
+            out.update(unit.zenoh.counters)
+        return out
+
+    # -- events ------------------------------------------------------------------------------------
+
+    def _events(self) -> None:
+        for kind, ev in self.clock.drain():
+            if kind == "grant":
+                if self.grant is None or ev.until_us > self.grant.until_us or ev.seq > self.grant.seq:
+                    self.grant = ev
+                    self.delay_ms = int(round(ev.link_delay_us / 1000))
+                    for u in self.units:
+                        u.vehicle.clock_epoch_unix_s = ev.epoch_unix_s
+            elif kind == "done":
+                u = self.by_vid.get(ev.vehicle)
+                if u is not None:
+                    self.gates[u.vehicle.instance].answer(ev.frame_ms, ev.setpoint_ms)
+            else:
+                vid, alive = ev
+                u = self.by_vid.get(vid)
+                if u is not None:
+                    gate = self.gates[u.vehicle.instance]
+                    if alive:
+                        gate.agent_alive = True
+                    else:
+                        gate.agent_gone()     # its vehicle flies on, and fails safe as in real time
+
+    def _poll(self, fds, timeout: float) -> None:
+        """Wait up to timeout for a datagram or a clock event; serve what came."""
+        try:
+            readable = set(select.select(fds, [], [], timeout)[0])
+        except InterruptedError:
+            readable = set(fds)
+        if readable:
+            for u in self.units:
+                u.mavlink.poll(readable)
+        self._events()
+
+    # -- the gates -----------------------------------------------------------------------------------
+
+    def _answered_to(self, t_ms: int) -> bool:
+        """Every frame sent up to t_ms has its agent's answer (a grant is reached only then: the
+        clock's owner decides on states that every agent has answered)."""
+        return all(f in g.answers for g in self.gates.values() for f in g.pending if f <= t_ms)
+
+    def _blocked(self, t_ms: int) -> str | None:
+        """Who stops the next step (None: nobody). A setpoint announced and not read within
+        SETPOINT_WAIT_S is given up (a lost datagram) and counted."""
+        now = time.monotonic()
+        for u in self.units:
+            inst = u.vehicle.instance
+            gate = self.gates[inst]
+            b = gate.blocking(t_ms, u.mavlink.last_setpoint_ms)
+            if b is None:
+                continue
+            frame, what = b
+            key = (inst, frame, what)
+            since = self._blocked_since.setdefault(key, now)
+            if what == "setpoint" and now - since > SETPOINT_WAIT_S:
+                gate.give_up(frame)
+                self.counters_["lockstep_setpoints_lost"] += 1
+                continue
+            return f"uav{inst}'s agent ({what} for {frame} ms)" if now - since > STUCK_AFTER_S else ""
+        if self._blocked_since:
+            self._blocked_since.clear()
+        return None
+
+    # -- run -----------------------------------------------------------------------------------------
+
+    def run(self) -> None:
+        fds = [fd for u in self.units for fd in u.mavlink.fileno_list()] + [self.clock.wake_r]
+        reported = None
+        next_status = time.monotonic()
+        idle_poll = max(1, int(round(0.01 * self.rate)))     # no agent to wait on: read the links every 10 ms
+        wait_start = None
+        self._events()
+        for u in self.units:          # t = 0: the first frame, so an agent learns its vehicle before the clock runs
+            u.mavlink.send_due()
+            u.mavlink.api_frame_ms = None
+        while not self.stop.is_set():
+            t_us = self.t_us
+            t_ms = t_us // 1000
+            g = self.grant
+            if g is None or t_us + self.dt_us > g.until_us:
+                if g is not None and reported != (t_us, g.seq) and self._answered_to(t_ms):
+                    for vid in self.by_vid:
+                        self.clock.reached(vid, t_us, g.seq, None)
+                    reported = (t_us, g.seq)
+                self._poll(fds, 0.05)
+                next_status = self._status(next_status)
+                continue
+            who = self._blocked(t_ms)
+            if who is not None:
+                if wait_start is None:
+                    wait_start = time.monotonic()
+                    self.counters_["lockstep_agent_waits"] += 1
+                if who:                           # stuck: the clock names it (fleet status)
+                    for vid in self.by_vid:
+                        self.clock.reached(vid, t_us, g.seq, who)
+                self._poll(fds, 0.01)
+                next_status = self._status(next_status)
+                continue
+            if wait_start is not None:
+                self.counters_["lockstep_agent_wait_ms"] += (time.monotonic() - wait_start) * 1000.0
+                wait_start = None
+            self._step(t_ms)
+            if self.steps % idle_poll == 0:
+                if not any(g.joined for g in self.gates.values()):
+                    self._poll(fds, 0.0)
+                else:
+                    self._events()
+                next_status = self._status(next_status)
+
+    def _step(self, t_ms: int) -> None:
+        n = self.steps + 1
+        for u in self.units:
+            u.mavlink.fly_deferred(t_ms)
+            if u.zenoh is not None:
+                u.zenoh.apply_commands(u.vehicle)
+            u.vehicle.step(self.dt)
+            u.vehicle.t = n / self.rate           # exact instants: every vehicle's streams on the same ticks
+            if u.truth is not None:
+                u.truth.sample(u.vehicle)
+            u.mavlink.send_due()
+            frame = u.mavlink.api_frame_ms
+            if frame is not None:
+                self.gates[u.vehicle.instance].sent(frame, self.delay_ms)
+                u.mavlink.api_frame_ms = None
+        self.steps = n
+
+    def _status(self, next_status: float) -> float:
+        now = time.monotonic()
+        self.meter.add(now, self.steps * self.dt)
+        if now < next_status:
+            for u in self.units:
+                if u.zenoh is not None and u.zenoh.changed:
+                    u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+            return next_status
+        for u in self.units:
+            if u.zenoh is not None:
+                u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+        return now + 1.0
