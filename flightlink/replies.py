@@ -32,6 +32,7 @@ class AgentStatusReply(AgentReply, total=False):
     failures: int
     events: list
     clock_ready: bool             # lockstep: linked to its vehicle (streams set, parameters read), ready for the clock
+    lockstep: dict | None         # lockstep: the frames it has not answered, the leader states it holds
 
 
 class MoveReply(TypedDict, total=False):

@@ -73,21 +73,24 @@ class LockstepClock:
 
     # -- granting -----------------------------------------------------------------------------------
 
-    def _publish(self) -> None:
+    def _grant_msg(self) -> bytes:
         b = self.barrier
+        return encode(ClockGrant(b.seq, b.grant_us, self.link_delay_us, self.epoch_unix_s, self.speed))
+
+    def _publish(self, payload: bytes) -> None:
+        """Outside the lock: a put may deliver to this process's own subscribers on this thread."""
         try:
-            self._pub.put(encode(ClockGrant(b.seq, b.grant_us, self.link_delay_us, self.epoch_unix_s, self.speed)))
+            self._pub.put(payload)
         except Exception:
             pass
 
-    def _pace_grant(self) -> None:
-        """Paced: move the grant toward the target at F x wall clock."""
+    def _pace_grant(self) -> bool:
+        """Paced: move the grant toward the target at F x wall clock (True: it moved)."""
         sim0, wall0 = self._pace
         now = time.monotonic()
         if (now - wall0) * self.speed * 1e6 - (self.barrier.slowest_us() - sim0) > MAX_PACE_LAG_S * 1e6:
             self._pace = sim0, wall0 = self.barrier.slowest_us(), now      # could not keep up: no burst
-        if self.barrier.grant(paced_grant_us(self.target_us, sim0, wall0, now, self.speed, FRAME_US)):
-            self._publish()
+        return self.barrier.grant(paced_grant_us(self.target_us, sim0, wall0, now, self.speed, FRAME_US))
 
     def _run(self) -> None:
         """Republish the grant (late joiners, a lost sample) and, paced, move it on."""
@@ -95,25 +98,30 @@ class LockstepClock:
         while not self._stop.is_set():
             period = GRANT_REPEAT_S if self.speed <= 0 else min(GRANT_REPEAT_S, FRAME_US / 1e6 / self.speed / 2)
             self._stop.wait(period)
+            payload = None
             with self._cond:
-                if self.speed > 0:
-                    self._pace_grant()
-                if time.monotonic() - last >= GRANT_REPEAT_S:
+                moved = self.speed > 0 and self._pace_grant()
+                if moved or time.monotonic() - last >= GRANT_REPEAT_S:
                     last = time.monotonic()
-                    self._publish()
+                    payload = self._grant_msg()
+            if payload is not None:
+                self._publish(payload)
 
     def advance(self, dt_s: float, serve=None, wall_timeout_s: float = 60.0) -> float:
         """Grant dt_s more and wait until every vehicle stands there; serve() is called every 50 ms
         meanwhile (the manager's operator desk). Returns the new instant (s)."""
         target = self.t_us + max(FRAME_US, us_of(dt_s) // FRAME_US * FRAME_US)
+        payload = None
         with self._cond:
             self.target_us = target
             if self.speed <= 0:
                 if self.barrier.grant(target):
-                    self._publish()
+                    payload = self._grant_msg()
             elif self.t_us == 0 and self.barrier.grant_us == 0:
                 self._pace = (0, time.monotonic())
             self._since = time.monotonic()
+        if payload is not None:
+            self._publish(payload)
         while True:
             with self._cond:
                 if self.barrier.all_reached(target):

@@ -136,7 +136,8 @@ class Manager:
 
     def _serve_waiting(self) -> None:
         self.desk.serve()
-        self._check_children()
+        if self.phase not in ("fly", "landing"):      # flying, the supervisor deals with a lost vehicle
+            self._check_children()
         if self.stop.is_set() and self.phase != "landing":     # Ctrl-C while landing: land still
             raise KeyboardInterrupt
 

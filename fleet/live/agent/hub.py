@@ -83,12 +83,17 @@ class AgentHub:
                 self._guard(agent, agent.on_timer, now)
 
     def _serve_leaders(self, now: float) -> None:
-        woken = set()
+        # in batches: an agent woken again while it is served (a sample that came meanwhile) is
+        # served again in the next batch, not skipped (a lockstep follower would wait forever on it)
         while self.pending:
-            agent = self.pending.popleft()
-            if agent not in woken:
-                woken.add(agent)
-                self._guard(agent, agent.on_leader, now)
+            batch = []
+            while self.pending:
+                batch.append(self.pending.popleft())
+            woken = set()
+            for agent in batch:
+                if agent not in woken:
+                    woken.add(agent)
+                    self._guard(agent, agent.on_leader, now)
 
     def _guard(self, agent, fn, *args) -> None:
         """One agent's failure (a bug, a state no check foresaw) must not stop the others: it is

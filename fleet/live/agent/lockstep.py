@@ -116,6 +116,12 @@ class AgentLockstep:
             except Exception:
                 pass
 
+    def status(self) -> dict:
+        """What the agent waits on: its frames not yet answered, the leader states it holds."""
+        return {"now_s": self.now_s, "frames_ms": [f for f, _ in self.frames],
+                "leader_frames_ms": [f for f, _ in self.leader], "leader_gone": self.leader_gone,
+                "frames_answered": self.counters["frames_answered"], "grant": self.grant is not None}
+
     def close(self) -> None:
         for e in (self._sub, self._pub):
             try:

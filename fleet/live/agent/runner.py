@@ -109,8 +109,9 @@ class Agent:
     def on_leader(self, now: float) -> None:
         core = self.core
         if self.lockstep is not None:
-            items = list(self.bus.leader_inbox)
-            self.bus.leader_inbox.clear()
+            inbox, items = self.bus.leader_inbox, []
+            while inbox:                     # popleft: a Zenoh thread may append meanwhile
+                items.append(inbox.popleft())
             self.lockstep.on_leader_items(items)
             return
         fresh = False
@@ -129,6 +130,8 @@ class Agent:
         if self.lockstep is not None:        # on the frames' clock once the clock runs (fleet/live/agent/lockstep.py)
             if not self.lockstep.counters["frames_answered"]:
                 self.link.housekeeping()     # before: link up on the wall clock (the fleet waits for it)
+            if self.bus.leader_inbox:        # never needed, never harmful: nothing waits in an inbox
+                self.on_leader(now)
             return
         self.watch_leader(now)
         self.link.housekeeping()
@@ -319,4 +322,5 @@ class Agent:
                 "offset_m": list(core.current_offset(self.now()).pos) if core.role == "follower" else None,
                 "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
                 "bad_payloads": self.bad_payloads, "failures": self.failures, "events": self.events[-5:],
-                "clock_ready": self.link.peer is not None and "SIM_THR_MAX_N" in self.link.params}
+                "clock_ready": self.link.peer is not None and "SIM_THR_MAX_N" in self.link.params,
+                "lockstep": None if self.lockstep is None else self.lockstep.status()}

@@ -1,0 +1,150 @@
+"""Lockstep end to end (`fleet up --lockstep`): real sitl processes, real MAVLink, the clock and
+the barrier over a real Zenoh router, every fleet on the test's own ports.
+
+What is asserted is the simulation's, never the host's speed: identical logs whatever the host
+does to the processes (SIGSTOP / SIGCONT every fleet process), sim-time accuracy against `fleet
+sim`, and that a dead or stuck participant neither hangs the fleet nor goes unnamed. Wall times
+are printed for the record.
+"""
+import json
+import os
+import signal
+import subprocess
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+from conftest import FleetProcesses, run_fleet
+from faults_helpers import sitl_pid, status, stop_fleet, wait_for
+
+pytestmark = pytest.mark.integration
+
+SCENARIO = ["--scenario", "paper-6pi-10s", "--duration", "10"]
+
+
+def run(args, env, timeout=120):
+    return subprocess.run([str(a) for a in args], capture_output=True, text=True, env=env, timeout=timeout)
+
+
+class Freezer:
+    """Freeze every process of one fleet (its manager and each child in its run file) for
+    freeze_s every period_s, as a host that stops its vCPUs would, until stopped."""
+
+    def __init__(self, endpoint: str, freeze_s: float = 0.1, period_s: float = 0.5):
+        self.fp, self.freeze_s, self.period_s = FleetProcesses(endpoint), freeze_s, period_s
+        self.freezes, self.stop = 0, threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _signal(self, pids, sig) -> None:
+        for pid in pids:
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def _run(self) -> None:
+        while not self.stop.wait(self.period_s - self.freeze_s):
+            pids = sorted(self.fp.record())
+            if len(pids) < 2:             # the fleet has not written its run file yet
+                continue
+            self._signal(pids, signal.SIGSTOP)
+            time.sleep(self.freeze_s)
+            self._signal(pids, signal.SIGCONT)
+            self.freezes += 1
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(5)
+        self._signal(sorted(self.fp.pids), signal.SIGCONT)      # never leave one stopped
+
+
+def rows(path) -> list[str]:
+    """A CSV's rows without their first column (the wall clock, the one thing that differs)."""
+    return [line.split(",", 1)[1] for line in path.read_text().splitlines()]
+
+
+def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_the_simulation(
+        cli_env, tmp_path, ports):
+    """GIVEN `fleet up --drones 3 --scenario paper-6pi-10s --duration 10 --lockstep --speed max` twice,
+    WHEN every process of the second run is frozen 100 ms every 500 ms (SIGSTOP / SIGCONT)
+    THEN each vehicle's uav<I>.csv is the same row for row (sim time, states, errors, latency),
+    the followers' final rms is within max(2x fleet sim, 1 cm), and nothing is left running."""
+    runs, walls = [], []
+    for k, frozen in enumerate((False, True)):
+        logs = tmp_path / f"run{k}"
+        args = ["fleet", "up", "--drones", "3", *SCENARIO, "--lockstep", "--speed", "max", "--log-dir", logs,
+                *ports.fleet_args()]
+        t0 = time.monotonic()
+        if frozen:
+            with Freezer(ports.router) as fz:
+                r, _ = run_fleet(args, cli_env, 300, ports.router)
+            freezes = fz.freezes
+        else:
+            r, _ = run_fleet(args, cli_env, 300, ports.router)
+        walls.append(time.monotonic() - t0)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert r.leftovers == [], r.leftovers
+        runs.append(logs)
+    print(f"lockstep paper-6pi-10s: wall {walls[0]:.1f} s quiet, {walls[1]:.1f} s with {freezes} freezes")
+    assert freezes >= 3, f"only {freezes} freezes landed in the run: it did not test anything"
+    for k in range(3):
+        a, b = rows(runs[0] / f"{ports.vid(k)}.csv"), rows(runs[1] / f"{ports.vid(k)}.csv")
+        assert len(a) > 900, f"{ports.vid(k)}: {len(a)} rows, expected a 100 Hz log of >= 10 s"
+        diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
+        assert len(a) == len(b) and diff is None, \
+            f"{ports.vid(k)}: the runs differ at row {diff}: {a[diff] if diff is not None else len(a)} / " \
+            f"{b[diff] if diff is not None else len(b)}"
+    rep = json.loads(run(["fleet", "report", runs[1], "--json"], cli_env).stdout)
+    sim = json.loads(run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"], cli_env).stdout)
+    sim_rms = sim["laws"]["stt"]["followers"]["uav1"]["final_rms_m"]
+    for vid, f in rep["laws"]["stt"]["followers"].items():
+        print(f"{vid}: lockstep final rms {f['final_rms_m'] * 1000:.2f} mm, fleet sim {sim_rms * 1000:.3f} mm")
+        assert f["final_rms_m"] <= max(2 * sim_rms, 0.01), f"{vid}: {f['final_rms_m']} m"
+    fleet_json = json.loads((runs[0] / "fleet.json").read_text())
+    assert fleet_json["lockstep"] == {"speed": "max", "link_delay_ms": 2}, fleet_json
+
+
+def test_a_dead_follower_does_not_hang_a_lockstep_fleet_and_a_stuck_one_is_named(cli_env, tmp_path, ports):
+    """GIVEN a lockstep fleet of 3 flying live-circle at --speed 1
+    WHEN uav2's sitl is stopped (SIGSTOP) for 3 s THEN `fleet status` names it as what the clock waits on,
+    and once it runs again the fleet flies on;
+    WHEN uav2's sitl is then killed THEN the barrier drops it: the others fly on, the fleet lands
+    and exits 1 naming uav2 as lost, and nothing is left running."""
+    ep = ports.router
+    pool = ThreadPoolExecutor(1)
+    fleet = pool.submit(run_fleet, ["fleet", "up", "--drones", "3", "--duration", "30", "--lockstep",
+                                    "--speed", "1", "--log-dir", tmp_path, *ports.fleet_args()], cli_env, 300, ep)
+    try:
+        doc = wait_for("the fleet to fly", lambda: (d := _status_or_none(ep)) and d.get("phase") == "fly" and d,
+                       150)
+        assert doc["lockstep"]["speed"] == 1.0 and doc["lockstep"]["link_delay_ms"] == 2, doc["lockstep"]
+        victim = ports.vid(2)
+        pid = sitl_pid(doc, victim)
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            stuck = wait_for("the clock to name the stopped vehicle",
+                             lambda: [s for s in status(ep)["lockstep"]["stuck"] if victim in s], 20)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        print(f"stuck: {stuck}")
+        t_before = status(ep)["lockstep"]["sim_time_s"]
+        wait_for("the clock to run again", lambda: status(ep)["lockstep"]["sim_time_s"] > t_before + 1.0, 20)
+        os.kill(pid, signal.SIGKILL)
+        t_kill = status(ep)["lockstep"]["sim_time_s"]
+        wait_for("the fleet to fly on without it", lambda: status(ep)["lockstep"]["sim_time_s"] > t_kill + 2.0, 30)
+        r, _ = fleet.result(timeout=200)
+    finally:
+        stop_fleet(fleet, ep)
+        pool.shutdown()
+    assert r.returncode == 1 and victim in r.stderr and "lost" in r.stderr, r.stdout + r.stderr
+    assert r.leftovers == [], r.leftovers
+
+
+def _status_or_none(ep):
+    from fleet.cli.up import query_status
+    return query_status(ep, timeout=3.0)
