@@ -46,6 +46,11 @@ def _reason(exc: Exception) -> str:
     return " ".join(text.split())[:300]
 
 
+# The lockstep clock's messages (flightlink/lockstep.py) are on every frame's critical path: sent
+# at once (express: not held for batching), ahead of bulk traffic, and never dropped (BLOCK).
+CLOCK_QOS = {"express": True, "priority": zenoh.Priority.REAL_TIME, "congestion_control": zenoh.CongestionControl.BLOCK}
+
+
 def check_config_file(config_file: str) -> None:
     """ConfigError (one line naming the file) unless `config_file` is a Zenoh config we can use."""
     if not os.path.isfile(config_file):

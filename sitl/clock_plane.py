@@ -10,6 +10,7 @@ import os
 from collections import deque
 
 from flightlink import keys
+from flightlink.zsession import CLOCK_QOS
 from flightlink.wire import ClockGrant, FrameDone, Reached, WireError, encode
 
 
@@ -35,7 +36,7 @@ class ClockPlane:
             ent.append(session.declare_subscriber(keys.clock_agent(vid), lambda s: self._queue("done", s)))
             ent.append(session.liveliness().declare_subscriber(
                 keys.alive("agent", vid), lambda s, v=vid: self._alive(v, s), history=True))
-            self._reached[vid] = session.declare_publisher(keys.clock_sitl(vid))
+            self._reached[vid] = session.declare_publisher(keys.clock_sitl(vid), **CLOCK_QOS)
         ent.extend(self._reached.values())
         self._wake()
 

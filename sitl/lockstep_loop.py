@@ -101,6 +101,10 @@ class LockstepLoop:
         clock's owner decides on states that every agent has answered)."""
         return all(f in g.answers for g in self.gates.values() for f in g.pending if f <= t_ms)
 
+    def _next_due_ms(self) -> float:
+        """The first instant a pending frame's answer is due (steps before it need not look)."""
+        return min((a for g in self.gates.values() for a in g.pending.values()), default=float("inf"))
+
     def _blocked(self, t_ms: int) -> str | None:
         """Who stops the next step (None: nobody). A setpoint announced and not read within
         SETPOINT_WAIT_S is given up (a lost datagram) and counted."""
@@ -147,7 +151,7 @@ class LockstepLoop:
                 self._poll(fds, 0.05)
                 next_status = self._status(next_status)
                 continue
-            who = self._blocked(t_ms)
+            who = self._blocked(t_ms) if t_ms >= self._next_due_ms() else None
             if who is not None:
                 if wait_start is None:
                     wait_start = time.monotonic()

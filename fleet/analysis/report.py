@@ -41,6 +41,7 @@ class FleetInfo:
     leader: str
     followers: dict[str, tuple[float, float, float]]
     dt_s: float
+    lockstep: bool = False         # one sim clock for the fleet: the rows are aligned on sim_s
 
     @property
     def vids(self) -> list[str]:
@@ -72,7 +73,7 @@ def load_fleet_json(logdir: Path) -> FleetInfo:
     dt = doc["dt_s"]
     if not isinstance(dt, (int, float)) or isinstance(dt, bool) or not dt > 0:
         raise UserError(f"{path}: dt_s: expected a positive number, got {dt!r}")
-    return FleetInfo(str(doc["scenario"]), doc["leader"], followers, float(dt))
+    return FleetInfo(str(doc["scenario"]), doc["leader"], followers, float(dt), bool(doc.get("lockstep")))
 
 
 def _parse_row(row: list[str], index: dict[str, int]) -> tuple[str, list[float]]:
@@ -122,7 +123,11 @@ def load_logs(logdir: Path) -> tuple[FleetInfo, dict[str, dict[str, np.ndarray]]
     if not logdir.is_dir():
         raise UserError(f"{logdir}: not a directory")
     info = load_fleet_json(logdir)
-    return info, {vid: read_fly_rows(logdir / f"{vid}.csv") for vid in info.vids}
+    logs = {vid: read_fly_rows(logdir / f"{vid}.csv") for vid in info.vids}
+    if info.lockstep:        # every vehicle on one sim clock: resample on it, rates per sim second
+        for cols in logs.values():
+            cols["wall_clock_s"], cols["wall_s"] = cols["wall_s"], cols["sim_s"]
+    return info, logs
 
 
 # -- resampling -----------------------------------------------------------------------------------
@@ -177,8 +182,9 @@ def _round(x: float, digits: int) -> float | None:
 
 
 def real_time_factor(cols: dict[str, np.ndarray]) -> float:
-    """Δsim_s / Δwall_s over one vehicle's fly rows."""
-    return float((cols["sim_s"][-1] - cols["sim_s"][0]) / (cols["wall_s"][-1] - cols["wall_s"][0]))
+    """Δsim_s / Δwall_s over one vehicle's fly rows (the wall clock's, in lockstep too)."""
+    wall = cols.get("wall_clock_s", cols["wall_s"])
+    return float((cols["sim_s"][-1] - cols["sim_s"][0]) / (wall[-1] - wall[0]))
 
 
 def setpoint_rate_hz(cols: dict[str, np.ndarray]) -> float:

@@ -29,6 +29,9 @@ def add_arguments(p) -> None:
     live.add_argument("--seconds", type=float, default=10.0, help="measurement window (default 10)")
     live.add_argument("--vehicles-per-sitl", type=int, metavar="K", help="vehicles per sitl process (default auto)")
     live.add_argument("--router", metavar="ENDPOINT", help="where the embedded router listens")
+    live.add_argument("--lockstep", action="store_true",
+                      help="fly on the lockstep clock; --seconds then counts sim time and rates are per sim second")
+    live.add_argument("--speed", default="max", metavar="F|max", help="with --lockstep: the clock's speed (default max)")
     live.add_argument("--json", action="store_true", help="print one JSON document")
     add_instances(live)
     live.set_defaults(func=run_live)
@@ -131,11 +134,23 @@ def run_live(args) -> int:
         raise UserError(f"--seconds: must be positive, got {args.seconds}")
     check_instances(args.first_instance, args.drones)
     check_port("--gcs-port", args.gcs_port)
+    speed = 0.0
+    if args.lockstep and args.speed != "max":
+        try:
+            speed = float(args.speed)
+        except ValueError:
+            raise UserError(f"--speed: expected a number or max, got {args.speed!r}") from None
+        if not 0.01 <= speed <= 1000.0:
+            raise UserError(f"--speed: must be 0.01..1000 or max, got {args.speed}")
+    probe = None if args.json else batch_probe()
     try:
         doc = measure(args.drones, args.seconds, router=args.router, vehicles_per_sitl=args.vehicles_per_sitl,
-                      first_instance=args.first_instance, gcs_port=args.gcs_port)
+                      first_instance=args.first_instance, gcs_port=args.gcs_port, lockstep=args.lockstep,
+                      speed=speed)
     except RuntimeError as exc:
         raise UserError(str(exc)) from None
+    if probe is not None:
+        print(f"host probe (fleet bench batch --drones 1000): {probe / 1e6:.2f} M drone-steps/s")
     if args.json:
         print(json.dumps(doc))
     else:
@@ -144,4 +159,15 @@ def run_live(args) -> int:
         print(f"  follower setpoint rate min {doc['setpoint_rate_hz_min']} Hz")
         print(f"  latency leader sample -> follower setpoint p50 {doc['latency_ms_p50']} ms, p99 {doc['latency_ms_p99']} ms")
         print(f"  CPU % {doc['cpu_percent']}, RSS MB {doc['rss_mb']}")
+        if args.lockstep:
+            print(f"  lockstep speed {doc['lockstep_speed']}: {doc['sim_seconds']} sim s in {doc['seconds']} wall s = "
+                  f"{doc['sim_s_per_wall_s']} sim s per wall s; setpoint rate per sim second; "
+                  f"CPU ms per drone per sim s {doc['cpu_ms_per_drone_per_sim_s']}; "
+                  f"formation error max {doc['formation_error_m_max']} m")
     return 0
+
+
+def batch_probe() -> float:
+    """The host's speed now: `fleet bench batch --drones 1000`'s closed-loop drone-steps/s over 1 s,
+    printed beside every live figure (this VM's speed drifts through the day)."""
+    return float(measure_batch(1000, 1.0, "auto")["closed_loop_drone_steps_per_s"])

@@ -38,17 +38,20 @@ def rss_mb(pid: int) -> float:
 
 
 def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live-circle", router: str | None = None,
-            vehicles_per_sitl: int | None = None, first_instance: int = 0, gcs_port: int = GCS_REMOTE_PORT) -> dict:
+            vehicles_per_sitl: int | None = None, first_instance: int = 0, gcs_port: int = GCS_REMOTE_PORT,
+            lockstep: bool = False, speed: float = 0.0) -> dict:
+    """The live figures over `seconds` of wall clock, or in lockstep over `seconds` of sim time
+    (rates then per sim second, and sim_s_per_wall_s the lockstep speed reached)."""
     router = router or f"tcp/127.0.0.1:{7700 + (os.getpid() % 200)}"
     settings = FleetSettings(load_scenario(scenario), n, None, None, None, router, quiet=True,
                              vehicles_per_sitl=vehicles_per_sitl, formup_timeout_s=60.0,
-                             first_instance=first_instance, gcs_port=gcs_port)
+                             first_instance=first_instance, gcs_port=gcs_port, lockstep=lockstep, speed=speed)
     m = Manager(settings)
     result: dict = {}
     thread = threading.Thread(target=lambda: result.setdefault("code", m.run(install_signals=False)), daemon=True)
     thread.start()
     try:
-        end = time.monotonic() + 90.0 + n
+        end = time.monotonic() + 90.0 + (n if not lockstep else 10 * n)
         while m.phase != "fly":
             if not thread.is_alive() or time.monotonic() > end:
                 raise RuntimeError(f"the fleet of {n} did not reach formation (phase {m.phase})")
@@ -61,21 +64,32 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         sp0 = {a.vid: a.link.counters["setpoints"] for a in m.agents}
         lat0 = {a.vid: a.latencies_ms.count for a in m.agents}
         w0 = time.monotonic()
-        time.sleep(seconds)
+        t0 = m.clock.now_s if lockstep else None
+        if lockstep:
+            while m.clock.now_s < t0 + seconds and thread.is_alive():
+                time.sleep(0.05)
+        else:
+            time.sleep(seconds)
         wall = time.monotonic() - w0
+        span = m.clock.now_s - t0 if lockstep else wall     # what rates are per: sim s in lockstep
         cpu1 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
         rss = {r: round(sum(rss_mb(p) for p in ps), 1) for r, ps in pids.items()}
         sim1 = {v: s.sim_time_s for v, s in m.sim.items()}
         stalls = [s.counters.get("stalls", 0) - stalls0[v] for v, s in m.sim.items() if v in stalls0]
         rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
         followers = [a for a in m.agents if a.core.role == "follower"]
-        rates = [(a.link.counters["setpoints"] - sp0[a.vid]) / wall for a in followers]
+        rates = [(a.link.counters["setpoints"] - sp0[a.vid]) / span for a in followers]
         lats = np.array([x for a in followers for x in a.latencies_ms.since(lat0[a.vid])])
         errs = [st.formation_error_m for v, st in m.states.items() if st.formation_error_m is not None]
     finally:
         m.stop.set()
         thread.join(120.0)
-    return {"drones": n, "sitl_processes": len(pids["sitl"]), "seconds": round(wall, 2),
+    cpu = {r: cpu1[r] - cpu0[r] for r in pids}
+    extra = {} if not lockstep else {
+        "lockstep_speed": "max" if speed <= 0 else speed, "sim_seconds": round(span, 2),
+        "sim_s_per_wall_s": round(span / wall, 3),
+        "cpu_ms_per_drone_per_sim_s": {r: round(1000.0 * c / n / span, 2) for r, c in cpu.items()}}
+    return {"drones": n, "sitl_processes": len(pids["sitl"]), "seconds": round(wall, 2), **extra,
             "rtf_min": round(min(rtfs), 4) if rtfs else None,
             "rtf_median": round(statistics.median(rtfs), 4) if rtfs else None,
             "setpoint_rate_hz_min": round(min(rates), 1) if rates else None,

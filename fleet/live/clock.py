@@ -14,6 +14,7 @@ import threading
 import time
 
 from flightlink import keys
+from flightlink.zsession import CLOCK_QOS
 from flightlink.lockstep import GRANT_REPEAT_S, STUCK_AFTER_S, Barrier, paced_grant_us, us_of
 from flightlink.wire import ClockGrant, Reached, WireError, encode
 
@@ -38,7 +39,7 @@ class LockstepClock:
         self._cond = threading.Condition()
         self._since = time.monotonic()             # when the current wait began
         self._pace = (0, time.monotonic())         # (sim_us, wall) the pace counts from
-        self._pub = session.declare_publisher(keys.CLOCK_GRANT)
+        self._pub = session.declare_publisher(keys.CLOCK_GRANT, **CLOCK_QOS)
         self._entities = [
             self._pub,
             session.declare_subscriber(keys.CLOCK_SITL_ALL, self._on_reached),

@@ -9,6 +9,7 @@ leader's state over Zenoh too. A one-line status every second; `fleet/manager/st
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import threading
@@ -282,7 +283,15 @@ class Manager:
             if time.monotonic() >= next_line:
                 next_line += 1.0
                 self.say(monitor.status_line(self))
-            self.pass_time(0.05)
+            self.pass_time(self._fly_step(s.duration_s))
+
+    def _fly_step(self, duration_s: float | None) -> float:
+        """How long the fly loop lets pass between looks: 50 ms; in lockstep 0.2 s (its checks' period:
+        the fleet runs ahead between looks, the longer the faster) or what is left of --duration."""
+        if self.clock is None:
+            return 0.05
+        left = math.inf if duration_s is None else duration_s - (self.elapsed() - self.t_fly)
+        return max(0.01, min(0.2, left))
 
     def _ok(self, reply: dict) -> None:
         if not reply.get("ok"):

@@ -137,10 +137,12 @@ def test_fleet_up_three_drones_converges_logs_and_reports(cli_env, tmp_path, por
 
 
 def test_live_fast_circle_matches_the_simulation(cli_env, tmp_path, ports):
-    """paper-6pi-10s across process boundaries: final rms within max(2x fleet sim, 1 cm)."""
+    """paper-6pi-10s across process boundaries, in lockstep with no transport delay (what the MAVLink
+    and Zenoh path itself costs, whatever the host): final rms within max(2x fleet sim, 1 cm)."""
     logs = tmp_path / "logs"
     r, _ = run_fleet(["fleet", "up", "--drones", "2", "--scenario", "paper-6pi-10s", "--duration", "10",
-                      "--log-dir", logs, *ports.fleet_args()], cli_env, 180, ports.router)
+                      "--lockstep", "--link-delay-ms", "0", "--log-dir", logs, *ports.fleet_args()],
+                     cli_env, 180, ports.router)
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.leftovers == [], r.leftovers
     rep = run(["fleet", "report", logs, "--json"], cli_env, 60)

@@ -3,7 +3,9 @@
 The paper's STT has no integral action, so a steady 3 m/s wind (0.75 N of drag) leaves each
 follower 0.15-0.32 m out of its slot (it turns with the circle); STT-DOB's observer estimates the
 force and cancels it. Real processes on loopback: a detached 2-drone fleet per law (live-circle), the wind sent to every
-vehicle's simulator plane, the follower's formation error read from `gcs status` once settled."""
+vehicle's simulator plane, the follower's formation error read from `gcs status` once settled.
+The fleets fly in lockstep (--speed max): the settling and the watch are counted in sim time, so
+the figures do not depend on the host's speed, and they come faster than real time."""
 from __future__ import annotations
 
 import time
@@ -11,6 +13,7 @@ import time
 import pytest
 
 from conftest import FleetProcesses
+from faults_helpers import status, wait_for
 from gcs_helpers import Fleet, bring_up, ok_json, take_down
 
 pytestmark = pytest.mark.integration
@@ -22,20 +25,24 @@ WATCH_S = 6.0         # then the follower's error is sampled this long
 def errors_in_wind(env, ports, tmp_path, law: str) -> list[float]:
     fp = FleetProcesses(ports.router)
     try:
-        bring_up(env, ports, tmp_path / law, fp, "--law", law, drones=2)
+        bring_up(env, ports, tmp_path / law, fp, "--law", law, "--lockstep", drones=2)
         fleet = Fleet(env, ports.router, ports, tmp_path / law, drones=2)
         follower = fleet.followers[0]
         fleet.wait_settled({follower: [1.0, 1.0, 0.2]})
         ok_json(fleet.gcs("wind", "set", "all", "--velocity", "3,0,0", "--json"))
         fleet.wait("the wind on every vehicle", lambda v: all(x["wind_m_s"] == [3.0, 0.0, 0.0] for x in v.values()))
-        time.sleep(SETTLE_S)
-        samples, end = [], time.monotonic() + WATCH_S
-        while time.monotonic() < end:
-            v = fleet.status()
-            assert v[follower]["mode"] == "OFFBOARD" and v[follower]["formation_error_m"] is not None, v[follower]
-            samples.append(v[follower]["formation_error_m"])
-            time.sleep(0.3)
-        return samples
+        t0 = status(ports.router)["lockstep"]["sim_time_s"]
+        wait_for("the settling time to pass (sim)",
+                 lambda: status(ports.router)["lockstep"]["sim_time_s"] >= t0 + SETTLE_S, 120, poll=0.05)
+        samples = []
+        while True:
+            doc = status(ports.router)
+            v = doc["vehicles"][follower]
+            assert v["mode"] == "OFFBOARD" and v["formation_error_m"] is not None, v
+            samples.append(v["formation_error_m"])
+            if doc["lockstep"]["sim_time_s"] >= t0 + SETTLE_S + WATCH_S:
+                return samples
+            time.sleep(0.05)
     finally:
         take_down(env, fp)
         assert fp.alive() == [], f"processes left running: {fp.alive()}"

@@ -13,6 +13,7 @@ from collections import deque
 
 from fleet.live.agent.zenoh_io import LEADER_GONE
 from flightlink import keys
+from flightlink.zsession import CLOCK_QOS
 from flightlink.lockstep import leader_for_frame, ms_of
 from flightlink.wire import ClockGrant, FrameDone, WireError, encode
 
@@ -30,7 +31,7 @@ class AgentLockstep:
         self.counters = {"frames_answered": 0, "clock_bad_payloads": 0}
         self._grant_raw = None
         self._sub = session.declare_subscriber(keys.CLOCK_GRANT, self._on_grant)
-        self._pub = session.declare_publisher(keys.clock_agent(agent.vid))
+        self._pub = session.declare_publisher(keys.clock_agent(agent.vid), **CLOCK_QOS)
 
     @property
     def delay_ms(self) -> int:

@@ -179,7 +179,8 @@ class Agent:
         mission = sim - core.mission_t0_sim if core.mission_t0_sim is not None else NAN
         d = core.current_offset(now).pos if core.role == "follower" else (NAN, NAN, NAN)
         lat = core.last_latency_s * 1000 if core.last_latency_s is not None else NAN
-        self.log.writerow([f"{now:.6f}", f"{sim:.6f}", f"{mission:.6f}", core.phase, core.role]
+        wall = now if self.lockstep is None else time.time()     # lockstep's now is sim time
+        self.log.writerow([f"{wall:.6f}", f"{sim:.6f}", f"{mission:.6f}", core.phase, core.role]
                           + [f"{v:.7g}" for v in chi] + [f"{v:.7g}" for v in cmd.attitude.angles]
                           + [f"{cmd.u1:.6g}"] + [f"{v:.7g}" for v in core.last_reference_pos]
                           + [f"{v:.6g}" for v in cmd.e1] + [f"{v:.6g}" for v in d] + [f"{lat:.4f}"])
