@@ -28,7 +28,7 @@ def make_agent(tmp_path, vid="uav5"):
     core.configure_follower("uav4", (1.0, 1.0, 0.2))
     link = SimpleNamespace(sysid=6, mode="OFFBOARD", armed=True, heartbeat=SimpleNamespace(system_status=4),
                            imu_last=None, imu_prev=None, params={})
-    agent = FakeAgent(vid=vid, core=core, link=link, max_thrust_n=25.3, events=[])
+    agent = FakeAgent(vid=vid, core=core, link=link, max_thrust_n=25.3, events=[], lockstep=None)
     agent.log = AgentLog(tmp_path, agent)
     return agent
 
