@@ -69,6 +69,7 @@ class LockstepLoop:
                     self.delay_ms = int(round(ev.link_delay_us / 1000))
                     for u in self.units:
                         u.vehicle.clock_epoch_unix_s = ev.epoch_unix_s
+                        u.mavlink.defer_window_ms = self.delay_ms
             elif kind == "done":
                 u = self.by_vid.get(ev.vehicle)
                 if u is not None:
@@ -136,8 +137,8 @@ class LockstepLoop:
         idle_poll = max(1, int(round(0.01 * self.rate)))     # no agent to wait on: read the links every 10 ms
         wait_start = None
         self._events()
-        for u in self.units:          # t = 0: the first frame, so an agent learns its vehicle before the clock runs
-            u.mavlink.send_due()
+        for u in self.units:          # t = 0: the first frame to the agent, so it learns its vehicle before
+            u.mavlink.send_due((u.mavlink.api,))   # the clock runs (a ground station hears it from the first step)
             u.mavlink.api_frame_ms = None
         while not self.stop.is_set():
             t_us = self.t_us

@@ -15,6 +15,7 @@ class Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from fleet.cli import bench as bench_cli
+    from fleet.cli import clock as clock_cli
     from fleet.cli import report as report_cli
     from fleet.cli import sim as sim_cli
     from fleet.cli import sweep as sweep_cli
@@ -33,6 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     up_cli.add_down(sub.add_parser("down", help="stop a detached fleet (lands it first)"))
     up_cli.add_status(sub.add_parser("status", help="a running fleet's vehicles and processes"))
     up_cli.add_agent(sub.add_parser("agent", help="run one vehicle's agent in its own process"))
+    clock_cli.add_arguments(sub.add_parser("clock", help="the lockstep clock on its own, for vehicles started "
+                                                         "with `sitl --lockstep` (any MAVLink client flies them)"))
     up_cli.add_resume(sub.add_parser("resume", help="take the vehicles of a fleet whose manager died back into formation"))
     rep = sub.add_parser("report", help="summarise a fleet log directory (fleet up --log-dir)")
     report_cli.add_arguments(rep)

@@ -27,11 +27,13 @@ class ClockError(RuntimeError):
 
 
 class LockstepClock:
-    def __init__(self, session, vids, speed: float = 0.0, link_delay_ms: float = 2.0):
-        """speed: x wall clock, 0 for max; vids: the vehicles the barrier waits for."""
+    def __init__(self, session, vids=None, speed: float = 0.0, link_delay_ms: float = 2.0):
+        """speed: x wall clock, 0 for max; vids: the vehicles the barrier waits for, or None: every
+        lockstep vehicle that reports to the clock (`fleet clock`), from its first report on."""
         self.session, self.speed = session, speed
         self.link_delay_us = us_of(link_delay_ms / 1000.0)
-        self.barrier = Barrier(members=set(vids))
+        self.dynamic = vids is None
+        self.barrier = Barrier(members=set(vids or ()))
         self.epoch_unix_s = time.time()
         self.t_us = 0                              # the instant the fleet stands at (last advance)
         self.target_us = 0
@@ -61,6 +63,8 @@ class LockstepClock:
             self.bad_payloads += 1
             return
         with self._cond:
+            if self.dynamic and r.vehicle not in self.barrier.members:
+                self.barrier.join(r.vehicle)
             self.barrier.report(r.vehicle, r.t_us, r.waiting_on)
             self._cond.notify_all()
 
@@ -125,7 +129,7 @@ class LockstepClock:
             self._publish(payload)
         while True:
             with self._cond:
-                if self.barrier.all_reached(target):
+                if self.barrier.grant_us >= target and self.barrier.all_reached(target):
                     break
                 self._cond.wait(0.05)
                 waited = time.monotonic() - self._since

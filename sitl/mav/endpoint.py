@@ -74,6 +74,8 @@ class VehicleMavlink:
         self._commander_seen = None
         self.last_setpoint_ms = -1      # time_boot_ms of the newest SET_ATTITUDE_TARGET for us
         self.deferred: deque | None = None   # lockstep: setpoints for a later instant (fly_deferred)
+        self.defer_window_ms = 0             # lockstep: how much later (the link delay); another client's
+                                             # time_boot_ms (MAVSDK's own boot clock) flies at once
         self.api_frame_ms: int | None = None   # time_boot_ms of ODOMETRY just sent on the API link (lockstep)
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
         self.handlers = {
@@ -132,7 +134,8 @@ class VehicleMavlink:
         if not self._for_us(msg, allow_broadcast=True):
             return
         self.last_setpoint_ms = max(self.last_setpoint_ms, msg.time_boot_ms)   # what lockstep waits for
-        if self.deferred is not None and msg.time_boot_ms > round(self.vehicle.t * 1000.0):
+        t_ms = round(self.vehicle.t * 1000.0)
+        if self.deferred is not None and t_ms < msg.time_boot_ms <= t_ms + self.defer_window_ms:
             # lockstep: a setpoint for a later instant (the modelled link delay) flies from that
             # instant, whenever the host delivered it; its arrival keeps the offboard stream alive
             self.deferred.append(msg)
@@ -340,8 +343,9 @@ class VehicleMavlink:
         for link in self.links:
             link.send(telemetry.heartbeat(link.mav, s))
 
-    def send_due(self) -> None:
-        """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst."""
+    def send_due(self, links=None) -> None:
+        """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst (on `links`,
+        default both)."""
         now = self.vehicle.t
         # Most physics steps have nothing to send: say so in one test (this runs at 1 kHz per vehicle).
         if now < self._earliest_due() and not self.vehicle.texts and not self.params.queue and \
@@ -349,7 +353,7 @@ class VehicleMavlink:
             return
         self._commander_seen = self.vehicle.commander
         s = None
-        for link in self.links:
+        for link in links or self.links:
             due = []
             names = self.schedulers[link].due(now)
             for name in names:     # to the partner, from boot (PX4's send_finish)

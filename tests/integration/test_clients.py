@@ -1,6 +1,7 @@
 """Clients written for PX4 SITL fly `sitl` unchanged: MAVSDK (API link) and MAVProxy (GCS link).
 
-Each test its own vehicle and ports: MAVSDK listens on 14540+I of the test's own instance, MAVProxy
+Each runs twice: on the wall clock, and in lockstep (`sitl --lockstep` paced by `fleet clock --speed 1`):
+a client written for PX4 SITL cannot tell them apart. Each test its own vehicle and ports: MAVSDK listens on 14540+I of the test's own instance, MAVProxy
 on the test's GCS port (`sitl --gcs-port`), never 14550. Waits are on conditions; the wall-clock
 figures (discovery time, parameter download time) are printed, not asserted: they belong in a
 benchmark. Needs the `clients` extra (`pip install -e '.[clients]'`); skipped without it.
@@ -42,7 +43,19 @@ async def until(what: str, probe, ok, timeout: float = 60.0):
         await asyncio.sleep(0.05)
 
 
-def test_mavsdk_discovers_arms_and_flies_offboard(spawn, ports):
+def start_vehicle(spawn, ports, k: int, clock: str):
+    """sitl on the wall clock (no Zenoh), or in lockstep with `fleet clock --speed 1` on the test's router."""
+    if clock == "wall":
+        return spawn("sitl", *ports.sitl_args(k), "--zenoh", "none")
+    spawn("fleet", "clock", "--router", ports.router, "--speed", "1", "--quiet", name="clock")
+    return spawn("sitl", *ports.sitl_args(k), "--lockstep", "--zenoh", ports.router)
+
+
+CLOCKS = pytest.mark.parametrize("clock", ["wall", "lockstep"])
+
+
+@CLOCKS
+def test_mavsdk_discovers_arms_and_flies_offboard(spawn, ports, clock):
     """GIVEN a vehicle and MAVSDK listening where PX4's API link sends (udpin 14540+I)
     THEN MAVSDK discovers it, finds every health check ok, arms it, flies it OFFBOARD on attitude
          and then position setpoints to (1, 2, -3) NED, holds when offboard stops, lands it and
@@ -57,7 +70,7 @@ def test_mavsdk_discovers_arms_and_flies_offboard(spawn, ports):
 
     k = free_api_instance(ports)
     inst = ports.instance(k)
-    spawn("sitl", *ports.sitl_args(k), "--zenoh", "none")
+    start_vehicle(spawn, ports, k, clock)
 
     def healthy(h):
         return (h.is_gyrometer_calibration_ok and h.is_accelerometer_calibration_ok and
@@ -93,7 +106,9 @@ def test_mavsdk_discovers_arms_and_flies_offboard(spawn, ports):
     asyncio.run(fly())
 
 
-def test_mavproxy_detects_the_vehicle_and_downloads_parameters_after_one_ftp_nak(ports, tmp_path, cli_env):
+@CLOCKS
+def test_mavproxy_detects_the_vehicle_and_downloads_parameters_after_one_ftp_nak(ports, tmp_path, cli_env, spawn,
+                                                                                  clock):
     """GIVEN a vehicle whose GCS link sends to this test's GCS port, and MAVProxy listening there
     THEN MAVProxy detects it (system id I+1) in LOITER, asks once for the parameter file over
          MAVLink FTP, gets a NAK FileNotFound, and falls back to the parameter protocol at once
@@ -105,7 +120,7 @@ def test_mavproxy_detects_the_vehicle_and_downloads_parameters_after_one_ftp_nak
     count = len(parameter_table(VehicleConfig()))
     inst = ports.instance(0)
     env = dict(cli_env, HOME=str(tmp_path))          # no user's ~/.mavinit.scr or ~/.mavproxy
-    sitl = Proc(["sitl", *ports.sitl_args(0), "--zenoh", "none"], cli_env, tmp_path / "sitl.log")
+    start_vehicle(spawn, ports, 0, clock)
     mp = Proc([exe, f"--master=udpin:127.0.0.1:{ports.gcs_port}", "--non-interactive",
                f"--target-system={inst + 1}", f"--state-basedir={tmp_path}", "--cmd=ftp set debug 2"],
               env, tmp_path / "mavproxy.log")
@@ -129,4 +144,3 @@ def test_mavproxy_detects_the_vehicle_and_downloads_parameters_after_one_ftp_nak
         assert int(got[1]) == count and "(ftp)" not in got[2], got[0]
     finally:
         mp.stop(10)
-        sitl.stop()

@@ -110,19 +110,19 @@ def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_th
 
 
 def test_a_dead_follower_does_not_hang_a_lockstep_fleet_and_a_stuck_one_is_named(cli_env, tmp_path, ports):
-    """GIVEN a lockstep fleet of 3 flying live-circle at --speed 1
+    """GIVEN a lockstep fleet of 3 flying live-circle at --speed 3
     WHEN uav2's sitl is stopped (SIGSTOP) for 3 s THEN `fleet status` names it as what the clock waits on,
     and once it runs again the fleet flies on;
     WHEN uav2's sitl is then killed THEN the barrier drops it: the others fly on, the fleet lands
     and exits 1 naming uav2 as lost, and nothing is left running."""
     ep = ports.router
     pool = ThreadPoolExecutor(1)
-    fleet = pool.submit(run_fleet, ["fleet", "up", "--drones", "3", "--duration", "30", "--lockstep",
-                                    "--speed", "1", "--log-dir", tmp_path, *ports.fleet_args()], cli_env, 300, ep)
+    fleet = pool.submit(run_fleet, ["fleet", "up", "--drones", "3", "--duration", "24", "--lockstep",
+                                    "--speed", "3", "--log-dir", tmp_path, *ports.fleet_args()], cli_env, 300, ep)
     try:
         doc = wait_for("the fleet to fly", lambda: (d := _status_or_none(ep)) and d.get("phase") == "fly" and d,
                        150)
-        assert doc["lockstep"]["speed"] == 1.0 and doc["lockstep"]["link_delay_ms"] == 2, doc["lockstep"]
+        assert doc["lockstep"]["speed"] == 3.0 and doc["lockstep"]["link_delay_ms"] == 2, doc["lockstep"]
         victim = ports.vid(2)
         pid = sitl_pid(doc, victim)
         os.kill(pid, signal.SIGSTOP)
@@ -148,3 +148,59 @@ def test_a_dead_follower_does_not_hang_a_lockstep_fleet_and_a_stuck_one_is_named
 def _status_or_none(ep):
     from fleet.cli.up import query_status
     return query_status(ep, timeout=3.0)
+
+
+def test_a_lockstep_vehicle_reports_the_simulation_clock_in_system_time_and_timesync(spawn, ports):
+    """GIVEN `sitl --lockstep` paced by `fleet clock --speed 2`, and a ground station on its GCS port
+    WHEN it asks for SYSTEM_TIME twice, seconds apart, and sends a TIMESYNC request
+    THEN time_unix_usec - time_boot_ms is the same both times (Unix time = the clock's epoch + sim
+    time, not the wall clock, which runs at half the speed), and TIMESYNC answers with the sim
+    clock in ns (within 10 ms of the time_boot_ms around it)."""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mavlink
+    spawn("fleet", "clock", "--router", ports.router, "--speed", "2", "--quiet", name="clock")
+    spawn("sitl", *ports.sitl_args(0), "--lockstep", "--zenoh", ports.router)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", ports.gcs_port))
+    sock.settimeout(0.5)
+    rx, tx = mavlink.MAVLink(None), mavlink.MAVLink(None, 255, 190)
+    rx.robust_parsing = True
+    sysid = ports.instance(0) + 1
+
+    def exchange(msg, want: str, timeout=30.0):
+        """Send msg to the vehicle (once its first datagram tells where) until `want` comes back."""
+        end, addr, last_sent = time.monotonic() + timeout, None, 0.0
+        while time.monotonic() < end:
+            if addr is not None and time.monotonic() - last_sent > 0.5:
+                sock.sendto(msg.pack(tx), addr)
+                last_sent = time.monotonic()
+            try:
+                data, addr = sock.recvfrom(65536)
+            except socket.timeout:
+                continue
+            for m in rx.parse_buffer(data) or []:
+                if m.get_type() == want and m.get_srcSystem() == sysid:
+                    return m
+        raise AssertionError(f"no {want} within {timeout} s")
+
+    try:
+        ask = tx.command_long_encode(sysid, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+                                     0, 0, 0, 0, 0, 0)
+        hb = tx.heartbeat_encode(6, 8, 0, 0, 4, 3)
+        while exchange(hb, "ATTITUDE").time_boot_ms < 500:     # stepping on the clock (its epoch known)
+            pass
+        a = exchange(ask, "SYSTEM_TIME")
+        time.sleep(2.0)
+        b = exchange(ask, "SYSTEM_TIME")
+        before = exchange(hb, "ATTITUDE")
+        ts = exchange(tx.timesync_encode(0, 4242), "TIMESYNC")
+        after = exchange(hb, "ATTITUDE")
+    finally:
+        sock.close()
+    epoch_a = a.time_unix_usec - a.time_boot_ms * 1000
+    epoch_b = b.time_unix_usec - b.time_boot_ms * 1000
+    print(f"SYSTEM_TIME at boot {a.time_boot_ms} and {b.time_boot_ms} ms: epoch {epoch_a} / {epoch_b} us")
+    assert b.time_boot_ms - a.time_boot_ms > 1000, (a, b)
+    assert abs(epoch_a - epoch_b) <= 1000, f"Unix time does not follow the sim clock: {epoch_a} vs {epoch_b}"
+    assert ts.ts1 == 4242 and before.time_boot_ms - 10 <= ts.tc1 / 1e6 <= after.time_boot_ms + 10, (before, ts, after)
