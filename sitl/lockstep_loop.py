@@ -35,6 +35,7 @@ class LockstepLoop:
         self.stalls = self.late_over_5ms = 0     # what `sitl` prints on exit, for either loop
         self.counters_ = {"lockstep_agent_waits": 0, "lockstep_agent_wait_ms": 0.0, "lockstep_setpoints_lost": 0}
         self._blocked_since: dict = {}           # (instance, frame, what) -> wall time first seen
+        self._due_ms = float("inf")              # the first instant an answer is due (_next_due_ms, cached)
         for u in units:
             u.mavlink.deferred = deque()
 
@@ -83,6 +84,7 @@ class LockstepLoop:
                         gate.agent_alive = True
                     else:
                         gate.agent_gone()     # its vehicle flies on, and fails safe as in real time
+                        self._due_ms = self._next_due_ms()
 
     def _poll(self, fds, timeout: float) -> None:
         """Wait up to timeout for a datagram or a clock event; serve what came."""
@@ -126,6 +128,7 @@ class LockstepLoop:
             return f"uav{inst}'s agent ({what} for {frame} ms)" if now - since > STUCK_AFTER_S else ""
         if self._blocked_since:
             self._blocked_since.clear()
+        self._due_ms = self._next_due_ms()
         return None
 
     # -- run -----------------------------------------------------------------------------------------
@@ -152,7 +155,7 @@ class LockstepLoop:
                 self._poll(fds, 0.05)
                 next_status = self._status(next_status)
                 continue
-            who = self._blocked(t_ms) if t_ms >= self._next_due_ms() else None
+            who = self._blocked(t_ms) if t_ms >= self._due_ms else None
             if who is not None:
                 if wait_start is None:
                     wait_start = time.monotonic()
@@ -187,7 +190,10 @@ class LockstepLoop:
             u.mavlink.send_due()
             frame = u.mavlink.api_frame_ms
             if frame is not None:
-                self.gates[u.vehicle.instance].sent(frame, self.delay_ms)
+                gate = self.gates[u.vehicle.instance]
+                gate.sent(frame, self.delay_ms)
+                if frame in gate.pending and gate.pending[frame] < self._due_ms:
+                    self._due_ms = gate.pending[frame]
                 u.mavlink.api_frame_ms = None
         self.steps = n
 

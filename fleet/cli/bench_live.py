@@ -61,7 +61,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         cpu0 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
         sim0 = {v: s.sim_time_s for v, s in m.sim.items()}
         stalls0 = {v: s.counters.get("stalls", 0) for v, s in m.sim.items()}
-        sp0 = {a.vid: a.link.counters["setpoints"] for a in m.agents}
+        sp0 = {a.vid: (a.link.counters["setpoints"], a.now()) for a in m.agents}
         lat0 = {a.vid: a.latencies_ms.count for a in m.agents}
         w0 = time.monotonic()
         t0 = m.clock.now_s if lockstep else None
@@ -78,7 +78,9 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         stalls = [s.counters.get("stalls", 0) - stalls0[v] for v, s in m.sim.items() if v in stalls0]
         rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
         followers = [a for a in m.agents if a.core.role == "follower"]
-        rates = [(a.link.counters["setpoints"] - sp0[a.vid]) / span for a in followers]
+        # per second of each agent's own clock (lockstep: the frame it answered last, exact)
+        rates = [(a.link.counters["setpoints"] - sp0[a.vid][0]) / ((a.now() - sp0[a.vid][1]) if lockstep else span)
+                 for a in followers]
         lats = np.array([x for a in followers for x in a.latencies_ms.since(lat0[a.vid])])
         errs = [st.formation_error_m for v, st in m.states.items() if st.formation_error_m is not None]
     finally:
@@ -93,6 +95,8 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
             "rtf_min": round(min(rtfs), 4) if rtfs else None,
             "rtf_median": round(statistics.median(rtfs), 4) if rtfs else None,
             "setpoint_rate_hz_min": round(min(rates), 1) if rates else None,
+            "setpoint_rate_hz_median": round(statistics.median(rates), 1) if rates else None,
+            "slowest_follower": followers[rates.index(min(rates))].vid if rates else None,
             "latency_ms_p50": round(float(np.percentile(lats, 50)), 3) if lats.size else None,
             "latency_ms_p99": round(float(np.percentile(lats, 99)), 3) if lats.size else None,
             "formation_error_m_max": round(max(errs), 4) if errs else None,

@@ -216,7 +216,9 @@ def run_resume(args) -> int:
                              restart_crashed=args.restart_crashed, resume=info,
                              zenoh_config=args.zenoh_config or info.get("zenoh_config"),
                              signing_key=info.get("signing_key"), first_instance=info.get("first_instance", 0),
-                             gcs_port=info.get("gcs_port", GCS_REMOTE_PORT))
+                             gcs_port=info.get("gcs_port", GCS_REMOTE_PORT), lockstep=bool(info.get("lockstep")),
+                             **({"speed": info["lockstep"]["speed"], "link_delay_ms": info["lockstep"]["link_delay_ms"]}
+                                if info.get("lockstep") else {}))
     return Manager(settings).run()
 
 
@@ -300,9 +302,14 @@ def run_status(args) -> int:
         pos = "-" if v["position_enu_m"] is None else "(" + ", ".join(f"{c:6.2f}" for c in v["position_enu_m"]) + ")"
         err = "-" if v["formation_error_m"] is None else f"{v['formation_error_m']:.3f}"
         link = v["link"]
-        health = "ok" if link["sitl_alive"] and link["agent_alive"] and (link["telemetry_age_s"] or 9) < 1 else "LOST"
+        age = link["telemetry_age_s"]
+        health = "ok" if link["sitl_alive"] and link["agent_alive"] and age is not None and age < 1 else "LOST"
         print(f"{vid:<8}{v['sysid']:>6}  {v['ports']['gcs'][0]}/{v['ports']['api'][0]:<8}{v['mode'] or '-':<13}"
               f"{str(v['armed']):<6}{pos:<26}{err:>10}  {health}")
+    ls = doc.get("lockstep")
+    if ls:
+        print(f"lockstep: sim time {ls['sim_time_s']:.2f} s, speed {ls['speed']}, link delay {ls['link_delay_ms']:g} ms"
+              + (f"; waiting on {'; '.join(ls['stuck'])}" if ls["stuck"] else ""))
     return 0
 
 

@@ -32,6 +32,7 @@ def run_info(m) -> dict:
     return {"pid": os.getpid(), "endpoint": m.endpoint, "embedded_router": s.zenoh is None,
             "scenario": s.scenario.source, "drones": s.drones, "first_instance": s.first_instance,
             "gcs_port": s.gcs_port, "rate_hz": s.rate_hz, "log_dir": s.log_dir, "leader": m.fleet.leader, "signing_key": s.signing_key, "zenoh_config": s.zenoh_config,
+            "lockstep": {"speed": s.speed, "link_delay_ms": s.link_delay_ms} if s.lockstep else None,
             "children": [{"role": c.role, "vehicle": c.vehicle, "vehicles": list(c.vehicles), "pid": c.pid,
                           "argv": list(c.argv), "log": str(c.log_path) if c.log_path else None}
                          for c in m.children if c.role == "sitl"],

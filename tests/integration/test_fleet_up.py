@@ -285,3 +285,19 @@ def test_a_vehicle_that_fails_to_start_ends_fleet_up_with_exit_1(cli_env, tmp_pa
     assert r.leftovers == [], r.leftovers
     assert len(fp.pids) >= 4, f"the run file listed fewer processes than the three sitl + manager: {fp.pids}"
     print(f"fails to start: exit 1 after {took:.1f} s: {r.stderr.strip()}")
+
+
+def test_bench_live_in_lockstep_counts_sim_time(cli_env, ports):
+    """`fleet bench live --lockstep --seconds 3`: the window is 3 s of sim time, every follower sends
+    100 setpoints per second of its own sim clock, the latency is the modelled 2 ms exactly,
+    and the speed reached and the CPU per drone per sim second are reported (not judged)."""
+    r, _ = run_fleet(["fleet", "bench", "live", "--lockstep", "--drones", "3", "--seconds", "3", *ports.fleet_args(),
+                      "--json"], cli_env, 180, ports.router)
+    assert r.returncode == 0, r.stderr
+    assert r.leftovers == [], r.leftovers
+    doc = json.loads(r.stdout)
+    assert doc["lockstep_speed"] == "max" and 3.0 <= doc["sim_seconds"] <= 3.3, doc
+    assert 99.5 <= doc["setpoint_rate_hz_min"] <= 100.5, doc
+    assert doc["latency_ms_p50"] == doc["latency_ms_p99"] == 2.0, doc
+    assert finite_positive(doc["sim_s_per_wall_s"]), doc
+    assert all(finite_positive(v) for v in doc["cpu_ms_per_drone_per_sim_s"].values()), doc
