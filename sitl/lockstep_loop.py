@@ -14,10 +14,10 @@ from __future__ import annotations
 import select
 import threading
 import time
-from collections import deque
 
 from flightlink.lockstep import SETPOINT_WAIT_S, STUCK_AFTER_S, FrameGate
-from sitl.runtime import RtfMeter
+from sitl.mav.deferral import Deferral
+from sitl.runtime import RtfMeter, cost_counters
 
 
 class LockstepLoop:
@@ -37,7 +37,7 @@ class LockstepLoop:
         self._blocked_since: dict = {}           # (instance, frame, what) -> wall time first seen
         self._due_ms = float("inf")              # the first instant an answer is due (_next_due_ms, cached)
         for u in units:
-            u.mavlink.deferred = deque()
+            u.mavlink.deferred = Deferral()
 
     @property
     def rtf(self) -> float:
@@ -55,6 +55,7 @@ class LockstepLoop:
                 out[f"{link.name.lower()}_{k}"] = v
         out.update(unit.mavlink.counters)
         out.update(unit.vehicle.counters)
+        out.update(cost_counters(unit))
         out.update(self.clock.counters)
         if unit.zenoh is not None:
             out.update(unit.zenoh.counters)
@@ -70,7 +71,7 @@ class LockstepLoop:
                     self.delay_ms = int(round(ev.link_delay_us / 1000))
                     for u in self.units:
                         u.vehicle.clock_epoch_unix_s = ev.epoch_unix_s
-                        u.mavlink.defer_window_ms = self.delay_ms
+                        u.mavlink.deferred.window_ms = self.delay_ms
             elif kind == "done":
                 u = self.by_vid.get(ev.vehicle)
                 if u is not None:
@@ -93,8 +94,11 @@ class LockstepLoop:
         except InterruptedError:
             readable = set(fds)
         if readable:
+            pc = time.perf_counter_ns
             for u in self.units:
+                t0 = pc()
                 u.mavlink.poll(readable)
+                u.cost_ns[1] += pc() - t0
         self._events()
 
     # -- the gates -----------------------------------------------------------------------------------
@@ -179,15 +183,23 @@ class LockstepLoop:
 
     def _step(self, t_ms: int) -> None:
         n = self.steps + 1
+        pc = time.perf_counter_ns
         for u in self.units:
+            t0 = pc()
             u.mavlink.fly_deferred(t_ms)
             if u.zenoh is not None:
                 u.zenoh.apply_commands(u.vehicle)
+            t1 = pc()
             u.vehicle.step(self.dt)
             u.vehicle.t = n / self.rate           # exact instants: every vehicle's streams on the same ticks
             if u.truth is not None:
                 u.truth.sample(u.vehicle)
+            t2 = pc()
             u.mavlink.send_due()
+            c = u.cost_ns
+            c[0] += t2 - t1
+            c[2] += pc() - t2
+            c[3] += t1 - t0
             frame = u.mavlink.api_frame_ms
             if frame is not None:
                 gate = self.gates[u.vehicle.instance]

@@ -15,7 +15,7 @@ import select
 import threading
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from sitl.pacing import Pacer
 
@@ -30,6 +30,16 @@ class Unit:
     mavlink: object
     zenoh: object | None = None
     truth: object | None = None       # sitl/truth_log.py TruthLog (non-ideal sensors with --truth-dir)
+    cost_ns: list = field(default_factory=lambda: [0, 0, 0, 0])   # COST_KEYS: where its loop's time goes
+
+
+COST_KEYS = ("cost_physics_ns", "cost_mavlink_in_ns", "cost_mavlink_out_ns", "cost_zenoh_ns")
+
+
+def cost_counters(unit: Unit) -> dict:
+    """The time (ns, perf counter) the loop spent on this vehicle, by part: physics (commander,
+    controllers, the tick), MAVLink in (parse, handle), MAVLink out (snapshot, pack, send), Zenoh."""
+    return dict(zip(COST_KEYS, unit.cost_ns))
 
 
 class RtfMeter:
@@ -78,6 +88,7 @@ class RealTimeLoop:
                 out[f"{link.name.lower()}_{k}"] = v
         out.update(unit.mavlink.counters)
         out.update(unit.vehicle.counters)
+        out.update(cost_counters(unit))
         if unit.zenoh is not None:
             out.update(unit.zenoh.counters)
         return out
@@ -85,6 +96,7 @@ class RealTimeLoop:
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
         dt = self.dt
+        pc = time.perf_counter_ns
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
         next_status = pacer.origin
         while not self.stop.is_set():
@@ -102,14 +114,23 @@ class RealTimeLoop:
                     readable = set(fds)
             for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
                 for u in self.units:
+                    t0 = pc()
                     if readable:
                         u.mavlink.poll(readable)
+                    t1 = pc()
                     if u.zenoh is not None:
                         u.zenoh.apply_commands(u.vehicle)
+                    t2 = pc()
                     u.vehicle.step(dt)
                     if u.truth is not None:
                         u.truth.sample(u.vehicle)
+                    t3 = pc()
                     u.mavlink.send_due()      # per step: stream rates hold in sim time even after a late wake
+                    c = u.cost_ns
+                    c[0] += t3 - t2
+                    c[1] += t1 - t0
+                    c[2] += pc() - t3
+                    c[3] += t2 - t1
                 pacer.took(1)
                 readable = ()
             now = time.monotonic()

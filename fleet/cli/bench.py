@@ -32,6 +32,9 @@ def add_arguments(p) -> None:
     live.add_argument("--lockstep", action="store_true",
                       help="fly on the lockstep clock; --seconds then counts sim time and rates are per sim second")
     live.add_argument("--speed", default="max", metavar="F|max", help="with --lockstep: the clock's speed (default max)")
+    live.add_argument("--sweep", metavar="N,N,...",
+                      help="measure each N in turn (a fresh process each, the probe before each) and print where "
+                           "real time breaks: the knee (rtf_min < 0.98 or a follower under 95 setpoints/s)")
     live.add_argument("--json", action="store_true", help="print one JSON document")
     add_instances(live)
     live.set_defaults(func=run_live)
@@ -126,8 +129,54 @@ def run_batch(args) -> int:
     return 0
 
 
+KNEE_RTF, KNEE_RATE_HZ = 0.98, 95.0
+
+
+def run_live_sweep(args) -> int:
+    """--sweep: each N in a fresh `fleet bench live --json`, the probe beside it, then the table."""
+    import subprocess
+    import sys
+    try:
+        sizes = [int(x) for x in args.sweep.split(",")]
+    except ValueError:
+        raise UserError(f"--sweep: expected comma-separated vehicle counts, got {args.sweep!r}") from None
+    if not sizes or any(not 2 <= n <= 200 for n in sizes):
+        raise UserError(f"--sweep: every N must be 2..200, got {args.sweep}")
+    for n in sizes:
+        check_instances(args.first_instance, n)
+    rows = []
+    for n in sizes:
+        probe = batch_probe()
+        argv = [sys.executable, "-m", "fleet.cli", "bench", "live", "--drones", str(n), "--seconds", str(args.seconds),
+                "--first-instance", str(args.first_instance), "--gcs-port", str(args.gcs_port), "--json"]
+        argv += (["--router", args.router] if args.router else []) + (["--lockstep", "--speed", args.speed]
+                                                                      if args.lockstep else [])
+        r = subprocess.run(argv, capture_output=True, text=True)
+        if r.returncode != 0:
+            raise UserError(f"bench live N = {n} failed: {(r.stderr.strip().splitlines() or ['?'])[-1]}")
+        doc = json.loads(r.stdout)
+        doc["probe_drone_steps_per_s"] = probe
+        rows.append(doc)
+        if not args.json:
+            c = doc["cost_us_per_drone_per_sim_s"]
+            print(f"N = {n:>3}: rtf min {doc['rtf_min']}, setpoints min {doc['setpoint_rate_hz_min']} Hz, latency p99 "
+                  f"{doc['latency_ms_p99']} ms, CPU % {doc['cpu_percent']}, {sum(c.values()) / 1000:.1f} ms CPU per "
+                  f"drone per sim s  [probe {probe / 1e6:.2f} M drone-steps/s]", flush=True)
+    knee = next((d["drones"] for d in rows if d["rtf_min"] is None or d["rtf_min"] < KNEE_RTF
+                 or (d["setpoint_rate_hz_min"] or 0) < KNEE_RATE_HZ), None)
+    if args.json:
+        print(json.dumps({"runs": rows, "knee_drones": knee}))
+    elif knee is None:
+        print(f"knee: not reached up to N = {sizes[-1]} (rtf_min >= {KNEE_RTF}, setpoints >= {KNEE_RATE_HZ} Hz)")
+    else:
+        print(f"knee: real time breaks at N = {knee} (rtf_min < {KNEE_RTF} or setpoints < {KNEE_RATE_HZ} Hz)")
+    return 0
+
+
 def run_live(args) -> int:
     from fleet.cli.bench_live import measure
+    if args.sweep:
+        return run_live_sweep(args)
     if not 2 <= args.drones <= 200:
         raise UserError(f"--drones: must be 2..200, got {args.drones}")
     if not args.seconds > 0:
@@ -159,6 +208,8 @@ def run_live(args) -> int:
         print(f"  follower setpoint rate min {doc['setpoint_rate_hz_min']} Hz")
         print(f"  latency leader sample -> follower setpoint p50 {doc['latency_ms_p50']} ms, p99 {doc['latency_ms_p99']} ms")
         print(f"  CPU % {doc['cpu_percent']}, RSS MB {doc['rss_mb']}")
+        from fleet.cli.bench_costs import print_table
+        print_table(doc["cost_us_per_drone_per_sim_s"])
         if args.lockstep:
             print(f"  lockstep speed {doc['lockstep_speed']}: {doc['sim_seconds']} sim s in {doc['seconds']} wall s = "
                   f"{doc['sim_s_per_wall_s']} sim s per wall s; setpoint rate per sim second; "

@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 
+from fleet.cli import bench_costs as costs
 from fleet.live.manager import FleetSettings, Manager
 from fleet.planning.scenario import load_scenario
 from flightlink.ports import GCS_REMOTE_PORT
@@ -59,6 +60,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         time.sleep(settle_s)
         pids = {"manager": [os.getpid()], "sitl": [c.pid for c in m.children if c.role == "sitl"]}
         cpu0 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
+        costs0 = costs.snapshot(m)
         sim0 = {v: s.sim_time_s for v, s in m.sim.items()}
         stalls0 = {v: s.counters.get("stalls", 0) for v, s in m.sim.items()}
         sp0 = {a.vid: (a.link.counters["setpoints"], a.now()) for a in m.agents}
@@ -73,10 +75,12 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         wall = time.monotonic() - w0
         span = m.clock.now_s - t0 if lockstep else wall     # what rates are per: sim s in lockstep
         cpu1 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
+        costs1 = costs.snapshot(m)
         rss = {r: round(sum(rss_mb(p) for p in ps), 1) for r, ps in pids.items()}
         sim1 = {v: s.sim_time_s for v, s in m.sim.items()}
         stalls = [s.counters.get("stalls", 0) - stalls0[v] for v, s in m.sim.items() if v in stalls0]
         rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
+        sim_span = span if lockstep else statistics.mean(sim1[v] - sim0[v] for v in sim1 if v in sim0)
         followers = [a for a in m.agents if a.core.role == "follower"]
         # per second of each agent's own clock (lockstep: the frame it answered last, exact)
         rates = [(a.link.counters["setpoints"] - sp0[a.vid][0]) / ((a.now() - sp0[a.vid][1]) if lockstep else span)
@@ -102,4 +106,5 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
             "formation_error_m_max": round(max(errs), 4) if errs else None,
             "sitl_stalls_max": max(stalls) if stalls else None,
             "cpu_percent": {r: round(100.0 * (cpu1[r] - cpu0[r]) / wall, 1) for r in pids},
-            "rss_mb": rss}
+            "rss_mb": rss,
+            "cost_us_per_drone_per_sim_s": costs.table(costs0, costs1, n, sim_span)}

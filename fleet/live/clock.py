@@ -93,6 +93,9 @@ class LockstepClock:
         """Paced: move the grant toward the target at F x wall clock (True: it moved)."""
         sim0, wall0 = self._pace
         now = time.monotonic()
+        if self.dynamic and not self.barrier.members:     # nobody to run for: time starts with the first
+            self._pace = (self.barrier.grant_us, now)
+            return False
         if (now - wall0) * self.speed * 1e6 - (self.barrier.slowest_us() - sim0) > MAX_PACE_LAG_S * 1e6:
             self._pace = sim0, wall0 = self.barrier.slowest_us(), now      # could not keep up: no burst
         return self.barrier.grant(paced_grant_us(self.target_us, sim0, wall0, now, self.speed, FRAME_US))
@@ -115,6 +118,11 @@ class LockstepClock:
     def advance(self, dt_s: float, serve=None, wall_timeout_s: float = 60.0) -> float:
         """Grant dt_s more and wait until every vehicle stands there; serve() is called every 50 ms
         meanwhile (the manager's operator desk). Returns the new instant (s)."""
+        while self.dynamic and not self.barrier.members:   # `fleet clock`: time starts with the first vehicle
+            with self._cond:
+                self._cond.wait(0.05)
+            if serve is not None:
+                serve()
         target = self.t_us + max(FRAME_US, us_of(dt_s) // FRAME_US * FRAME_US)
         payload = None
         with self._cond:

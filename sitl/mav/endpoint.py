@@ -14,7 +14,6 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -24,6 +23,7 @@ from sitl import commander as cm
 from sitl import setpoints
 from sitl import snapshot as snap
 from sitl.mav import telemetry
+from sitl.mav.deferral import Deferral
 from sitl.mav.link import UdpLink
 from sitl.mav.params import ParamServer, ftp_nak
 from sitl.streams import DEFAULT_MODES, Scheduler, mode_rates
@@ -73,9 +73,7 @@ class VehicleMavlink:
         self._text_ids = itertools.count()
         self._commander_seen = None
         self.last_setpoint_ms = -1      # time_boot_ms of the newest SET_ATTITUDE_TARGET for us
-        self.deferred: deque | None = None   # lockstep: setpoints for a later instant (fly_deferred)
-        self.defer_window_ms = 0             # lockstep: how much later (the link delay); another client's
-                                             # time_boot_ms (MAVSDK's own boot clock) flies at once
+        self.deferred: Deferral | None = None   # lockstep: setpoints for a later instant (sitl/mav/deferral.py)
         self.api_frame_ms: int | None = None   # time_boot_ms of ODOMETRY just sent on the API link (lockstep)
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
         self.handlers = {
@@ -134,12 +132,8 @@ class VehicleMavlink:
         if not self._for_us(msg, allow_broadcast=True):
             return
         self.last_setpoint_ms = max(self.last_setpoint_ms, msg.time_boot_ms)   # what lockstep waits for
-        t_ms = round(self.vehicle.t * 1000.0)
-        if self.deferred is not None and t_ms < msg.time_boot_ms <= t_ms + self.defer_window_ms:
-            # lockstep: a setpoint for a later instant (the modelled link delay) flies from that
-            # instant, whenever the host delivered it; its arrival keeps the offboard stream alive
-            self.deferred.append(msg)
-            self.vehicle.last_offboard_s = self.vehicle.t
+        if self.deferred is not None and self.deferred.hold(msg, round(self.vehicle.t * 1000.0)):
+            self.vehicle.last_offboard_s = self.vehicle.t        # its arrival keeps the offboard stream alive
             return
         self._fly_attitude_target(msg)
 
@@ -151,10 +145,9 @@ class VehicleMavlink:
 
     def fly_deferred(self, t_ms: int) -> None:
         """Lockstep: the deferred setpoints whose instant has come, in order."""
-        q = self.deferred
-        while q and q[0].time_boot_ms <= t_ms:
+        for msg in self.deferred.due(t_ms):
             try:
-                self._fly_attitude_target(q.popleft())
+                self._fly_attitude_target(msg)
             except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
                 self.counters["ignored"] += 1
 

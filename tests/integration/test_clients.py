@@ -43,12 +43,26 @@ async def until(what: str, probe, ok, timeout: float = 60.0):
         await asyncio.sleep(0.05)
 
 
-def start_vehicle(spawn, ports, k: int, clock: str):
-    """sitl on the wall clock (no Zenoh), or in lockstep with `fleet clock --speed 1` on the test's router."""
+def start_vehicle(spawn, ports, k: int, clock: str, wait_heartbeat: bool = False):
+    """sitl on the wall clock (no Zenoh), or in lockstep with `fleet clock --speed 1` on the test's router.
+    wait_heartbeat: return once its HEARTBEAT reaches the GCS port. A lockstep vehicle sends nothing
+    before the clock runs (as PX4 in lockstep, whose clock is the simulator's), about a second after
+    its start here (its Zenoh session); MAVProxy started before that sends its first FTP request
+    to nobody and retries after 1 s."""
     if clock == "wall":
-        return spawn("sitl", *ports.sitl_args(k), "--zenoh", "none")
-    spawn("fleet", "clock", "--router", ports.router, "--speed", "1", "--quiet", name="clock")
-    return spawn("sitl", *ports.sitl_args(k), "--lockstep", "--zenoh", ports.router)
+        proc = spawn("sitl", *ports.sitl_args(k), "--zenoh", "none")
+    else:
+        spawn("fleet", "clock", "--router", ports.router, "--speed", "1", "--quiet", name="clock")
+        proc = spawn("sitl", *ports.sitl_args(k), "--lockstep", "--zenoh", ports.router)
+    if wait_heartbeat:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(("127.0.0.1", ports.gcs_port))
+        sock.settimeout(30.0)
+        try:
+            sock.recv(65536)
+        finally:
+            sock.close()
+    return proc
 
 
 CLOCKS = pytest.mark.parametrize("clock", ["wall", "lockstep"])
@@ -120,7 +134,7 @@ def test_mavproxy_detects_the_vehicle_and_downloads_parameters_after_one_ftp_nak
     count = len(parameter_table(VehicleConfig()))
     inst = ports.instance(0)
     env = dict(cli_env, HOME=str(tmp_path))          # no user's ~/.mavinit.scr or ~/.mavproxy
-    start_vehicle(spawn, ports, 0, clock)
+    start_vehicle(spawn, ports, 0, clock, wait_heartbeat=True)
     mp = Proc([exe, f"--master=udpin:127.0.0.1:{ports.gcs_port}", "--non-interactive",
                f"--target-system={inst + 1}", f"--state-basedir={tmp_path}", "--cmd=ftp set debug 2"],
               env, tmp_path / "mavproxy.log")

@@ -53,7 +53,8 @@ def test_message_intervals_requests_and_unsupported(vehicle):
     assert av and av[0].capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     assert c.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, NAN, 0, 0, 10) == mavlink.MAV_RESULT_UNSUPPORTED
     # commands to another system id get no answer (PX4 ignores them)
-    other = c.mav.command_long_encode(inst + 50, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    other_sysid = (inst + 50) % 254 + 1          # another vehicle's id (a uint8 for every instance)
+    other = c.mav.command_long_encode(other_sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
     assert c.unanswered(other) == []
     # retries are answered, not re-run: arm three times, one "Armed" event; take off three times
     # (a re-run would restart the climb and say so again), one "Takeoff to" event

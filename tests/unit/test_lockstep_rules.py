@@ -111,3 +111,18 @@ def test_clock_messages_round_trip(msg):
 def test_bad_clock_messages_are_refused_naming_the_field(cls, payload, key):
     with pytest.raises(WireError, match=key):
         cls.decode(payload)
+
+
+def test_a_setpoint_for_a_later_instant_within_the_link_delay_waits_for_it_and_others_fly_at_once():
+    """Window 2 ms at t = 100 ms: a setpoint for 102 ms waits until 102; one for 100 (now), one for
+    103 (beyond the delay: another client's clock) and one for 90 are not held."""
+    from types import SimpleNamespace
+
+    from sitl.mav.deferral import Deferral
+    d = Deferral(window_ms=2)
+    sp = {ms: SimpleNamespace(time_boot_ms=ms) for ms in (90, 100, 101, 102, 103)}
+    assert [d.hold(sp[ms], 100) for ms in (90, 100, 103)] == [False, False, False]
+    assert d.hold(sp[101], 100) and d.hold(sp[102], 100)
+    assert list(d.due(100)) == []
+    assert [m.time_boot_ms for m in d.due(101)] == [101]
+    assert [m.time_boot_ms for m in d.due(105)] == [102] and list(d.due(200)) == []

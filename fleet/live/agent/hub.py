@@ -11,6 +11,16 @@ from collections import deque
 from fleet.live.agent.zenoh_io import LeaderFeeds
 
 
+def name_os_thread(name: bytes) -> None:
+    """The OS name of the calling thread (Linux prctl PR_SET_NAME), so per-thread CPU in /proc
+    tells the agents' thread from the manager's (`fleet bench live`); elsewhere a no-op."""
+    try:
+        import ctypes
+        ctypes.CDLL(None).prctl(15, ctypes.c_char_p(name[:15]), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
 class AgentHub:
     """One thread for every agent of a process: a single select() over their vehicle links and one
     wake pipe, so dozens of agents do not contend for the GIL as threads would (that contention
@@ -110,6 +120,7 @@ class AgentHub:
                 pass
 
     def run(self) -> None:
+        name_os_thread(b"agents")
         while not self.stop.is_set():
             self.iterate(self.TIMER_S)
             for agent in list(self.agents):

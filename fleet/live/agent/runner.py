@@ -33,6 +33,7 @@ from flightlink.requests import RequestError, decode_agent_request
 from flightlink.wire import VehicleState, WireError, decode_json_object, encode_json
 
 ACK_TIMEOUT_S = 2.0
+AGENT_COST_KEYS = ("law", "mavlink_in", "mavlink_out", "zenoh_out")    # Agent.cost_ns (perf counter ns)
 
 
 class Agent:
@@ -62,6 +63,7 @@ class Agent:
         self.max_thrust_n = MAX_THRUST_N
         self.events: list[str] = []
         self.latencies_ms = LatencyLog()                     # leader sample -> setpoint, for benchmarks
+        self.cost_ns = [0, 0, 0, 0]      # AGENT_COST_KEYS: law, MAVLink in, MAVLink out, Zenoh state out
         self.lockstep = None
         if lockstep:
             from fleet.live.agent.lockstep import AgentLockstep
@@ -91,7 +93,9 @@ class Agent:
 
     def on_telemetry(self, now: float) -> None:
         core = self.core
+        t0 = time.perf_counter_ns()
         estimates = self.link.poll()
+        self.cost_ns[1] += time.perf_counter_ns() - t0
         if self.lockstep is not None:
             if estimates:
                 self.lockstep.on_estimates(estimates)
@@ -156,7 +160,10 @@ class Agent:
 
     def send_setpoint(self, now: float, time_boot_ms: int | None = None) -> int | None:
         """The law's setpoint for now, sent; its time_boot_ms (the vehicle's instant it is for), or None."""
+        t0 = time.perf_counter_ns()
         cmd = self.core.command(now)
+        t1 = time.perf_counter_ns()
+        self.cost_ns[0] += t1 - t0
         if cmd is None:
             return None
         target = attitude_target(cmd, self.max_thrust_n)
@@ -166,7 +173,9 @@ class Agent:
         if time_boot_ms is None:
             time_boot_ms = self.lockstep.apply_ms if self.lockstep is not None else \
                 int((own.sim_time_s + own.stamp_at(now) - own.stamp_unix_s) * 1000)
+        t2 = time.perf_counter_ns()
         self.link.attitude_target(target, time_boot_ms)
+        self.cost_ns[2] += time.perf_counter_ns() - t2
         if self.log:
             self._log(now, cmd)
         return time_boot_ms
@@ -194,10 +203,12 @@ class Agent:
         offset = core.current_offset(est.stamp_unix_s).pos if core.role == "follower" else None
         c = est.chi
         self.seq += 1
+        t0 = time.perf_counter_ns()
         self.bus.publish(VehicleState(
             self.vid, self.seq, est.stamp_unix_s, est.sim_time_s, (c[0], c[2], c[4]), (c[1], c[3], c[5]), est.acc,
             cmd.jerk_cmd if cmd else zero, cmd.snap_cmd if cmd else zero, (c[6], c[8], c[10]), est.rates_flu,
             self.link.armed, self.link.mode, core.role, offset, err, core.last_reference_pos))
+        self.cost_ns[3] += time.perf_counter_ns() - t0
 
     # -- MAVLink commands, waiting for their ACK while the loop keeps running ------------------
 

@@ -5,6 +5,7 @@ A leader's state is subscribed once per process and decoded once (LeaderFeeds), 
 every follower of that process: thirty followers cost one decode per sample, not thirty."""
 from __future__ import annotations
 
+import time
 from collections import deque
 
 import zenoh
@@ -21,6 +22,7 @@ class LeaderFeeds:
     def __init__(self, session: zenoh.Session, wake):
         self.session, self.wake = session, wake
         self.feeds: dict = {}
+        self.decode_ns = 0                 # time spent decoding leader states (Zenoh's threads)
 
     def subscribe(self, leader: str, bus: "AgentBus") -> None:
         feed = self.feeds.get(leader)
@@ -51,10 +53,12 @@ class LeaderFeeds:
             self.wake(bus.owner)
 
     def _on_state(self, feed, sample) -> None:
+        t0 = time.perf_counter_ns()
         try:
             item = VehicleState.decode(sample.payload.to_bytes())
         except WireError as exc:
             item = exc                     # each follower counts it as a bad payload
+        self.decode_ns += time.perf_counter_ns() - t0
         self._deliver(feed, item)
 
     def _on_alive(self, feed, sample) -> None:
