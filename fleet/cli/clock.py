@@ -27,6 +27,10 @@ def add_arguments(p) -> None:
     p.set_defaults(func=run)
 
 
+class _Stopped(Exception):
+    """SIGTERM or Ctrl-C while the clock waited."""
+
+
 def parse_speed(text: str) -> float:
     if text == "max":
         return 0.0
@@ -64,12 +68,19 @@ def run(args) -> int:
     clock = LockstepClock(session, None, speed, args.link_delay_ms)
     print(f"fleet clock: speed {args.speed}, link delay {args.link_delay_ms} ms, Zenoh {endpoint}", flush=True)
     next_line = time.monotonic()
+
+    def serve():                       # called while the clock waits: SIGTERM / Ctrl-C ends the wait
+        if stop.is_set():
+            raise _Stopped
+
     try:
         while not stop.is_set() and (args.duration is None or clock.now_s < args.duration - 1e-9):
             try:
-                clock.advance(0.1, wall_timeout_s=3600.0)
+                clock.advance(0.1, serve=serve, wall_timeout_s=3600.0)
             except ClockError as exc:
                 raise FleetError(str(exc)) from None
+            except _Stopped:
+                break
             if not args.quiet and time.monotonic() >= next_line:
                 next_line += 1.0
                 st = clock.status()

@@ -204,3 +204,18 @@ def test_a_lockstep_vehicle_reports_the_simulation_clock_in_system_time_and_time
     assert b.time_boot_ms - a.time_boot_ms > 1000, (a, b)
     assert abs(epoch_a - epoch_b) <= 1000, f"Unix time does not follow the sim clock: {epoch_a} vs {epoch_b}"
     assert ts.ts1 == 4242 and before.time_boot_ms - 10 <= ts.tc1 / 1e6 <= after.time_boot_ms + 10, (before, ts, after)
+
+
+def test_fleet_clock_without_vehicles_waits_and_stops_on_sigterm(spawn, ports):
+    """GIVEN `fleet clock` with no vehicle yet (its time has not started: it waits for the first)
+    WHEN it gets SIGTERM THEN it exits 0 within a few seconds, router and all (no orphan)."""
+    clock = spawn("fleet", "clock", "--router", ports.router, "--speed", "1", name="clock")
+    time.sleep(2.0)
+    assert clock.p.poll() is None, clock.output()
+    clock.p.send_signal(signal.SIGTERM)
+    try:
+        code = clock.p.wait(5.0)
+    except subprocess.TimeoutExpired:
+        raise AssertionError("fleet clock ignored SIGTERM while waiting for its first vehicle") from None
+    assert code == 0, clock.output()
+    assert "t " not in clock.output().split("\n", 1)[1], f"time ran with no vehicle:\n{clock.output()}"
