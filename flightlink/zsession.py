@@ -33,6 +33,18 @@ PATH_KEYS = ("transport/auth/usrpwd/dictionary_file",
              "transport/link/tls/connect_certificate", "transport/link/tls/connect_private_key")
 
 
+def undeclare_all(entities) -> None:
+    """Undeclare Zenoh entities (subscribers, publishers, queryables, tokens), skipping None; one
+    that fails (its session already closed) does not stop the others."""
+    for e in entities:
+        if e is None:
+            continue
+        try:
+            e.undeclare()
+        except Exception:
+            pass
+
+
 def _reason(exc: Exception) -> str:
     """Zenoh's complaint about a config file, on one line: where and what, no Rust source path."""
     text = str(exc).split(" at /")[0]

@@ -10,8 +10,8 @@ import os
 from collections import deque
 
 from flightlink import keys
-from flightlink.zsession import CLOCK_QOS
 from flightlink.wire import ClockGrant, FrameDone, Reached, WireError, encode
+from flightlink.zsession import CLOCK_QOS, undeclare_all
 
 
 class ClockPlane:
@@ -87,11 +87,7 @@ class ClockPlane:
                 pass
 
     def close(self) -> None:
-        for e in self._entities:
-            try:
-                e.undeclare()
-            except Exception:
-                pass
+        undeclare_all(self._entities)
         self._entities.clear()
         self._reached.clear()
         for fd in (self.wake_r, self.wake_w):

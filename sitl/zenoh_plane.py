@@ -12,7 +12,7 @@ from collections import deque
 
 from flightlink import keys
 from flightlink.wire import SimStatus, WindCommand, WireError, encode
-from flightlink.zsession import BackgroundClient
+from flightlink.zsession import BackgroundClient, undeclare_all
 from sitl import wind as wind_model
 
 MAX_PAYLOADS_PER_TICK = 32
@@ -106,11 +106,7 @@ class ZenohPlane:
             pass
 
     def close(self) -> None:
-        for e in self._entities:
-            try:
-                e.undeclare()
-            except Exception:
-                pass
+        undeclare_all(self._entities)
         self._entities.clear()
 
 

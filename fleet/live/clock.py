@@ -14,9 +14,9 @@ import threading
 import time
 
 from flightlink import keys
-from flightlink.zsession import CLOCK_QOS
 from flightlink.lockstep import GRANT_REPEAT_S, STUCK_AFTER_S, Barrier, paced_grant_us, us_of
 from flightlink.wire import ClockGrant, Reached, WireError, encode
+from flightlink.zsession import CLOCK_QOS, undeclare_all
 
 FRAME_US = 10_000          # grants move in whole 100 Hz telemetry frames
 MAX_PACE_LAG_S = 1.0       # paced, further behind than this: the pace restarts from where the fleet is
@@ -170,8 +170,4 @@ class LockstepClock:
     def close(self) -> None:
         self._stop.set()
         self._thread.join(1.0)
-        for e in self._entities:
-            try:
-                e.undeclare()
-            except Exception:
-                pass
+        undeclare_all(self._entities)

@@ -32,7 +32,7 @@ from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT
 from flightlink.replies import AgentReply
 from flightlink.signing import load_key
 from flightlink.wire import SimStatus, WireError, decode_json_object, encode_json
-from flightlink.zsession import open_client, open_router
+from flightlink.zsession import open_client, open_router, undeclare_all
 from sitl import gcpause
 
 
@@ -383,11 +383,7 @@ class Manager:
         if self.hub is not None:
             self.hub.close()
         procs.stop_all(self.children)
-        for e in self._entities:
-            try:
-                e.undeclare()
-            except Exception:
-                pass
+        undeclare_all(self._entities)
         for z in (self.session, self.router):
             if z is not None:
                 try:

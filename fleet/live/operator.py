@@ -23,6 +23,7 @@ from flightlink import requests as rq
 from flightlink.keys import instance_of
 from flightlink.replies import AgentReply, FormationReply, LeaderReply, MoveReply, OffsetReply
 from flightlink.wire import WireError, decode_json_object
+from flightlink.zsession import undeclare_all
 
 MAX_MOVE_M = 1000.0          # farthest hover/goto point from the leader the operator may command
 
@@ -38,11 +39,7 @@ class OperatorDesk:
         self.bad_requests = 0
 
     def close(self) -> None:
-        for q in self.queues:
-            try:
-                q.undeclare()
-            except Exception:
-                pass
+        undeclare_all(self.queues)
 
     def serve(self) -> None:
         """Answer every waiting query (called from the manager's loop, never from Zenoh's threads)."""

@@ -18,7 +18,7 @@ from flightlink import keys
 from flightlink.requests import FormationShow
 from flightlink.requests import operator_wire as wire
 from flightlink.wire import SimStatus, VehicleState, WindCommand, WireError, encode_json
-from flightlink.zsession import BackgroundClient
+from flightlink.zsession import BackgroundClient, undeclare_all
 from gcs.view.model import FleetFrame, Trail, VehicleFrame, by_instance, close_pairs, live_banner, slot_of
 from gcs.view.params import ViewParams
 
@@ -113,11 +113,7 @@ class LiveSource:
 
     def close(self) -> None:
         self._stop.set()
-        for sub in self._subscribers:
-            try:
-                sub.undeclare()
-            except Exception:
-                pass
+        undeclare_all(self._subscribers)
         if self._client is not None:
             self._client.close()
 

@@ -13,9 +13,9 @@ from collections import deque
 
 from fleet.live.agent.zenoh_io import LEADER_GONE
 from flightlink import keys
-from flightlink.zsession import CLOCK_QOS
 from flightlink.lockstep import leader_for_frame, ms_of
 from flightlink.wire import ClockGrant, FrameDone, WireError, encode
+from flightlink.zsession import CLOCK_QOS, undeclare_all
 
 
 class AgentLockstep:
@@ -124,8 +124,4 @@ class AgentLockstep:
                 "frames_answered": self.counters["frames_answered"], "grant": self.grant is not None}
 
     def close(self) -> None:
-        for e in (self._sub, self._pub):
-            try:
-                e.undeclare()
-            except Exception:
-                pass
+        undeclare_all((self._sub, self._pub))

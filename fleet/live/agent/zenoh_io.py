@@ -12,6 +12,7 @@ import zenoh
 
 from flightlink import keys
 from flightlink.wire import VehicleState, WireError, encode
+from flightlink.zsession import undeclare_all
 
 LEADER_GONE = b"__leader_gone__"     # queued when a leader's liveliness token disappears
 
@@ -40,11 +41,7 @@ class LeaderFeeds:
             return
         feed["buses"].discard(bus)
         if not feed["buses"]:
-            for key in ("sub", "alive"):
-                try:
-                    feed[key].undeclare()
-                except Exception:
-                    pass
+            undeclare_all((feed["sub"], feed["alive"]))
             del self.feeds[leader]
 
     def _deliver(self, feed, item) -> None:
@@ -96,9 +93,4 @@ class AgentBus:
 
     def close(self) -> None:
         self.follow(None)
-        for e in (self.control, self.publisher, self.token):
-            if e is not None:
-                try:
-                    e.undeclare()
-                except Exception:
-                    pass
+        undeclare_all((self.control, self.publisher, self.token))
