@@ -277,7 +277,7 @@ class FrameDone:
 @dataclass(frozen=True)
 class Reached:
     """fleet/clock/sitl/<vid>, a vehicle -> the clock: its simulation stands at t_us, the grant of
-    grant_seq; waiting_s: how long (wall) it has waited on its agent, the stuck participant's name."""
+    grant_seq; waiting_on: what it waits on when stuck (its agent and the frame), else None."""
 
     vehicle: str
     t_us: int

@@ -17,7 +17,7 @@ import time
 
 from flightlink.lockstep import SETPOINT_WAIT_S, STUCK_AFTER_S, FrameGate
 from sitl.mav.deferral import Deferral
-from sitl.runtime import RtfMeter, cost_counters
+from sitl.runtime import RtfMeter, unit_counters
 
 
 class LockstepLoop:
@@ -48,18 +48,8 @@ class LockstepLoop:
         return self.steps * self.dt_us
 
     def counters(self, unit) -> dict:
-        out = dict(self.counters_)
-        out["lockstep_grant_s"] = None if self.grant is None else self.grant.until_us / 1e6
-        for link in unit.mavlink.links:
-            for k, v in link.counters.items():
-                out[f"{link.name.lower()}_{k}"] = v
-        out.update(unit.mavlink.counters)
-        out.update(unit.vehicle.counters)
-        out.update(cost_counters(unit))
-        out.update(self.clock.counters)
-        if unit.zenoh is not None:
-            out.update(unit.zenoh.counters)
-        return out
+        return {**self.counters_, "lockstep_grant_s": None if self.grant is None else self.grant.until_us / 1e6,
+                **self.clock.counters, **unit_counters(unit)}
 
     # -- events ------------------------------------------------------------------------------------
 

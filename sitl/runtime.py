@@ -42,6 +42,21 @@ def cost_counters(unit: Unit) -> dict:
     return dict(zip(COST_KEYS, unit.cost_ns))
 
 
+def unit_counters(unit: Unit) -> dict:
+    """One vehicle's counters for its sim/status, whichever loop steps it: each link's, the
+    endpoint's, the vehicle's, its loop costs, its Zenoh plane's."""
+    out = {}
+    for link in unit.mavlink.links:
+        for k, v in link.counters.items():
+            out[f"{link.name.lower()}_{k}"] = v
+    out.update(unit.mavlink.counters)
+    out.update(unit.vehicle.counters)
+    out.update(cost_counters(unit))
+    if unit.zenoh is not None:
+        out.update(unit.zenoh.counters)
+    return out
+
+
 class RtfMeter:
     def __init__(self):
         self.samples: deque = deque()
@@ -81,17 +96,8 @@ class RealTimeLoop:
         return self.meter.rtf
 
     def counters(self, unit: Unit) -> dict:
-        out = {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
-               "late_over_5ms": self.late_over_5ms}
-        for link in unit.mavlink.links:
-            for k, v in link.counters.items():
-                out[f"{link.name.lower()}_{k}"] = v
-        out.update(unit.mavlink.counters)
-        out.update(unit.vehicle.counters)
-        out.update(cost_counters(unit))
-        if unit.zenoh is not None:
-            out.update(unit.zenoh.counters)
-        return out
+        return {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
+                "late_over_5ms": self.late_over_5ms, **unit_counters(unit)}
 
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]

@@ -183,14 +183,8 @@ def run_live(args) -> int:
         raise UserError(f"--seconds: must be positive, got {args.seconds}")
     check_instances(args.first_instance, args.drones)
     check_port("--gcs-port", args.gcs_port)
-    speed = 0.0
-    if args.lockstep and args.speed != "max":
-        try:
-            speed = float(args.speed)
-        except ValueError:
-            raise UserError(f"--speed: expected a number or max, got {args.speed!r}") from None
-        if not 0.01 <= speed <= 1000.0:
-            raise UserError(f"--speed: must be 0.01..1000 or max, got {args.speed}")
+    from fleet.cli.clock import parse_speed
+    speed = parse_speed(args.speed) if args.lockstep else 0.0
     probe = None if args.json else batch_probe()
     try:
         doc = measure(args.drones, args.seconds, router=args.router, vehicles_per_sitl=args.vehicles_per_sitl,

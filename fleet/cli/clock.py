@@ -27,11 +27,17 @@ def add_arguments(p) -> None:
     p.set_defaults(func=run)
 
 
+def check_link_delay(ms: int) -> None:
+    if not 0 <= ms <= 100:
+        raise UserError(f"--link-delay-ms: must be 0..100, got {ms}")
+
+
 class _Stopped(Exception):
     """SIGTERM or Ctrl-C while the clock waited."""
 
 
 def parse_speed(text: str) -> float:
+    """--speed F|max of every lockstep command: F x wall clock, 0.0 for max."""
     if text == "max":
         return 0.0
     try:
@@ -47,8 +53,7 @@ def run(args) -> int:
     from fleet.live.clock import ClockError, LockstepClock
     from flightlink.zsession import open_client, open_router
     speed = parse_speed(args.speed)
-    if not 0 <= args.link_delay_ms <= 100:
-        raise UserError(f"--link-delay-ms: must be 0..100, got {args.link_delay_ms}")
+    check_link_delay(args.link_delay_ms)
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     router = None

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+from fleet.cli.clock import check_link_delay, parse_speed
 from fleet.cli.instance_args import add_instances, check_instances
 from fleet.live import processes as procs
 from fleet.live.errors import FleetError
@@ -186,17 +187,9 @@ def lockstep_speed(args) -> float:
         return 0.0
     if args.restart_crashed:
         raise UserError("--restart-crashed: not with --lockstep (a restarted vehicle's clock starts at 0)")
-    if args.link_delay_ms is not None and not 0 <= args.link_delay_ms <= 100:
-        raise UserError(f"--link-delay-ms: must be 0..100, got {args.link_delay_ms}")
-    if args.speed is None or args.speed == "max":
-        return 0.0
-    try:
-        f = float(args.speed)
-    except ValueError:
-        raise UserError(f"--speed: expected a number or max, got {args.speed!r}") from None
-    if not (math.isfinite(f) and 0.01 <= f <= 1000.0):
-        raise UserError(f"--speed: must be 0.01..1000 or max, got {args.speed}")
-    return f
+    if args.link_delay_ms is not None:
+        check_link_delay(args.link_delay_ms)
+    return 0.0 if args.speed is None else parse_speed(args.speed)
 
 
 def run_resume(args) -> int:
