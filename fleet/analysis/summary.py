@@ -5,9 +5,10 @@ import math
 
 import numpy as np
 
-from fleet.analysis.metrics import follower_metrics, tilt_deg
+from fleet.analysis.metrics import FINAL_WINDOW_S, follower_metrics, tilt_deg
 from fleet.planning.scenario import Scenario
 from fleet.sim.simulate import Run
+from flightcore.estimation.floor import estimation_floor
 from flightcore.laws.registry import leader_law_name
 
 
@@ -22,10 +23,32 @@ def law_summary(scenario: Scenario, run: Run) -> dict:
     pulse_end = last_pulse_end(scenario)
     for i, vid in enumerate(scenario.follower_ids):
         followers[vid] = follower_metrics(run.t, err[:, i], pulse_end, run.diverged)
+    if run.estimates is not None and not run.diverged:
+        final = run.t >= run.t[-1] - FINAL_WINDOW_S + 1e-9
+        est = run.estimates[:, :, [0, 2, 4]]
+        seen = (est[:, :1] - est[:, 1:]) - run.offsets[None]             # the formation error the laws see
+        eps = est - run.positions()                                       # each vehicle's estimate error
+        rel = eps[:, :1] - eps[:, 1:]                                     # e = e_hat - (eps_l - eps_f)
+        for i, vid in enumerate(scenario.follower_ids):
+            followers[vid]["seen_final_rms_m"] = _rms(seen[final, i])
+            followers[vid]["estimate_error_final_rms_m"] = _rms(rel[final, i])
     tilt = tilt_deg(run.logs[:, 1:, 6], run.logs[:, 1:, 8]) if run.logs.shape[1] > 1 else np.zeros(1)
     max_tilt = float(np.max(tilt)) if tilt.size else 0.0
     return {"diverged": run.diverged, "diverged_at_s": run.diverged_at_s, "diverged_reason": run.diverged_reason,
             "max_tilt_deg": round(max_tilt, 3) if math.isfinite(max_tilt) else None, "followers": followers}
+
+
+def _rms(v: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.sum(v * v, axis=-1))))
+
+
+def floor_summary(scenario: Scenario) -> dict | None:
+    """The estimation floor of the scenario's sensors (flightcore/estimation/floor.py), None if ideal."""
+    if scenario.sensors.ideal:
+        return None
+    f = estimation_floor(scenario.sensors)
+    return {"horizontal_m": round(f.horizontal_m, 5), "vertical_m": round(f.vertical_m, 5),
+            "position_rms_m": round(f.position_m, 5), "formation_rms_m": round(f.formation_m, 5)}
 
 
 def leader_summary(run: Run) -> dict:
@@ -40,7 +63,8 @@ def summary(scenario: Scenario, runs: dict[str, Run]) -> dict:
     lead_law = next((law for law in runs if leader_law_name(law) == "stt"), next(iter(runs)))
     return {"scenario": scenario.name, "duration_s": scenario.duration_s, "dt_s": scenario.dt_s,
             "leader": {**leader_summary(runs[lead_law]), "law": leader_law_name(lead_law)},
-            "laws": {law: law_summary(scenario, run) for law, run in runs.items()}}
+            "laws": {law: law_summary(scenario, run) for law, run in runs.items()},
+            "estimation_floor": floor_summary(scenario)}
 
 
 def _fmt(v, digits=6):
@@ -66,4 +90,16 @@ def table(doc: dict, description: str = "") -> str:
                          f"{_fmt(s['max_tilt_deg'], 1):>15}")
         if s["diverged"]:
             lines.append(f"{law:<9} DIVERGED at t = {s['diverged_at_s']:.3f} s: {s['diverged_reason']}")
+    floor = doc.get("estimation_floor")
+    if floor:
+        lines += ["", f"estimation floor (flightcore/estimation/floor.py): with these sensors no estimator knows a "
+                      f"vehicle's position better than {_fmt(floor['position_rms_m'], 4)} m rms "
+                      f"({_fmt(floor['horizontal_m'], 4)} m per horizontal axis, {_fmt(floor['vertical_m'], 4)} m "
+                      f"vertical), so no law's true formation error rms goes below {_fmt(floor['formation_rms_m'], 4)} m",
+                  f"{'law':<9} {'follower':<9} {'final rms as the laws see it (m)':>33} "
+                  f"{'final rms of the estimates relative error (m)':>46}"]
+        for law, s in doc["laws"].items():
+            for vid, m in s["followers"].items():
+                lines.append(f"{law:<9} {vid:<9} {_fmt(m.get('seen_final_rms_m')):>33} "
+                             f"{_fmt(m.get('estimate_error_final_rms_m')):>46}")
     return "\n".join(lines)

@@ -23,6 +23,31 @@ def test_sim_json_is_one_document_with_the_schema(cli_env):
     assert isinstance(doc["wall_s"], (int, float)) and doc["wall_s"] >= 0, doc["wall_s"]   # printed, not judged
 
 
+def test_sim_with_noisy_sensors_prints_the_estimation_floor_beside_what_the_laws_see(cli_env, tmp_path):
+    """GIVEN px4-sih sensors THEN the summary carries the floor of flightcore/estimation/floor.py and, per
+    follower, the error on the estimates and the estimates' relative error; ideal sensors have no floor."""
+    from fleet.planning.scenario import resolve_scenario_path
+    from flightcore.estimation.floor import estimation_floor
+    from flightcore.sensors import load_sensor_params
+    base = resolve_scenario_path("paper-6pi-10s-px4-sih").read_text()
+    base = base.replace("duration = 10.0", "duration = 3.0").replace("turns = 3\n", "turns = 0.9\n")   # same turn rate
+    assert "duration = 3.0" in base and "turns = 0.9" in base
+    (tmp_path / "short.toml").write_text(base)
+    r = run(["fleet", "sim", "--scenario", str(tmp_path / "short.toml"), "--law", "stt", "--json"], cli_env)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    want = estimation_floor(load_sensor_params({"profile": "px4-sih"}, "t"))
+    assert doc["estimation_floor"]["formation_rms_m"] == pytest.approx(want.formation_m, abs=1e-5)
+    assert 0.05 < want.formation_m < 0.2
+    f = doc["laws"]["stt"]["followers"]["uav1"]
+    assert doc["laws"]["stt"]["diverged"] is False
+    assert 0.0 < f["estimate_error_final_rms_m"] < 1.0 and 0.0 < f["seen_final_rms_m"] < 10.0
+    table = run(["fleet", "sim", "--scenario", str(tmp_path / "short.toml"), "--law", "stt"], cli_env)
+    assert table.returncode == 0 and "no law's true formation error rms goes below 0.091" in table.stdout, table.stdout
+    ideal = run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"], cli_env)
+    assert json.loads(ideal.stdout)["estimation_floor"] is None
+
+
 def test_sim_reports_the_paper_form_saa_turning_over_where_stt_holds(cli_env):
     # Figs 19-20 at the paper's turn rate on a 10 m circle (README, Results: where SAA diverges)
     r = run(["fleet", "sim", "--scenario", "paper-6pi-10s-r10", "--law", "all", "--json"], cli_env)

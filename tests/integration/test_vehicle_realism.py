@@ -203,11 +203,11 @@ SETTLE_S = 5.0
 WATCH_S = 6.0
 # Measured here (2 cores), live-circle, px4-sih + motor lag 0.05 s + 3 m/s wind + moderate turbulence, STT:
 # see the line the test prints; the bound has a margin over the worst run. The issue's goal is 5 cm.
-LIVE_BOUND_M = {"stt": 1.5}          # measured max 0.69-0.84 m over runs
+# The floor any law meets with these sensors is 0.091 m rms (fleet sim prints it; flightcore/estimation/floor.py).
+LIVE_BOUND_M = {"stt": 1.5,          # measured max 0.69-0.84 m over runs
+                "stt-dob": 1.5}      # measured 2026-12-18, three runs: true rms 0.42-0.67 m, max 0.58-0.99 m
 FORMUP_5CM = ("the manager forms up only once every error is under 5 cm (fleet/live/monitor.py FORMED_M), which "
               "the estimate noise of px4-sih makes a matter of luck (1 run in 3 here)")
-STT_DOB_DIVERGES = ("stt-dob diverges in formup with px4-sih sensors (with or without the motor lag; STT flies): "
-                    "its observer on the agent's noisy acceleration (raw HIGHRES_IMU) and estimate; not the vehicle's")
 
 
 def _interp(rows: list[dict], unix_s: float) -> tuple | None:
@@ -222,9 +222,8 @@ def _interp(rows: list[dict], unix_s: float) -> tuple | None:
     return tuple(a[k] + w * (b[k] - a[k]) for k in ("true_x", "true_y", "true_z"))
 
 
-@pytest.mark.long        # a measurement of the realism issue's live goal (about 2 min), not yet met: README, Realism
-@pytest.mark.parametrize("law", ["stt", pytest.param("stt-dob", marks=pytest.mark.xfail(strict=True,
-                                                                                     reason=STT_DOB_DIVERGES))])
+@pytest.mark.long        # the realism issue's live figures (about 1 min each); its 5 cm is below the floor: README, Realism
+@pytest.mark.parametrize("law", ["stt", "stt-dob"])
 def test_live_formation_with_px4_sih_sensors_motor_lag_wind_and_turbulence(cli_env, ports, tmp_path, law):
     """GIVEN `fleet up --drones 2 --law LAW --sensors px4-sih --motor-tau 0.05` in 3 m/s wind with
     moderate turbulence THEN the follower stays in its slot, by the agents' measure (estimates) and by
@@ -235,7 +234,7 @@ def test_live_formation_with_px4_sih_sensors_motor_lag_wind_and_turbulence(cli_e
             bring_up(cli_env, ports, tmp_path, fp, "--law", law, "--sensors", "px4-sih", "--motor-tau", "0.05",
                      drones=2)
         except AssertionError as exc:
-            if law == "stt" and "waiting for the formation to converge" in str(exc):
+            if "waiting for the formation to converge" in str(exc):
                 pytest.xfail(FORMUP_5CM)
             raise
         fleet = Fleet(cli_env, ports.router, ports, tmp_path, drones=2)
