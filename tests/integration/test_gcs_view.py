@@ -131,7 +131,10 @@ def canvas_pixels(page) -> np.ndarray:
     canvases = page.locator("canvas")
     boxes = [canvases.nth(i).bounding_box() or {"width": 0, "height": 0} for i in range(canvases.count())]
     biggest = max(range(len(boxes)), key=lambda i: boxes[i]["width"] * boxes[i]["height"])
-    png = canvases.nth(biggest).screenshot()
+    # The page clipped to the canvas, not the element's screenshot: the same pixels, without the
+    # element screenshot's wait for two animation frames alike, which a live scene rendered in
+    # software WebGL on a loaded host stretches to 6-10 s a picture (2.6-2.8 s this way).
+    png = page.screenshot(clip=boxes[biggest])
     return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
 
 
