@@ -3,13 +3,16 @@ true formation error can be: the Kalman filter's error covariance on a linear mo
 
 Why a floor. A law flies the estimate. With the estimation error eps = p_hat - p, the true
 formation error of follower f is e = (p_l - p_f) - d = e_hat - (eps_l - eps_f), e_hat the error the
-laws see. The minimum-variance estimate's error is orthogonal to everything computed from the
-measurements (the orthogonality principle), e_hat included, so
+laws see. Write eps = eps* + (p_hat - p_hat*), p_hat* the minimum-variance estimate from the same
+measurements: the second part is computed from the measurements, like e_hat, and eps* is orthogonal
+to everything so computed (the orthogonality principle), so
 
-    E|e|^2 = E|e_hat|^2 + E|eps_l - eps_f|^2 >= E|eps_l|^2 + E|eps_f|^2            (vehicles' sensors independent)
+    E|e|^2 = E|e_hat - (p_hat - p_hat*)_l + (p_hat - p_hat*)_f|^2 + E|eps*_l - eps*_f|^2
+           >= E|eps*_l|^2 + E|eps*_f|^2                                   (vehicles' sensors independent)
 
-whatever the law. E|eps|^2 is at least the Kalman filter's error variance on the genie-aided linear
-model below: an estimator that must also estimate its attitude and biases does no better.
+whatever the law and the estimator. E|eps*|^2 is at least the Kalman filter's error variance on the
+genie-aided linear model below: an estimator that must also estimate its attitude and biases does
+no better.
 
 Per world axis, with the accelerometer's white noise n_a (m/s^2/sqrt(Hz)) and bias random walk
 (Gauss-Markov b_a), and GNSS's slow wander (Gauss-Markov b_g, flightcore/sensors/models.py):
