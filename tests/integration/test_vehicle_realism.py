@@ -205,7 +205,7 @@ WATCH_S = 6.0
 # see the line the test prints; the bound has a margin over the worst run. The goal is 5 cm.
 # The floor any law meets with these sensors is 0.091 m rms (fleet sim prints it; flightcore/estimation/floor.py).
 LIVE_BOUND_M = {"stt": 1.5,          # measured max 0.69-0.84 m over runs
-                "stt-dob": 1.5}      # measured 2026-12-18, three runs: true rms 0.42-0.67 m, max 0.58-0.99 m
+                "stt-dob": 1.5}      # measured 2026-12-18, four runs: true rms 0.42-0.67 m, max 0.58-0.99 m (seen 1.04)
 FORMUP_5CM = ("the manager forms up only once every error is under 5 cm (fleet/live/monitor.py FORMED_M), which "
               "the estimate noise of px4-sih makes a matter of luck (1 run in 3 here)")
 
