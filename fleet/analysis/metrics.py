@@ -30,8 +30,13 @@ def recovery_time(t: np.ndarray, err: np.ndarray, pulse_end_s: float | None) -> 
     return round(float(t[k] - pulse_end_s), 6)
 
 
+def final_window(t: np.ndarray) -> np.ndarray:
+    """The samples of the last FINAL_WINDOW_S of a run (the `final_*` figures' window)."""
+    return t >= t[-1] - FINAL_WINDOW_S + 1e-9
+
+
 def follower_metrics(t: np.ndarray, err: np.ndarray, pulse_end_s: float | None, diverged: bool) -> dict:
-    final = t >= t[-1] - FINAL_WINDOW_S + 1e-9
+    final = final_window(t)
     out = {"rms_m": _num(np.sqrt(np.mean(err ** 2)))}
     if diverged:
         out.update(final_rms_m=None, final_max_m=None, recovery_s=None)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from fleet.analysis.metrics import FINAL_WINDOW_S, follower_metrics, tilt_deg
+from fleet.analysis.metrics import final_window, follower_metrics, tilt_deg
 from fleet.planning.scenario import Scenario
 from fleet.sim.simulate import Run
 from flightcore.estimation.floor import estimation_floor
@@ -24,10 +24,9 @@ def law_summary(scenario: Scenario, run: Run) -> dict:
     for i, vid in enumerate(scenario.follower_ids):
         followers[vid] = follower_metrics(run.t, err[:, i], pulse_end, run.diverged)
     if run.estimates is not None and not run.diverged:
-        final = run.t >= run.t[-1] - FINAL_WINDOW_S + 1e-9
-        est = run.estimates[:, :, [0, 2, 4]]
-        seen = (est[:, :1] - est[:, 1:]) - run.offsets[None]             # the formation error the laws see
-        eps = est - run.positions()                                       # each vehicle's estimate error
+        final = final_window(run.t)
+        seen = run.seen_formation_errors()                                # the formation error the laws see
+        eps = run.estimated_positions() - run.positions()                 # each vehicle's estimate error
         rel = eps[:, :1] - eps[:, 1:]                                     # e = e_hat - (eps_l - eps_f)
         for i, vid in enumerate(scenario.follower_ids):
             followers[vid]["seen_final_rms_m"] = _rms(seen[final, i])

@@ -60,8 +60,21 @@ class Run:
         """e = (p_l - p_f) - d for every follower: (K, n_f, 3); the logged `errors` when set."""
         if self.errors is not None:
             return self.errors
-        p = self.positions()
-        return (p[:, :1, :] - p[:, 1:, :]) - self.offsets[None, :, :]
+        return _formation(self.positions(), self.offsets)
+
+    def estimated_positions(self) -> np.ndarray | None:
+        """(K, n_vehicles, 3) of the estimated positions, or None (ideal sensors: the truth is seen)."""
+        return None if self.estimates is None else self.estimates[:, :, [0, 2, 4]]
+
+    def seen_formation_errors(self) -> np.ndarray | None:
+        """The formation errors of the estimates, which the laws fly on: (K, n_f, 3), or None."""
+        est = self.estimated_positions()
+        return None if est is None else _formation(est, self.offsets)
+
+
+def _formation(p: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """e = (p_l - p_f) - d of positions p (K, n_vehicles, 3), vehicle 0 leading."""
+    return (p[:, :1, :] - p[:, 1:, :]) - offsets[None, :, :]
 
 
 def initial_state(start) -> PlantState:

@@ -75,27 +75,24 @@ def axis_floor(accel_noise: float, accel_bias_rw: float, accel_bias_tau_s: float
     q = np.diag([0.0, accel_noise ** 2, qa, qg])
     dt = 1.0 / imu_rate_hz
     phi, qd = _discretise(a, q, dt)
-    # one period of the sensor schedule: the least common multiple of the sample intervals, in IMU steps
-    rates = [gnss_rate_hz] + ([baro_rate_hz] if baro_noise is not None else [])
-    every = [max(1, round(imu_rate_hz / r)) for r in rates]
-    period = math.lcm(*every)
-    tiny = 1e-12                                    # a noise-free sensor: a finite, very large weight
-    rows = {every[0]: [(np.array([1.0, 0.0, 0.0, 1.0]), max(gnss_pos_noise ** 2, tiny)),
-                       (np.array([0.0, 1.0, 0.0, 0.0]), max(gnss_vel_noise ** 2, tiny))]}
+    sensors = [(gnss_rate_hz, (1.0, 0.0, 0.0, 1.0), gnss_pos_noise),
+               (gnss_rate_hz, (0.0, 1.0, 0.0, 0.0), gnss_vel_noise)]
     if baro_noise is not None:
-        rows.setdefault(every[1], [])
-        rows[every[1]] = rows[every[1]] + [(np.array([1.0, 0.0, 0.0, 0.0]), max(baro_noise ** 2, tiny))]
+        sensors.append((baro_rate_hz, (1.0, 0.0, 0.0, 0.0), baro_noise))
+    tiny = 1e-12                                    # a noise-free sensor: a finite, very large weight
+    # (every how many IMU steps, H row, variance); one period of the schedule is their least common multiple
+    updates = [(max(1, round(imu_rate_hz / rate)), np.array(h), max(sd * sd, tiny)) for rate, h, sd in sensors]
+    period = math.lcm(*(every for every, _, _ in updates))
     p = np.diag([1e2, 1e2, accel_bias_rw ** 2 * accel_bias_tau_s / 2.0, gnss_pos_bias ** 2])
     previous = math.inf
     for _ in range(max_periods):
         total = np.zeros((4, 4))
         for step in range(1, period + 1):
             p = phi @ p @ phi.T + qd
-            for interval, sensors in rows.items():
-                if step % interval == 0:
-                    for h, r in sensors:
-                        ph = p @ h
-                        p = p - np.outer(ph, ph) / (h @ ph + r)
+            for every, h, r in updates:
+                if step % every == 0:
+                    ph = p @ h
+                    p = p - np.outer(ph, ph) / (h @ ph + r)
             total += p
         mean = total / period
         if abs(mean[0, 0] - previous) <= _CONVERGED * max(mean[0, 0], 1e-30):
