@@ -352,7 +352,7 @@ class VehicleMavlink:
             for name in names:     # to the partner, from boot (PX4's send_finish)
                 if s is None:
                     s = snap.take(self.vehicle)
-                due.append(telemetry.ENCODERS[name](link.mav, s))
+                due.append(telemetry.ENCODERS[name](link.tx, s))
             if due:
                 link.send_frames(due)     # one datagram per tick, as PX4 fills its network buffer
                 if link is self.api and "ODOMETRY" in names:

@@ -38,6 +38,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from flightlink import signing
 from flightlink.fastframe import FastFrames
+from flightlink.fastpack import FastMav
 
 MAX_DATAGRAMS_PER_POLL = 64     # bounded work per tick, so a flood cannot stall the physics
 PEER_TIMEOUT_S = 5.0            # a partner silent this long may be taken over by another client's HEARTBEAT
@@ -69,6 +70,7 @@ class UdpLink:
         self.signed = signing_key is not None
         if self.signed:
             signing.enable(self.mav, signing_key, link_id)
+        self.tx = FastMav(self.mav)     # encodes the 100 Hz telemetry without pymavlink's objects (fastpack.py)
         self.peer_seen = False          # a client has claimed the link (PX4: client source initialized)
         self.peer_heard = 0.0           # when the partner last sent anything (monotonic)
         self.counters = {"rx_packets": 0, "rx_messages": 0, "rx_bad": 0, "rx_mavlink1": 0,

@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from fleet.live.agent.estimate import from_telemetry
 from flightlink import signing
 from flightlink.fastframe import FastFrames
+from flightlink.fastpack import FastMav
 from flightlink.ports import API_LOCAL_BASE, API_REMOTE_BASE
 from flightlink.px4modes import decode_custom_mode
 
@@ -67,6 +68,7 @@ class VehicleLink:
         self.signed = signing_key is not None
         if self.signed:
             signing.enable(self.mav, signing_key, link_id=0, allow_unsigned=())
+        self.tx = FastMav(self.mav)     # the 100 Hz setpoints without pymavlink's objects (fastpack.py)
         self.peer = (bind_host, API_LOCAL_BASE + instance) if calls else None
         self.heartbeat = None
         self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
@@ -242,7 +244,7 @@ class VehicleLink:
         self.send(self.mav.command_long_encode(self.sysid, 1, command, 0, *p))
 
     def attitude_target(self, target, time_boot_ms: int) -> None:
-        self.send(self.mav.set_attitude_target_encode(time_boot_ms, self.sysid, 1, target.type_mask,
+        self.send(self.tx.set_attitude_target_encode(time_boot_ms, self.sysid, 1, target.type_mask,
                                                       list(target.q_ned_frd), *target.body_rates_frd,
                                                       target.thrust))
         self.counters["setpoints"] += 1
