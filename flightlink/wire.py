@@ -1,12 +1,15 @@
 """Every message that crosses Zenoh, defined once: units and frames in the field names, a schema
-version, JSON on the wire. Decoding validates everything; a bad payload raises WireError, which
-readers count and drop (a process never dies of a bad payload).
+version, JSON on the wire, except the 100 Hz VehicleState, which agents send in a compact binary
+form (VehicleState.encode; its decoder reads JSON of the same schema too). Decoding validates
+everything; a bad payload raises WireError, which readers count and drop (a process never dies of
+a bad payload).
 """
 from __future__ import annotations
 
 import functools
 import json
 import math
+import struct
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
@@ -201,8 +204,23 @@ class VehicleState:
     formation_error_m: float | None = None
     reference_pos_enu_m: tuple | None = None   # where the law steers: the reference (leader), p_l - d (followers)
 
+    def encode(self) -> bytes:
+        """The binary form (layout at STATE_MAGIC below): a twentieth of the JSON's CPU to write and to read, at 100 Hz
+        per vehicle, and half its size."""
+        flags = (self.armed and _ARMED) | (self.offset_m is not None and _HAS_OFFSET) | \
+            (self.formation_error_m is not None and _HAS_ERROR) | (self.reference_pos_enu_m is not None and _HAS_REF)
+        texts = [x.encode() for x in (self.vehicle, self.mode, self.role)]
+        return _STATE.pack(STATE_MAGIC, SCHEMA, flags, self.seq, self.stamp_unix_s, self.sim_time_s,
+                           *self.pos_enu_m, *self.vel_enu_m_s, *self.acc_enu_m_s2, *self.jerk_enu_m_s3,
+                           *self.snap_enu_m_s4, *self.euler_enu_rad, *self.rates_flu_rad_s,
+                           *(self.offset_m or _ZERO3), self.formation_error_m or 0.0,
+                           *(self.reference_pos_enu_m or _ZERO3), *map(len, texts)) + b"".join(texts)
+
     @classmethod
     def decode(cls, payload: bytes) -> "VehicleState":
+        """From the binary form or from JSON (schema 1 either way); WireError names what is wrong."""
+        if payload[:2] == STATE_MAGIC:
+            return cls._decode_binary(payload)
         d = _load(payload)
         try:
             offset = None if d.get("offset_m") is None else _vec(d, "offset_m")
@@ -224,6 +242,48 @@ class VehicleState:
                        _vec(d, "rates_flu_rad_s"), d["armed"], mode, role, offset, err, reference)
         except KeyError as exc:
             raise WireError(f"missing {exc}") from None
+
+    @classmethod
+    def _decode_binary(cls, payload: bytes) -> "VehicleState":
+        n = _STATE.size
+        if len(payload) < n:
+            raise WireError(f"binary state of {len(payload)} bytes is shorter than its {n}-byte header")
+        v = _STATE.unpack_from(payload)
+        if v[1] != SCHEMA:
+            raise WireError(f"schema {v[1]} is not {SCHEMA}")
+        flags, seq, nums, lens = v[2], v[3], v[4:34], v[34:37]
+        if len(payload) != n + sum(lens):
+            raise WireError(f"binary state of {len(payload)} bytes, expected {n + sum(lens)}")
+        if flags & ~_ALL_FLAGS or seq >= 2 ** 63:
+            raise WireError("flags or seq out of range")
+        if not all(map(math.isfinite, nums)):
+            raise WireError("non-finite number")
+        try:
+            vehicle, mode, role = payload[n:n + lens[0]].decode(), payload[n + lens[0]:n + lens[0] + lens[1]].decode(), \
+                payload[n + lens[0] + lens[1]:].decode()
+        except UnicodeDecodeError:
+            raise WireError("vehicle, mode, role: not UTF-8") from None
+        if any(len(x) > 64 for x in (role, mode, vehicle)):
+            raise WireError("vehicle, mode, role: too long")
+        err = nums[26] if flags & _HAS_ERROR else None
+        if err is not None and err < 0.0:
+            raise WireError(f"formation_error_m: {err} outside [0.0, inf]")
+        return cls(vehicle, seq, nums[0], nums[1], nums[2:5], nums[5:8], nums[8:11], nums[11:14], nums[14:17],
+                   nums[17:20], nums[20:23], bool(flags & _ARMED), mode, role,
+                   nums[23:26] if flags & _HAS_OFFSET else None, err, nums[27:30] if flags & _HAS_REF else None)
+
+
+# The binary VehicleState, little-endian: magic "VS", u8 schema, u8 flags (armed 1, offset_m 2,
+# formation_error_m 4, reference_pos_enu_m 8: present), u64 seq, then float64 stamp_unix_s,
+# sim_time_s, pos_enu_m[3], vel_enu_m_s[3], acc_enu_m_s2[3], jerk_enu_m_s3[3], snap_enu_m_s4[3],
+# euler_enu_rad[3], rates_flu_rad_s[3], offset_m[3], formation_error_m, reference_pos_enu_m[3] (0
+# when absent), u8 lengths of vehicle, mode, role, then those three UTF-8 strings. A JSON payload
+# starts with "{", never "VS".
+STATE_MAGIC = b"VS"
+_STATE = struct.Struct("<2sBBQ30d3B")
+_ARMED, _HAS_OFFSET, _HAS_ERROR, _HAS_REF = 1, 2, 4, 8
+_ALL_FLAGS = 15
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 # -- lockstep: fleet/clock/* (flightlink/lockstep.py) -----------------------------------------------

@@ -11,7 +11,7 @@ from collections import deque
 import zenoh
 
 from flightlink import keys
-from flightlink.wire import VehicleState, WireError, encode
+from flightlink.wire import VehicleState, WireError
 from flightlink.zsession import undeclare_all
 
 LEADER_GONE = b"__leader_gone__"     # queued when a leader's liveliness token disappears
@@ -85,8 +85,8 @@ class AgentBus:
         if leader is not None:
             self.feeds.subscribe(leader, self)
 
-    def publish(self, state) -> None:
-        self.publisher.put(encode(state))
+    def publish(self, state: VehicleState) -> None:
+        self.publisher.put(state.encode())        # binary: 100 Hz per vehicle (flightlink/wire.py)
 
     def next_query(self):
         return self.control.try_recv()

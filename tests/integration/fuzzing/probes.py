@@ -41,7 +41,8 @@ def _state_template(session, leader: str) -> dict:
     finally:
         sub.undeclare()
     assert got, f"no state from the leader's agent on fleet/{leader}/state"
-    return json.loads(got[-1])
+    from flightlink.wire import VehicleState, encode      # agents send the binary form; the fuzzer mangles its JSON
+    return json.loads(encode(VehicleState.decode(got[-1])))
 
 
 def _log_text(logs: Path) -> dict:
