@@ -158,6 +158,22 @@ def offboard_task_update(state: CommanderState, task) -> CommanderState:
     return replace(state, task=task) if state.mode is Mode.OFFBOARD else state
 
 
+def quiet(state: CommanderState, t: float, landed: bool, last_offboard_s: float | None, estimator_ok: bool,
+          p: CommanderParams) -> bool:
+    """Whether `tick` would return `state` itself and say nothing: disarmed, or in flight with no
+    failsafe, no takeoff under way and the offboard stream (if flown) fresh. The vehicle asks this
+    at 1 kHz before it builds a Situation and ticks (tests/unit/test_commander_quiet.py checks it
+    against tick); False only means "tick to find out"."""
+    if not estimator_ok and state.failsafe != "estimator":
+        return False
+    if not state.armed:
+        return True
+    return (estimator_ok and state.took_off and not landed and state.landed_since_s is None and state.failsafe is None
+            and state.mode is not Mode.TAKEOFF
+            and (state.mode is not Mode.OFFBOARD or
+                 (last_offboard_s is not None and t - last_offboard_s <= p.offboard_loss_timeout_s)))
+
+
 def tick(state: CommanderState, s: Situation, p: CommanderParams) -> Outcome:
     """Time-driven transitions: offboard loss, failsafe land, takeoff done, auto-disarm."""
     texts = []

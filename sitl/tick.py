@@ -6,7 +6,9 @@ Two engines compute the same numbers:
 * `python_tick`: the reference, the pure functions of flightcore/control/attitude.py and flightcore/dynamics/plant.py;
 * `NativeTick`: sitl/native/vehicle_kernel.c, the same chain line for line in C with strict IEEE
   arithmetic. It reproduces `python_tick` bit for bit (tests/unit/test_tick.py) at about a fifth of
-  the CPU (12.3 -> 2.5 us a step, the ctypes call included).
+  the CPU (12.3 -> 2.5 us a step, the ctypes call included). Its fast path (`fast_step`, for
+  Vehicle.step in steady offboard attitude flight) also extrapolates the setpoint fit in C and
+  keeps the state in its buffer between steps, which spares the packing and the PlantState.
 
 `make_tick` picks one: "c" (or an error naming why not), "python", or "auto" (C when a compiler
 is there, else Python). The C kernel has neither a rotor lag nor an estimator: a vehicle with either
@@ -30,6 +32,7 @@ ENGINES = ("auto", "c", "python")
 ZERO_TORQUES = (0.0, 0.0, 0.0)
 _IN = struct.Struct("=28d")      # the kernel's io layout, documented in vehicle_kernel.c
 _OUT = struct.Struct("=36d")
+_FIT = struct.Struct("=13d")     # vehicle_fast_step's fit
 
 
 def python_tick(state: PlantState, u1: float, ref: AttitudeReference | None, force_n, dt: float, plant: Plant,
@@ -80,6 +83,14 @@ class NativeTick:
                                float(plant.ground))
         self._io = (ctypes.c_double * _OUT.size)()
         self._fn, self._io_ptr, self._params_ptr = fn, ctypes.addressof(self._io), ctypes.addressof(self._params)
+        fast = lib.vehicle_fast_step
+        fast.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+        fast.restype = ctypes.c_double
+        self._fit = (ctypes.c_double * 13)()
+        self._fast = fast
+        self._io_ref, self._params_ref, self._fit_ref = (ctypes.c_void_p(ctypes.addressof(x))
+                                                         for x in (self._io, self._params, self._fit))
+        self._held = None               # the PlantState io holds (the last result)
 
     def __call__(self, state: PlantState, u1: float, ref: AttitudeReference | None, force_n,
                  dt: float) -> tuple[PlantState, float | None]:
@@ -92,8 +103,30 @@ class NativeTick:
                           float(state.landed), 1.0)
         self._fn(self._io_ptr, self._params_ptr, dt)
         out = _OUT.unpack_from(io)
-        return (PlantState(out[0:12], out[26] != 0.0, out[22], out[28:32], out[32:35]),
-                out[35] if out[35] >= 0.0 else None)
+        self._held = new = PlantState(out[0:12], out[26] != 0.0, out[22], out[28:32], out[32:35])
+        return new, out[35] if out[35] >= 0.0 else None
+
+    # -- the offboard attitude fast path (Vehicle.step): the state stays in io between steps ---------
+
+    def holds(self, state: PlantState) -> bool:
+        """Whether io holds `state` (the last tick's result), so the fast path may step on from it."""
+        return state is self._held
+
+    def enter_fast(self, fitted: AttitudeReference, sample_t: float, u1: float, max_extrapolation_s: float,
+                   max_lookback_s: float) -> None:
+        """Fly the setpoint fit `fitted` (refderiv's, at its newest sample's time) with thrust u1."""
+        _FIT.pack_into(self._fit, 0, *fitted.angles, *fitted.rates, *fitted.accels, sample_t, u1,
+                       max_extrapolation_s, max_lookback_s)
+
+    def fast_step(self, t_now: float, dt: float) -> float:
+        """One tick on the fit's reference at t_now: the touchdown speed, -2 (landed) or -1."""
+        return self._fast(self._io_ref, self._params_ref, self._fit_ref, t_now, dt)
+
+    def state(self) -> PlantState:
+        """The state in io, as __call__ returns it (after fast steps the vehicle reads it from here)."""
+        out = _OUT.unpack_from(self._io)
+        self._held = state = PlantState(out[0:12], out[26] != 0.0, out[22], out[28:32], out[32:35])
+        return state
 
 
 def make_tick(plant: Plant, gains: AttitudeGains, engine: str = "auto", realism: str | None = None):

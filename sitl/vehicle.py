@@ -6,7 +6,10 @@ No sockets here: the MAVLink and Zenoh adapters call the `handle_*` methods and 
     commander.tick -> control (offboard attitude | onboard STT position control | idle)
                    -> forces (wind) -> tick: attitude control (36)-(44), plant step (mixer, RK4, ground)
 
-The tick runs in C or Python (sitl/tick.py, bit for bit the same); `engine` picks.
+The tick runs in C or Python (sitl/tick.py, bit for bit the same); `engine` picks. In steady
+offboard attitude flight with the C tick (a quiet commander, no wind, ideal sensors) a step is
+one C call that also extrapolates the setpoint fit (`_fast_step`); the plant state and the
+reference flown are then read back from C only when something asks for them.
 
 With non-ideal sensors (`config.sensors`) the vehicle knows itself only through its estimator
 (sitl/onboard.py, stepped after each physics step): `chi`, `pos`, `vel`, `acc` are then the
@@ -21,7 +24,7 @@ import time
 from dataclasses import replace
 
 from flightcore.control.attitude import AttitudeReference
-from flightcore.control.refderiv import EstimatorState, add_sample, estimate
+from flightcore.control.refderiv import MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S, EstimatorState, add_sample, estimate
 from flightcore.dynamics.plant import Plant, PlantState
 from flightcore.flat import REST
 from flightcore.laws.stt import OwnState, stt_law
@@ -31,7 +34,7 @@ from sitl import flight_tasks as ft
 from sitl.onboard import Onboard
 from sitl.sensors import BatteryState, battery_step
 from sitl.setpoints import AttitudeSetpoint, PositionSetpoint, Rejected
-from sitl.tick import estimated_tick, make_tick
+from sitl.tick import NativeTick, estimated_tick, make_tick
 from sitl.vehicle_config import VehicleConfig
 from sitl.wind import WindState, expire, step_force
 
@@ -56,6 +59,9 @@ class Vehicle:
                  engine: str = "auto"):
         self.instance = instance
         self.engine = engine
+        self._ahead: NativeTick | None = None     # a tick whose buffer holds a newer state than _plant_state
+        self._fast = None            # what the fast path was entered with (see step)
+        self._reference_lazy = None  # (estimator, t): the reference flown, not yet computed
         self.sysid = instance + 1
         self.t = 0.0
         self.configure(config)
@@ -79,7 +85,7 @@ class Vehicle:
         self.reference = AttitudeReference((0.0, 0.0, yaw_enu))   # last attitude reference flown
         self.thrust_cmd_n = 0.0
         self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
-        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0}
+        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0, "fast_steps": 0}
         self._last_reject_text_s = -math.inf
         self.touchdowns: list[float] = []
         self.clock_epoch_unix_s: float | None = None   # lockstep: Unix time = this + t (SYSTEM_TIME)
@@ -100,6 +106,33 @@ class Vehicle:
             self.tick = lambda state, u1, ref, force_n, dt: estimated_tick(state, self.chi, u1, ref, force_n, dt,
                                                                            plant, gains)
         self.hover_thrust_n = self.c.mass_kg * self.c.gravity
+
+    # -- state the fast path keeps in C until asked ---------------------------------------------
+
+    @property
+    def plant_state(self) -> PlantState:
+        if self._ahead is not None:
+            self._plant_state = self._ahead.state()
+            self._ahead = None
+        return self._plant_state
+
+    @plant_state.setter
+    def plant_state(self, value: PlantState) -> None:
+        self._ahead = self._fast = None        # a state set from outside: the slow step goes on from it
+        self._plant_state = value
+
+    @property
+    def reference(self) -> AttitudeReference:
+        """The last attitude reference flown."""
+        if self._reference_lazy is not None:
+            self._reference = estimate(*self._reference_lazy)
+            self._reference_lazy = None
+        return self._reference
+
+    @reference.setter
+    def reference(self, value: AttitudeReference) -> None:
+        self._reference_lazy = None
+        self._reference = value
 
     # -- situation ----------------------------------------------------------------------------
 
@@ -203,6 +236,9 @@ class Vehicle:
         self.last_offboard_s = self.t
         self.offboard_is_position = False
         self.counters["setpoints_accepted"] += 1
+        if self._fast is not None:          # in steady flight: on with the new fit, no slow step for it
+            self._fast = None
+            self._enter_fast()
         return True
 
     def handle_position_setpoint(self, sp: PositionSetpoint | Rejected) -> bool:
@@ -247,9 +283,17 @@ class Vehicle:
         return min(max(u1, 0.0), self.config.thrust.max_thrust_n), ref
 
     def step(self, dt: float) -> None:
-        outcome = cm.tick(self.commander, self.situation(), self.config.commander)
-        if outcome.state is not self.commander or outcome.texts:     # most ticks change nothing
-            self._apply(outcome)
+        fast = self._fast
+        if fast is not None and self.commander is fast[0] and self.estimator is fast[1] and self.wind is fast[2] and \
+                self.tick is fast[3] and not self.offboard_is_position and self.t - self.last_offboard_s <= fast[4]:
+            self._fast_step(fast, dt)
+            return
+        self._fast = None
+        if not cm.quiet(self.commander, self.t, self.plant_state.landed, self.last_offboard_s, self.estimator_ok,
+                        self.config.commander):                      # most ticks change nothing
+            outcome = cm.tick(self.commander, self.situation(), self.config.commander)
+            if outcome.state is not self.commander or outcome.texts:
+                self._apply(outcome)
         u1, ref = self._control()
         if ref is not None:
             self.reference = ref
@@ -280,3 +324,38 @@ class Vehicle:
                 self._apply(cm.terminate(self.commander, self.situation(), self.onboard.lost))
         if self.wind.pulses:
             self.wind = expire(self.wind, self.t)
+        self._enter_fast()
+
+    def _enter_fast(self) -> None:
+        """After a step: whether the next steps may take the fast path, and with what. It holds while
+        the commander, the setpoint fit, the wind and the tick are these very objects and the offboard
+        stream stays fresh: then the slow step would run no commander tick (cm.quiet), fly the
+        fit's reference extrapolated to t with the same thrust, and add no force."""
+        tick, c, est, wind = self.tick, self.commander, self.estimator, self.wind
+        if not (isinstance(tick, NativeTick) and self.onboard is None and c.armed and c.mode is Mode.OFFBOARD
+                and not self.offboard_is_position and est.fitted is not None and not wind.pulses
+                and wind.velocity_m_s is None and not self.plant_state.landed and tick.holds(self.plant_state)
+                and cm.quiet(c, self.t, False, self.last_offboard_s, True, self.config.commander)):
+            return
+        u1 = min(max(self.thrust_sp_n, 0.0), self.config.thrust.max_thrust_n)
+        tick.enter_fast(est.fitted, est.samples[-1].t, u1, MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S)
+        self._fast = (c, est, wind, tick, self.config.commander.offboard_loss_timeout_s)
+
+    def _fast_step(self, fast, dt: float) -> None:
+        """`step` in steady offboard attitude flight: estimate + attitude control + plant in one C call
+        (vehicle_fast_step), the same numbers as the slow step (tests/unit/test_tick.py)."""
+        tick = fast[3]
+        self._reference_lazy = (fast[1], self.t)
+        r = tick.fast_step(self.t, dt)
+        self._ahead = tick
+        self.counters["fast_steps"] += 1
+        self._battery_dt += dt
+        if self._battery_dt >= BATTERY_PERIOD_S:
+            self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n, True,
+                                        self._battery_dt, self.config.battery)
+            self._battery_dt = 0.0
+        self.t += dt
+        if r != -1.0:                  # touched down or landed: the slow step takes over
+            if r >= 0.0:
+                self.touchdowns.append(r)
+            self._fast = None

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import functools
 import math
+from operator import mul
 from typing import NamedTuple
 
 from flightcore.backend import wrap_pi
@@ -27,6 +28,8 @@ WINDOW = 5
 GAP_S = 0.1
 MAX_RATE = 20.0        # rad/s
 MAX_ACCEL = 400.0      # rad/s^2
+MAX_EXTRAPOLATION_S = 0.05   # estimate(): how far past the newest sample the fit is extrapolated
+MAX_LOOKBACK_S = 0.3         # ... and how far before it (a vehicle catching up)
 STEP_RAD = 0.035       # 2 deg off the fit's prediction: a step. A smooth stream at 100 Hz is < 0.1 deg off
 
 
@@ -61,10 +64,11 @@ WEIGHT_CACHE = 4096      # distinct (taus, degree) kept: setpoints 8-12 ms apart
 
 
 @functools.lru_cache(maxsize=WEIGHT_CACHE)
-def _weights(taus: tuple, degree: int) -> tuple:
-    """Least-squares polynomial of `degree` through points at `taus`, as weights: derivative k at
-    tau = 0 is sum_j w[k][j] y_j. They depend on the sample times only, and the times repeat
-    (an agent stamps each setpoint with the vehicle's time_boot_ms), so they are solved once."""
+def _weights(taus_ns: tuple, degree: int) -> tuple:
+    """Least-squares polynomial of `degree` through points at `taus_ns` (whole ns), as weights:
+    derivative k at tau = 0 is sum_j w[k][j] y_j. They depend on the sample times only, and the
+    times repeat (an agent stamps each setpoint with the vehicle's time_boot_ms), so they are solved once."""
+    taus = [k / 1e9 for k in taus_ns]
     powers = [[t ** k for k in range(degree + 1)] for t in taus]
     normal = [[sum(p[i] * p[j] for p in powers) for j in range(degree + 1)] for i in range(degree + 1)]
     rhs = [[p[i] for p in powers] for i in range(degree + 1)]           # A^T: one column per sample
@@ -72,16 +76,18 @@ def _weights(taus: tuple, degree: int) -> tuple:
     return tuple(tuple(c * math.factorial(k) for c in coef[k]) for k in range(degree + 1))
 
 
-def _derivatives_at_newest(taus: list, columns: list, degree: int) -> list:
-    """Least-squares polynomial of `degree` through (taus, each column), as derivatives at tau = 0:
-    one list per derivative order, each with a value per column. Plain floats: it runs for every
-    setpoint of every vehicle."""
-    degree = min(degree, len(taus) - 1)
+def _derivatives_at_newest(taus_ns: tuple, columns: list, degree: int, orders: tuple) -> list:
+    """Least-squares polynomial of `degree` through (taus_ns, each column), as derivatives at tau = 0
+    of the given orders: one list per order, a value per column (0 above the fit's degree). Plain
+    floats, and only the orders asked for: it runs for every setpoint of every vehicle."""
+    degree = min(degree, len(taus_ns) - 1)
     try:
-        weights = _weights(tuple(taus), degree)
+        weights = _weights(taus_ns, degree)
     except ZeroDivisionError:
-        return [list(columns[-1])] + [[0.0, 0.0, 0.0]] * degree
-    return [[sum(w * row[c] for w, row in zip(wk, columns)) for c in range(3)] for wk in weights]
+        return [list(columns[-1]) if k == 0 else [0.0, 0.0, 0.0] for k in orders]
+    per_axis = tuple(zip(*columns))
+    return [[sum(map(mul, weights[k], ys)) for ys in per_axis] if k <= degree else [0.0, 0.0, 0.0]
+            for k in orders]
 
 
 def _fit(samples: tuple) -> AttitudeReference:
@@ -89,20 +95,22 @@ def _fit(samples: tuple) -> AttitudeReference:
     if len(samples) == 1:
         rates = last.rates if last.rates is not None else (0.0, 0.0, 0.0)
         return AttitudeReference(last.angles, tuple(rates), (0.0, 0.0, 0.0))
-    # to the ns: the float noise of the stamps' differences would defeat the weight cache
-    taus = [round(s.t - last.t, 9) for s in samples]
+    # in whole ns: the float noise of the stamps' differences would defeat the weight cache
+    t_last = last.t
+    taus_ns = tuple([round((s.t - t_last) * 1e9) for s in samples])
     if last.rates is not None:
         # rates as given; accel = slope at the newest sample of a quadratic through the rates
-        d = _derivatives_at_newest(taus, [s.rates for s in samples], 2)
-        rates, accels = last.rates, d[1]
+        (accels,) = _derivatives_at_newest(taus_ns, [s.rates for s in samples], 2, (1,))
+        rates = last.rates
     else:
         # cubic through the angles, each unwrapped against the newest (yaw crossing +-pi)
         angles = [[la + wrap_pi(a - la) for a, la in zip(s.angles, last.angles)] for s in samples]
-        d = _derivatives_at_newest(taus, angles, 3)
-        rates = d[1]
-        accels = d[2] if len(d) > 2 else (0.0, 0.0, 0.0)
-    return AttitudeReference(last.angles, tuple(min(max(r, -MAX_RATE), MAX_RATE) for r in rates),
-                             tuple(min(max(a, -MAX_ACCEL), MAX_ACCEL) for a in accels))
+        rates, accels = _derivatives_at_newest(taus_ns, angles, 3, (1, 2))
+    (r0, r1, r2), (q0, q1, q2) = rates, accels      # unrolled: this runs for every setpoint
+    return AttitudeReference(last.angles, (min(max(r0, -MAX_RATE), MAX_RATE), min(max(r1, -MAX_RATE), MAX_RATE),
+                                           min(max(r2, -MAX_RATE), MAX_RATE)),
+                             (min(max(q0, -MAX_ACCEL), MAX_ACCEL), min(max(q1, -MAX_ACCEL), MAX_ACCEL),
+                              min(max(q2, -MAX_ACCEL), MAX_ACCEL)))
 
 
 def is_step(fitted: AttitudeReference, dt: float, angles) -> bool:
@@ -123,8 +131,8 @@ def add_sample(state: EstimatorState, t: float, angles, rates=None) -> Estimator
     return EstimatorState(samples, _fit(samples))
 
 
-def estimate(state: EstimatorState, t_now: float, max_extrapolation_s: float = 0.05,
-             max_lookback_s: float = 0.3) -> AttitudeReference | None:
+def estimate(state: EstimatorState, t_now: float, max_extrapolation_s: float = MAX_EXTRAPOLATION_S,
+             max_lookback_s: float = MAX_LOOKBACK_S) -> AttitudeReference | None:
     """The reference at t_now from the fit at the newest sample; None before the first sample.
 
     t_now may precede the newest sample (a vehicle catching up after a stall already holds

@@ -11,6 +11,7 @@
  *                    world force (N), [26] landed (0/1), [27] a reference is flown (0/1)
  *               out: [0..11] chi, [22] Omega_r of this step, [26] landed, [28..31] realised u,
  *                    [32..34] world acceleration, [35] touchdown speed (m/s, -1 when none)
+ * vehicle_fast_step (below) fills [12..21], [23..25] and [27] itself and ticks.
  */
 #include <math.h>
 
@@ -123,4 +124,27 @@ void vehicle_tick(double *io, const VehicleParams *p, double dt) {
     io[26] = landed;
     io[28] = u[0]; io[29] = u[1]; io[30] = u[2]; io[31] = u[3];
     io[35] = touchdown;
+}
+
+/* The offboard attitude fast path (sitl/vehicle.py Vehicle.step): the setpoint fit's reference
+ * extrapolated to t_now exactly as flightcore/control/refderiv.py estimate() does it, then
+ * vehicle_tick with it and no force, the state kept in io between calls.
+ * fit: [0..2] angles, [3..5] rates, [6..8] accelerations of the fit at its newest sample, [9] that
+ * sample's time (s), [10] u1 (N, clamped), [11] max extrapolation (s), [12] max lookback (s).
+ * Returns the touchdown speed (m/s) if the vehicle touched down, -2 if it is landed, else -1. */
+double vehicle_fast_step(double *io, const VehicleParams *p, const double *fit, double t_now, double dt) {
+    double tau = py_min(py_max(t_now - fit[9], -fit[12]), fit[11]);
+    io[12] = fit[0] + fit[3] * tau + 0.5 * fit[6] * tau * tau;
+    io[13] = fit[1] + fit[4] * tau + 0.5 * fit[7] * tau * tau;
+    io[14] = wrap_pi(fit[2] + fit[5] * tau + 0.5 * fit[8] * tau * tau);
+    io[15] = fit[3] + fit[6] * tau;
+    io[16] = fit[4] + fit[7] * tau;
+    io[17] = fit[5] + fit[8] * tau;
+    io[18] = fit[6]; io[19] = fit[7]; io[20] = fit[8];
+    io[21] = fit[10];
+    io[23] = io[24] = io[25] = 0.0;
+    io[27] = 1.0;
+    vehicle_tick(io, p, dt);
+    if (io[35] >= 0.0) return io[35];
+    return io[26] != 0.0 ? -2.0 : -1.0;
 }

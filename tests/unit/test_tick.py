@@ -59,17 +59,21 @@ def test_c_tick_equals_python_tick_bit_for_bit(mixer, gains):
     assert not mixer.enabled or saturated > 1000   # and the mixer's clamps
 
 
-def test_a_flight_is_the_same_in_both_engines():
-    """GIVEN two vehicles, one per engine WHEN they arm, take offboard setpoints for 2 s and fly a
-    roll and yaw manoeuvre THEN their states are identical at every step."""
+@pytest.mark.parametrize("read_every", [1, 7], ids=["read every step", "read every 7th step"])
+def test_a_flight_is_the_same_in_both_engines(read_every):
+    """GIVEN two vehicles, one per engine WHEN they arm, take offboard setpoints for 2 s, fly a roll
+    and yaw manoeuvre, then lose the setpoints (Hold after COM_OF_LOSS_T) THEN their states, the
+    reference flown, the battery and the mode are identical at every step read, and the C vehicle
+    took the fast path (the fit extrapolated in C, sitl/vehicle.py _fast_step) for most steps but
+    left it for the commander's failsafe on the step the slow path takes it."""
     if not _have_c():
         pytest.skip("no C compiler here")
     cfg = load_vehicle_config(None)
     vehicles = [Vehicle(0, cfg, (0.0, 0.0, 0.0), 0.3, engine=e) for e in ("c", "python")]
     assert isinstance(vehicles[0].tick, NativeTick) and not isinstance(vehicles[1].tick, NativeTick)
-    for k in range(2000):
+    for k in range(3600):
         for v in vehicles:
-            if k % 10 == 0:
+            if k % 10 == 0 and k < 2000:
                 t = v.t
                 sp = AttitudeSetpoint((0.2 * math.sin(3 * t), 0.1, 0.3 + 2.0 * t), None, v.hover_thrust_n * 1.2, None)
                 v.handle_attitude_setpoint(sp, t)
@@ -77,8 +81,12 @@ def test_a_flight_is_the_same_in_both_engines():
                 v.arm(True)
                 v.set_mode(Mode.OFFBOARD)
             v.step(0.001)
-        assert vehicles[0].plant_state == vehicles[1].plant_state
-    assert vehicles[0].commander.mode is Mode.OFFBOARD and vehicles[0].pos[2] > 1.0
+        c, py = vehicles
+        if k % read_every == 0 or k == 2990:
+            assert (c.plant_state, c.reference, c.battery, c.commander.mode) == \
+                (py.plant_state, py.reference, py.battery, py.commander.mode), k
+    assert c.counters["fast_steps"] > 1500 and py.counters["fast_steps"] == 0
+    assert c.commander.mode is Mode.HOLD and c.commander.failsafe == "offboard" and c.pos[2] > 1.0
 
 
 def _have_c() -> bool:
