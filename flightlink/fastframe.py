@@ -4,7 +4,7 @@ read 6,000 frames a second.
 
 `FastFrames(classes).decode(datagram)` takes a datagram of unsigned MAVLink 2 frames of those
 messages (a vehicle sends a tick's telemetry in one), checks each frame's length and CRC (with
-the message's CRC_EXTRA, through pymavlink's x25crc) and unpacks its payload, zero-extended as
+the message's CRC_EXTRA, with pymavlink's CRC function) and unpacks its payload, zero-extended as
 MAVLink 2 truncates trailing zeros, with the message's own struct format from pymavlink. If any
 frame is anything else (signed, another message, a bad CRC or length, trailing bytes) it returns
 None and the caller parses the whole datagram with pymavlink, which drops and counts what is bad,
@@ -17,9 +17,8 @@ from __future__ import annotations
 
 from collections import namedtuple
 
-from pymavlink.dialects.v20 import common as mavlink
-
 from flightlink import signing
+from flightlink.fastpack import crc16
 
 STX_V2 = 0xFD
 HEADER_LEN = 10        # STX, len, incompat, compat, seq, sysid, compid, msgid (3)
@@ -87,8 +86,7 @@ class FastFrames:
         if kind is None:
             return None
         crc_extra, unpacker, picks, make = kind
-        if plen > unpacker.size or \
-                mavlink.x25crc(data[at + 1:end] + crc_extra).crc != data[end] | data[end + 1] << 8:
+        if plen > unpacker.size or crc16(data[at + 1:end] + crc_extra) != data[end] | data[end + 1] << 8:
             return None
         payload = data[at + HEADER_LEN:end]
         if plen < unpacker.size:

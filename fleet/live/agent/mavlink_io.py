@@ -71,6 +71,7 @@ class VehicleLink:
         self.tx = FastMav(self.mav)     # the 100 Hz setpoints without pymavlink's objects (fastpack.py)
         self.peer = (bind_host, API_LOCAL_BASE + instance) if calls else None
         self.heartbeat = None
+        self._mode_of = (None, "UNKNOWN")             # (heartbeat, its mode name)
         self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
         self.imu_last: tuple | None = None
         self.acks: dict[int, int] = {}
@@ -196,10 +197,13 @@ class VehicleLink:
 
     @property
     def mode(self) -> str:
-        if self.heartbeat is None:
+        hb = self.heartbeat
+        if hb is None:
             return "UNKNOWN"
-        m = decode_custom_mode(self.heartbeat.custom_mode)
-        return m.px4_name if m is not None else "UNKNOWN"
+        if self._mode_of[0] is not hb:           # read at 100 Hz (the state), changes at 1 Hz at most
+            m = decode_custom_mode(hb.custom_mode)
+            self._mode_of = (hb, m.px4_name if m is not None else "UNKNOWN")
+        return self._mode_of[1]
 
     # -- send -----------------------------------------------------------------------------------
 
