@@ -21,9 +21,11 @@ class Imu(NamedTuple):
     mag_flu_gauss: tuple
 
 
-def imu(chi, acc_enu, gravity: float) -> Imu:
+def imu(chi, acc_enu, gravity: float, r=None) -> Imu:
+    """r: rotation_matrix(phi, theta, psi) of chi, if the caller has it already (telemetry does)."""
     phi, theta, psi = chi[6], chi[8], chi[10]
-    r = rotation_matrix(phi, theta, psi)
+    if r is None:
+        r = rotation_matrix(phi, theta, psi)
     f = (acc_enu[0], acc_enu[1], acc_enu[2] + gravity)
     body = tuple(r[0][i] * f[0] + r[1][i] * f[1] + r[2][i] * f[2] for i in range(3))
     m = MAG_FIELD_ENU_GAUSS

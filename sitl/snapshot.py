@@ -64,16 +64,20 @@ class Snapshot:
         return frames.quat_enu_flu_to_ned_frd(frames.quat_from_euler(chi[6], chi[8], chi[10]))
 
     @_lazy
+    def _rotation(self) -> tuple:                # R of (2), shared by the body velocity and the IMU
+        chi = self.v.chi
+        return frames.rotation_matrix(chi[6], chi[8], chi[10])
+
+    @_lazy
     def vel_frd_m_s(self) -> tuple:              # velocity in the body frame (ODOMETRY)
-        chi, vel_enu = self.v.chi, self.v.vel
-        r = frames.rotation_matrix(chi[6], chi[8], chi[10])
+        vel_enu, r = self.v.vel, self._rotation
         vel_flu = tuple(r[0][i] * vel_enu[0] + r[1][i] * vel_enu[1] + r[2][i] * vel_enu[2] for i in range(3))
         return frames.flu_to_frd(vel_flu)
 
     @_lazy
     def _imu(self):
         v = self.v
-        return imu(v.chi, v.acc, v.c.gravity)
+        return imu(v.chi, v.acc, v.c.gravity, self._rotation)
 
     @_lazy
     def _sensed(self) -> Imu:
@@ -119,8 +123,8 @@ class Snapshot:
 
     @_lazy
     def pressure_alt_m(self) -> float:            # the barometer's altitude AMSL
-        ob = self.v.onboard
-        return self._geodetic[2] if ob is None else self.v.config.home.alt_m + ob.baro_alt_m
+        ob = self.v.onboard      # ideal: the altitude AMSL, home + up (enu_to_geodetic's, without its lat/lon)
+        return self.v.config.home.alt_m + (self.v.pos[2] if ob is None else ob.baro_alt_m)
 
     @_lazy
     def abs_pressure_hpa(self) -> float:
