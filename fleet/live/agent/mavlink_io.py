@@ -39,6 +39,9 @@ UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITU
                   mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                   mavlink.MAVLINK_MSG_ID_BATTERY_STATUS)
 
+STREAM_REQUESTS = 2 + len(UNUSED_STREAMS)     # SET_MESSAGE_INTERVAL commands in one request burst
+STREAM_BURSTS_MAX = 5          # then the agent takes what the vehicle has (a lossy link may never ack all)
+
 # the 100 Hz telemetry, unpacked without pymavlink's parser when unsigned (flightlink/fastframe.py)
 TELEMETRY_FRAMES = FastFrames((mavlink.MAVLink_odometry_message, mavlink.MAVLink_highres_imu_message))
 
@@ -79,6 +82,8 @@ class VehicleLink:
         self.home_alt_m: float | None = None
         self.texts: list[str] = []
         self.streams_requested = False
+        self.interval_acks = 0          # SET_MESSAGE_INTERVAL accepted since the last request burst
+        self.stream_bursts = 0
         self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0}
         self.tlog = open(tlog_path, "wb") if tlog_path else None
         self._next_heartbeat = 0.0
@@ -181,6 +186,8 @@ class VehicleLink:
             self.heartbeat = m
         elif t == "COMMAND_ACK":
             self.acks[m.command] = m.result
+            if m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL and m.result == mavlink.MAV_RESULT_ACCEPTED:
+                self.interval_acks += 1
         elif t == "PARAM_VALUE":
             self.params[m.param_id] = m.param_value
         elif t == "HOME_POSITION":
@@ -228,7 +235,9 @@ class VehicleLink:
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
                                             0, 0, mavlink.MAV_STATE_ACTIVE, 3))
         interval = int(1e6 / self.rate_hz)
-        if not self.streams_requested or "SIM_THR_MAX_N" not in self.params:
+        if not self.streams_set or "SIM_THR_MAX_N" not in self.params:
+            self.interval_acks = 0
+            self.stream_bursts += 1
             for msg_id in (mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU):
                 self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
             for msg_id in UNUSED_STREAMS:     # a companion asks only for what it reads
@@ -237,6 +246,15 @@ class VehicleLink:
                 self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
             self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
             self.streams_requested = True
+
+    @property
+    def streams_set(self) -> bool:
+        """Every stream rate asked for is acknowledged, or STREAM_BURSTS_MAX requests went out. Until
+        then each heartbeat asks again: a request lost on the way (a vehicle frozen at start-up lost
+        12 of 13 once) would leave the vehicle's default rates (ODOMETRY at 30 Hz in ONBOARD mode)
+        for the whole flight."""
+        return self.streams_requested and (self.interval_acks >= STREAM_REQUESTS or
+                                           self.stream_bursts >= STREAM_BURSTS_MAX)
 
     def next_heartbeat_at(self, now: float) -> None:
         """Housekeeping's schedule moves to another clock (lockstep's): next heartbeat at now."""

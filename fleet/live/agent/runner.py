@@ -222,6 +222,16 @@ class Agent:
                     return self.link.acks[command]
         return None
 
+    def _await_home(self) -> bool:
+        """The vehicle's home altitude, asked for at link-up, is known, or comes within ACK_TIMEOUT_S
+        (asked again): a takeoff requested before the answer came flew to MIS_TAKEOFF_ALT instead."""
+        if self.link.home_alt_m is None:
+            self.link.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+            end = time.monotonic() + ACK_TIMEOUT_S
+            while self.link.home_alt_m is None and time.monotonic() < end:
+                self.hub.iterate(0.01)                 # every agent keeps flying meanwhile
+        return self.link.home_alt_m is not None
+
     def _set_mode(self, main: int, sub: int = 0) -> int | None:
         return self._command(mavlink.MAV_CMD_DO_SET_MODE, 1, main, sub)
 
@@ -269,7 +279,10 @@ class Agent:
             return {"ok": False, "error": f"{self.vid}: no telemetry from the vehicle yet"}
         match req:
             case rq.Takeoff():
-                home = self.link.home_alt_m if self.link.home_alt_m is not None else NAN
+                if not self._await_home():       # NAV_TAKEOFF's altitude is AMSL: home + the height asked for
+                    return {"ok": False, "error": f"{self.vid}: no HOME_POSITION from the vehicle in "
+                                                  f"{ACK_TIMEOUT_S:.0f} s (the takeoff altitude is above home)"}
+                home = self.link.home_alt_m
                 r = self._command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, NAN)
                 if r != 0:
                     return {"ok": False, "error": f"{self.vid}: arm refused ({r})"}
@@ -334,5 +347,6 @@ class Agent:
                 "offset_m": list(core.current_offset(self.now()).pos) if core.role == "follower" else None,
                 "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
                 "bad_payloads": self.bad_payloads, "failures": self.failures, "events": self.events[-5:],
-                "clock_ready": self.link.peer is not None and "SIM_THR_MAX_N" in self.link.params,
+                "clock_ready": self.link.peer is not None and "SIM_THR_MAX_N" in self.link.params
+                and self.link.streams_set,
                 "lockstep": None if self.lockstep is None else self.lockstep.status()}
