@@ -98,14 +98,16 @@ class FastMav:
 
     def __init__(self, mav):
         self._mav = mav
-        for name, enc in ENCODERS.items():
-            setattr(self, f"{name}_encode", _encode_method(enc))
 
     def __getattr__(self, name):
         return getattr(self._mav, name)
 
 
 def _encode_method(enc: FastEncoder):
-    def encode(*args):
+    def encode(self, *args):
         return Prepared(enc, args)
     return encode
+
+
+for _name, _enc in ENCODERS.items():
+    setattr(FastMav, f"{_name}_encode", _encode_method(_enc))

@@ -205,8 +205,8 @@ class VehicleState:
     reference_pos_enu_m: tuple | None = None   # where the law steers: the reference (leader), p_l - d (followers)
 
     def encode(self) -> bytes:
-        """The binary form (layout at STATE_MAGIC below): a twentieth of the JSON's CPU to write and to read, at 100 Hz
-        per vehicle, and half its size."""
+        """The binary form (layout at STATE_MAGIC below), sent at 100 Hz per vehicle: a seventh of the
+        JSON's CPU to write, a fifth to read, 276 bytes against 434."""
         flags = (self.armed and _ARMED) | (self.offset_m is not None and _HAS_OFFSET) | \
             (self.formation_error_m is not None and _HAS_ERROR) | (self.reference_pos_enu_m is not None and _HAS_REF)
         texts = [x.encode() for x in (self.vehicle, self.mode, self.role)]
@@ -233,8 +233,7 @@ class VehicleState:
             seq = d["seq"]
             if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < 2 ** 63:
                 raise WireError("seq: expected a non-negative integer")
-            if any(len(x) > 64 for x in (role, mode, vehicle)):
-                raise WireError("vehicle, mode, role: too long")
+            _check_names(vehicle, mode, role)
             reference = None if d.get("reference_pos_enu_m") is None else _vec(d, "reference_pos_enu_m")
             return cls(vehicle, seq, _num(d, "stamp_unix_s"), _num(d, "sim_time_s"),
                        _vec(d, "pos_enu_m"), _vec(d, "vel_enu_m_s"), _vec(d, "acc_enu_m_s2"),
@@ -258,19 +257,23 @@ class VehicleState:
             raise WireError("flags or seq out of range")
         if not all(map(math.isfinite, nums)):
             raise WireError("non-finite number")
+        a, b = n + lens[0], n + lens[0] + lens[1]
         try:
-            vehicle, mode, role = payload[n:n + lens[0]].decode(), payload[n + lens[0]:n + lens[0] + lens[1]].decode(), \
-                payload[n + lens[0] + lens[1]:].decode()
+            vehicle, mode, role = payload[n:a].decode(), payload[a:b].decode(), payload[b:].decode()
         except UnicodeDecodeError:
             raise WireError("vehicle, mode, role: not UTF-8") from None
-        if any(len(x) > 64 for x in (role, mode, vehicle)):
-            raise WireError("vehicle, mode, role: too long")
+        _check_names(vehicle, mode, role)
         err = nums[26] if flags & _HAS_ERROR else None
         if err is not None and err < 0.0:
             raise WireError(f"formation_error_m: {err} outside [0.0, inf]")
         return cls(vehicle, seq, nums[0], nums[1], nums[2:5], nums[5:8], nums[8:11], nums[11:14], nums[14:17],
                    nums[17:20], nums[20:23], bool(flags & _ARMED), mode, role,
                    nums[23:26] if flags & _HAS_OFFSET else None, err, nums[27:30] if flags & _HAS_REF else None)
+
+
+def _check_names(vehicle: str, mode: str, role: str) -> None:
+    if any(len(x) > 64 for x in (role, mode, vehicle)):
+        raise WireError("vehicle, mode, role: too long")
 
 
 # The binary VehicleState, little-endian: magic "VS", u8 schema, u8 flags (armed 1, offset_m 2,
@@ -282,7 +285,7 @@ class VehicleState:
 STATE_MAGIC = b"VS"
 _STATE = struct.Struct("<2sBBQ30d3B")
 _ARMED, _HAS_OFFSET, _HAS_ERROR, _HAS_REF = 1, 2, 4, 8
-_ALL_FLAGS = 15
+_ALL_FLAGS = _ARMED | _HAS_OFFSET | _HAS_ERROR | _HAS_REF
 _ZERO3 = (0.0, 0.0, 0.0)
 
 

@@ -102,9 +102,8 @@ class NativeTick:
             _IN.pack_into(io, 0, *state.chi, *ref.angles, *ref.rates, *ref.accels, u1, state.omega_r, *force_n,
                           float(state.landed), 1.0)
         self._fn(self._io_ptr, self._params_ptr, dt)
-        out = _OUT.unpack_from(io)
-        self._held = new = PlantState(out[0:12], out[26] != 0.0, out[22], out[28:32], out[32:35])
-        return new, out[35] if out[35] >= 0.0 else None
+        touchdown = io[35]
+        return self.state(), touchdown if touchdown >= 0.0 else None
 
     # -- the offboard attitude fast path (Vehicle.step): the state stays in io between steps ---------
 
@@ -123,7 +122,7 @@ class NativeTick:
         return self._fast(self._io_ref, self._params_ref, self._fit_ref, t_now, dt)
 
     def state(self) -> PlantState:
-        """The state in io, as __call__ returns it (after fast steps the vehicle reads it from here)."""
+        """The state in io (after a tick, or after fast steps, which the vehicle reads it from)."""
         out = _OUT.unpack_from(self._io)
         self._held = state = PlantState(out[0:12], out[26] != 0.0, out[22], out[28:32], out[32:35])
         return state

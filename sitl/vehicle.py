@@ -308,11 +308,7 @@ class Vehicle:
         self.plant_state, touchdown = self.tick(self.plant_state, u1, ref, force, dt)
         if touchdown is not None:
             self.touchdowns.append(touchdown)
-        self._battery_dt += dt
-        if self._battery_dt >= BATTERY_PERIOD_S:       # the charge changes slowly: integrate at 100 Hz
-            self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n,
-                                        self.commander.armed, self._battery_dt, self.config.battery)
-            self._battery_dt = 0.0
+        self._battery(dt, self.commander.armed)
         self.t += dt
         if self.onboard is not None:
             self.onboard.step(self.plant_state.chi, self.plant_state.acc, self.t, dt)
@@ -325,6 +321,13 @@ class Vehicle:
         if self.wind.pulses:
             self.wind = expire(self.wind, self.t)
         self._enter_fast()
+
+    def _battery(self, dt: float, armed: bool) -> None:
+        self._battery_dt += dt
+        if self._battery_dt >= BATTERY_PERIOD_S:       # the charge changes slowly: integrate at 100 Hz
+            self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n, armed,
+                                        self._battery_dt, self.config.battery)
+            self._battery_dt = 0.0
 
     def _enter_fast(self) -> None:
         """After a step: whether the next steps may take the fast path, and with what. It holds while
@@ -349,11 +352,7 @@ class Vehicle:
         r = tick.fast_step(self.t, dt)
         self._ahead = tick
         self.counters["fast_steps"] += 1
-        self._battery_dt += dt
-        if self._battery_dt >= BATTERY_PERIOD_S:
-            self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n, True,
-                                        self._battery_dt, self.config.battery)
-            self._battery_dt = 0.0
+        self._battery(dt, True)
         self.t += dt
         if r != -1.0:                  # touched down or landed: the slow step takes over
             if r >= 0.0:

@@ -66,7 +66,7 @@ def test_lost_stream_requests_are_asked_again_until_all_are_acknowledged(ports):
         link.housekeeping(3.0)
         assert intervals(read_requests(vehicle, 0.3)) == []
         # AND on a link that never acknowledges them all (heavy loss) it asks STREAM_BURSTS_MAX times, then flies on
-        link.streams_requested, link.interval_acks, link.stream_bursts = False, 0, 0
+        link.interval_acks, link.stream_bursts = 0, 0
         for k in range(STREAM_BURSTS_MAX + 2):
             link.housekeeping(4.0 + 1.5 * k)
             if k < STREAM_BURSTS_MAX:

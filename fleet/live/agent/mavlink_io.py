@@ -81,9 +81,8 @@ class VehicleLink:
         self.params: dict[str, float] = {}
         self.home_alt_m: float | None = None
         self.texts: list[str] = []
-        self.streams_requested = False
         self.interval_acks = 0          # SET_MESSAGE_INTERVAL accepted since the last request burst
-        self.stream_bursts = 0
+        self.stream_bursts = 0          # request bursts sent (streams, parameters, home)
         self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0}
         self.tlog = open(tlog_path, "wb") if tlog_path else None
         self._next_heartbeat = 0.0
@@ -245,7 +244,6 @@ class VehicleLink:
             for name in ("SIM_THR_MAX_N", "SIH_MASS", "SIM_GRAVITY"):
                 self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
             self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
-            self.streams_requested = True
 
     @property
     def streams_set(self) -> bool:
@@ -253,7 +251,7 @@ class VehicleLink:
         then each heartbeat asks again: a request lost on the way (a vehicle frozen at start-up lost
         12 of 13 once) would leave the vehicle's default rates (ODOMETRY at 30 Hz in ONBOARD mode)
         for the whole flight."""
-        return self.streams_requested and (self.interval_acks >= STREAM_REQUESTS or
+        return self.stream_bursts > 0 and (self.interval_acks >= STREAM_REQUESTS or
                                            self.stream_bursts >= STREAM_BURSTS_MAX)
 
     def next_heartbeat_at(self, now: float) -> None:

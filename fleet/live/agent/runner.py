@@ -212,14 +212,18 @@ class Agent:
 
     # -- MAVLink commands, waiting for their ACK while the loop keeps running ------------------
 
+    def _iterate_until(self, done, seconds: float) -> bool:
+        """Run the hub (every agent keeps flying meanwhile) until done() or `seconds` have passed."""
+        end = time.monotonic() + seconds
+        while not done() and time.monotonic() < end:
+            self.hub.iterate(0.01)
+        return done()
+
     def _command(self, command: int, *params) -> int | None:
         for attempt in range(4):                       # like MAVSDK: resend every 0.5 s
-            self.link.command_long(command, *params)
-            end = time.monotonic() + ACK_TIMEOUT_S / 4
-            while time.monotonic() < end:
-                self.hub.iterate(0.01)                 # every agent keeps flying meanwhile
-                if command in self.link.acks:
-                    return self.link.acks[command]
+            self.link.command_long(command, *params)   # (which forgets an older ACK of this command)
+            if self._iterate_until(lambda: command in self.link.acks, ACK_TIMEOUT_S / 4):
+                return self.link.acks[command]
         return None
 
     def _await_home(self) -> bool:
@@ -227,9 +231,7 @@ class Agent:
         (asked again): a takeoff requested before the answer came flew to MIS_TAKEOFF_ALT instead."""
         if self.link.home_alt_m is None:
             self.link.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
-            end = time.monotonic() + ACK_TIMEOUT_S
-            while self.link.home_alt_m is None and time.monotonic() < end:
-                self.hub.iterate(0.01)                 # every agent keeps flying meanwhile
+            self._iterate_until(lambda: self.link.home_alt_m is not None, ACK_TIMEOUT_S)
         return self.link.home_alt_m is not None
 
     def _set_mode(self, main: int, sub: int = 0) -> int | None:
