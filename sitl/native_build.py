@@ -10,13 +10,19 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import re
 import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
-FLAGS = ["-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off"]
+# -ffp-contract=off is not enough: GCC 12's SLP vectorizer still fuses (a vfmsubadd132pd in
+# setpoint_fit.h's Euler rates, 1 ulp off Python's; GCC's RISC-V vectorizer does the same,
+# erincatto/box2d#1086). On x86 the FMA instructions are turned off; elsewhere the vectorizer.
+_NO_FUSING = ["-mno-fma"] if platform.machine().lower() in ("x86_64", "amd64", "i386", "i686") else \
+    ["-fno-tree-vectorize"]
+FLAGS = ["-O3", "-march=native", "-fno-fast-math", "-ffp-contract=off", *_NO_FUSING]
 
 
 class KernelUnavailable(RuntimeError):

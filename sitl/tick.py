@@ -22,6 +22,7 @@ import struct
 from pathlib import Path
 
 from flightcore.control.attitude import AttitudeReference, attitude_control
+from flightcore.control.refderiv import WINDOW, EstimatorState, Sample
 from flightcore.dynamics.plant import Plant, PlantState, plant_step
 from flightcore.vehicle_params import AttitudeGains
 from sitl import native_build
@@ -32,7 +33,12 @@ ENGINES = ("auto", "c", "python")
 ZERO_TORQUES = (0.0, 0.0, 0.0)
 _IN = struct.Struct("=28d")      # the kernel's io layout, documented in vehicle_kernel.c
 _OUT = struct.Struct("=36d")
-_FIT = struct.Struct("=13d")     # vehicle_fast_step's fit
+_FIT = struct.Struct("=13d")     # the fit vehicle_fast_step flies (sitl/native/setpoint_fit.h has the layout)
+_WINDOW = struct.Struct("=39d")  # [22..60]: the window (count, with rates, 5 samples), the thrust, max thrust
+_FLOWN = struct.Struct("=9d")    # [13..21]: the reference the last fast step flew
+_SETPOINT = struct.Struct("=11d")
+FIT_LEN = 61
+SAMPLE_AT, SAMPLE_LEN = 24, 7
 
 
 def python_tick(state: PlantState, u1: float, ref: AttitudeReference | None, force_n, dt: float, plant: Plant,
@@ -86,10 +92,14 @@ class NativeTick:
         fast = lib.vehicle_fast_step
         fast.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
         fast.restype = ctypes.c_double
-        self._fit = (ctypes.c_double * 13)()
-        self._fast = fast
-        self._io_ref, self._params_ref, self._fit_ref = (ctypes.c_void_p(ctypes.addressof(x))
-                                                         for x in (self._io, self._params, self._fit))
+        take = lib.vehicle_fast_setpoint
+        take.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        take.restype = ctypes.c_int
+        self._fit = (ctypes.c_double * FIT_LEN)()
+        self._sp = (ctypes.c_double * _SETPOINT.size)()
+        self._fast, self._take = fast, take
+        self._io_ref, self._params_ref, self._fit_ref, self._sp_ref = (
+            ctypes.c_void_p(ctypes.addressof(x)) for x in (self._io, self._params, self._fit, self._sp))
         self._held = None               # the PlantState io holds (the last result)
 
     def __call__(self, state: PlantState, u1: float, ref: AttitudeReference | None, force_n,
@@ -111,11 +121,43 @@ class NativeTick:
         """Whether io holds `state` (the last tick's result), so the fast path may step on from it."""
         return state is self._held
 
-    def enter_fast(self, fitted: AttitudeReference, sample_t: float, u1: float, max_extrapolation_s: float,
+    def enter_fast(self, est: EstimatorState, u1: float, max_thrust_n: float, max_extrapolation_s: float,
                    max_lookback_s: float) -> None:
-        """Fly the setpoint fit `fitted` (refderiv's, at its newest sample's time) with thrust u1."""
-        _FIT.pack_into(self._fit, 0, *fitted.angles, *fitted.rates, *fitted.accels, sample_t, u1,
+        """Fly the setpoint fit of `est` (refderiv's, at its newest sample's time) with thrust u1; the
+        window goes along, so `take_setpoint` goes on from it."""
+        fitted, samples = est.fitted, est.samples
+        _FIT.pack_into(self._fit, 0, *fitted.angles, *fitted.rates, *fitted.accels, samples[-1].t, u1,
                        max_extrapolation_s, max_lookback_s)
+        window = []
+        for s in samples:
+            window += (s.t, *s.angles, *(s.rates or (0.0, 0.0, 0.0)))
+        window += [0.0] * (SAMPLE_LEN * (WINDOW - len(samples)))
+        _WINDOW.pack_into(self._fit, 22 * 8, float(len(samples)), float(samples[-1].rates is not None), *window,
+                          0.0, max_thrust_n)
+
+    def take_setpoint(self, q, rates, thrust: float, type_mask: int, sender_time_s: float,
+                      t_now: float) -> float | None:
+        """A SET_ATTITUDE_TARGET's fields (NED/FRD) into the fit, as sitl/setpoints.py attitude_setpoint
+        and Vehicle.handle_attitude_setpoint would take them: the thrust (N), or None if the Python
+        path must (another mask, or a value it rejects); then nothing changed."""
+        _SETPOINT.pack_into(self._sp, 0, *q, *rates, thrust, type_mask, sender_time_s, t_now)
+        return self._fit[59] if self._take(self._fit_ref, self._sp_ref) else None
+
+    def estimator_state(self) -> EstimatorState:
+        """The window and fit in the kernel, as refderiv's state."""
+        fit = self._fit
+        n, with_rates = int(fit[22]), fit[23] != 0.0
+        samples = []
+        for i in range(n):
+            at = SAMPLE_AT + SAMPLE_LEN * i
+            rates = tuple(fit[at + 4:at + 7]) if with_rates else None
+            samples.append(Sample(fit[at], tuple(fit[at + 1:at + 4]), rates))
+        return EstimatorState(tuple(samples), AttitudeReference(tuple(fit[0:3]), tuple(fit[3:6]), tuple(fit[6:9])))
+
+    def flown_reference(self) -> AttitudeReference:
+        """The reference the last fast step flew (refderiv.estimate of its fit at that step's time)."""
+        r = _FLOWN.unpack_from(self._fit, 13 * 8)
+        return AttitudeReference(r[0:3], r[3:6], r[6:9])
 
     def fast_step(self, t_now: float, dt: float) -> float:
         """One tick on the fit's reference at t_now: the touchdown speed, -2 (landed) or -1."""

@@ -61,7 +61,8 @@ class Vehicle:
         self.engine = engine
         self._ahead: NativeTick | None = None     # a tick whose buffer holds a newer state than _plant_state
         self._fast = None            # what the fast path was entered with (see step)
-        self._reference_lazy = None  # (estimator, t): the reference flown, not yet computed
+        self._reference_lazy = None  # the NativeTick whose last fast step flew the reference, not yet read
+        self._estimator_in = None    # the NativeTick whose buffer holds the setpoint fit (take_attitude_target)
         self.sysid = instance + 1
         self.t = 0.0
         self.configure(config)
@@ -73,7 +74,6 @@ class Vehicle:
         self._fault_told = self._lost_told = False
         self.commander = cm.CommanderState(task=None)
         self.estimator = EstimatorState()
-        self.attitude_sp: AttitudeSetpoint | None = None
         self.thrust_sp_n = 0.0
         self.last_offboard_s: float | None = None
         self.offboard_is_position = False
@@ -85,7 +85,7 @@ class Vehicle:
         self.reference = AttitudeReference((0.0, 0.0, yaw_enu))   # last attitude reference flown
         self.thrust_cmd_n = 0.0
         self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
-        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0, "fast_steps": 0}
+        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0, "fast_steps": 0, "kernel_setpoints": 0}
         self._last_reject_text_s = -math.inf
         self.touchdowns: list[float] = []
         self.clock_epoch_unix_s: float | None = None   # lockstep: Unix time = this + t (SYSTEM_TIME)
@@ -122,10 +122,23 @@ class Vehicle:
         self._plant_state = value
 
     @property
+    def estimator(self) -> EstimatorState:
+        """The setpoint fit (refderiv's state); read back from the kernel after setpoints the fast
+        path took there (take_attitude_target)."""
+        if self._estimator is None:
+            self._estimator = self._estimator_in.estimator_state()
+            self._estimator_in = None
+        return self._estimator
+
+    @estimator.setter
+    def estimator(self, value: EstimatorState) -> None:
+        self._estimator, self._estimator_in = value, None
+
+    @property
     def reference(self) -> AttitudeReference:
         """The last attitude reference flown."""
         if self._reference_lazy is not None:
-            self._reference = estimate(*self._reference_lazy)
+            self._reference = self._reference_lazy.flown_reference()
             self._reference_lazy = None
         return self._reference
 
@@ -232,13 +245,35 @@ class Vehicle:
         self.estimator = add_sample(self.estimator, t, angles, sp.euler_rates)
         if sp.thrust_n is not None:
             self.thrust_sp_n = sp.thrust_n
-        self.attitude_sp = sp
         self.last_offboard_s = self.t
         self.offboard_is_position = False
         self.counters["setpoints_accepted"] += 1
         if self._fast is not None:          # in steady flight: on with the new fit, no slow step for it
             self._fast = None
             self._enter_fast()
+        return True
+
+    def take_attitude_target(self, q_ned_frd, body_rates_frd, thrust: float, type_mask: int,
+                             sender_time_s: float) -> bool:
+        """On the fast path, a SET_ATTITUDE_TARGET's fields straight into the kernel's fit
+        (sitl/native/setpoint_fit.h: attitude_setpoint + handle_attitude_setpoint in C, the same
+        numbers); the fit stays there until something reads `estimator`. False: not taken, nothing
+        changed; give it to attitude_setpoint and handle_attitude_setpoint."""
+        fast = self._fast
+        if fast is None or self.commander is not fast[0] or self._estimator is not fast[1] or \
+                self.wind is not fast[2] or self.tick is not fast[3] or self.offboard_is_position:
+            return False
+        tick = fast[3]
+        thrust_n = tick.take_setpoint(q_ned_frd, body_rates_frd, thrust, type_mask, sender_time_s, self.t)
+        if thrust_n is None:
+            return False
+        self.thrust_sp_n = thrust_n
+        self.last_offboard_s = self.t
+        self.counters["setpoints_accepted"] += 1
+        self.counters["kernel_setpoints"] += 1
+        if fast[1] is not None:              # the fit lives in the kernel from now on
+            self._estimator, self._estimator_in = None, tick
+            self._fast = (fast[0], None, fast[2], tick, fast[4])
         return True
 
     def handle_position_setpoint(self, sp: PositionSetpoint | Rejected) -> bool:
@@ -284,7 +319,7 @@ class Vehicle:
 
     def step(self, dt: float) -> None:
         fast = self._fast
-        if fast is not None and self.commander is fast[0] and self.estimator is fast[1] and self.wind is fast[2] and \
+        if fast is not None and self.commander is fast[0] and self._estimator is fast[1] and self.wind is fast[2] and \
                 self.tick is fast[3] and not self.offboard_is_position and self.t - self.last_offboard_s <= fast[4]:
             self._fast_step(fast, dt)
             return
@@ -341,14 +376,14 @@ class Vehicle:
                 and cm.quiet(c, self.t, False, self.last_offboard_s, True, self.config.commander)):
             return
         u1 = min(max(self.thrust_sp_n, 0.0), self.config.thrust.max_thrust_n)
-        tick.enter_fast(est.fitted, est.samples[-1].t, u1, MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S)
+        tick.enter_fast(est, u1, self.config.thrust.max_thrust_n, MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S)
         self._fast = (c, est, wind, tick, self.config.commander.offboard_loss_timeout_s)
 
     def _fast_step(self, fast, dt: float) -> None:
         """`step` in steady offboard attitude flight: estimate + attitude control + plant in one C call
         (vehicle_fast_step), the same numbers as the slow step (tests/unit/test_tick.py)."""
         tick = fast[3]
-        self._reference_lazy = (fast[1], self.t)
+        self._reference_lazy = tick         # the reference flown is left in its buffer
         r = tick.fast_step(self.t, dt)
         self._ahead = tick
         self.counters["fast_steps"] += 1

@@ -60,6 +60,15 @@ def _solve(m: list, rhs: list) -> list:
     return [[x / a[i][i] for x in a[i][n:]] for i in range(n)]
 
 
+def _sum_left(values) -> float:
+    """Left to right from 0.0, as sitl/native/setpoint_fit.h adds: sum() does the same up to Python
+    3.11 but compensates from 3.12 on, which would move the last bit of the C kernel's fit."""
+    total = 0.0
+    for v in values:
+        total += v
+    return total
+
+
 WEIGHT_CACHE = 4096      # distinct (taus, degree) kept: setpoints 8-12 ms apart, stamped in whole ms, make ~650
 
 
@@ -70,7 +79,7 @@ def _weights(taus_ns: tuple, degree: int) -> tuple:
     times repeat (an agent stamps each setpoint with the vehicle's time_boot_ms), so they are solved once."""
     taus = [k / 1e9 for k in taus_ns]
     powers = [[t ** k for k in range(degree + 1)] for t in taus]
-    normal = [[sum(p[i] * p[j] for p in powers) for j in range(degree + 1)] for i in range(degree + 1)]
+    normal = [[_sum_left(p[i] * p[j] for p in powers) for j in range(degree + 1)] for i in range(degree + 1)]
     rhs = [[p[i] for p in powers] for i in range(degree + 1)]           # A^T: one column per sample
     coef = _solve(normal, rhs)                                          # (A^T A)^-1 A^T
     return tuple(tuple(c * math.factorial(k) for c in coef[k]) for k in range(degree + 1))
@@ -86,7 +95,7 @@ def _derivatives_at_newest(taus_ns: tuple, columns: list, degree: int, orders: t
     except ZeroDivisionError:
         return [list(columns[-1]) if k == 0 else [0.0, 0.0, 0.0] for k in orders]
     per_axis = tuple(zip(*columns))
-    return [[sum(map(mul, weights[k], ys)) for ys in per_axis] if k <= degree else [0.0, 0.0, 0.0]
+    return [[_sum_left(map(mul, weights[k], ys)) for ys in per_axis] if k <= degree else [0.0, 0.0, 0.0]
             for k in orders]
 
 

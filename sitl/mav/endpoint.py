@@ -138,9 +138,11 @@ class VehicleMavlink:
         self._fly_attitude_target(msg)
 
     def _fly_attitude_target(self, msg) -> None:
-        sp = setpoints.attitude_setpoint(tuple(msg.q), (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate),
-                                         msg.thrust, msg.type_mask, self.vehicle.config.thrust.max_thrust_n,
-                                         getattr(msg, "thrust_body", None))
+        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        if self.vehicle.take_attitude_target(msg.q, rates, msg.thrust, msg.type_mask, msg.time_boot_ms / 1000.0):
+            return                           # in steady flight: straight into the kernel's fit, the same numbers
+        sp = setpoints.attitude_setpoint(tuple(msg.q), rates, msg.thrust, msg.type_mask,
+                                         self.vehicle.config.thrust.max_thrust_n, getattr(msg, "thrust_body", None))
         self.vehicle.handle_attitude_setpoint(sp, msg.time_boot_ms / 1000.0)
 
     def fly_deferred(self, t_ms: int) -> None:

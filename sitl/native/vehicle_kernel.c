@@ -16,6 +16,7 @@
 #include <math.h>
 
 #include "pyfloat.h"
+#include "setpoint_fit.h"
 
 typedef struct {
     double inv_mass, gravity, roll_coupling, pitch_coupling, yaw_coupling, roll_gyro, pitch_gyro;
@@ -129,10 +130,11 @@ void vehicle_tick(double *io, const VehicleParams *p, double dt) {
 /* The offboard attitude fast path (sitl/vehicle.py Vehicle.step): the setpoint fit's reference
  * extrapolated to t_now exactly as flightcore/control/refderiv.py estimate() does it, then
  * vehicle_tick with it and no force, the state kept in io between calls.
- * fit: [0..2] angles, [3..5] rates, [6..8] accelerations of the fit at its newest sample, [9] that
- * sample's time (s), [10] u1 (N, clamped), [11] max extrapolation (s), [12] max lookback (s).
+ * fit (setpoint_fit.h has the whole layout): [0..2] angles, [3..5] rates, [6..8] accelerations of
+ * the fit at its newest sample, [9] that sample's time (s), [10] u1 (N, clamped), [11] max
+ * extrapolation (s), [12] max lookback (s); the reference flown is left in [13..21].
  * Returns the touchdown speed (m/s) if the vehicle touched down, -2 if it is landed, else -1. */
-double vehicle_fast_step(double *io, const VehicleParams *p, const double *fit, double t_now, double dt) {
+double vehicle_fast_step(double *io, const VehicleParams *p, double *fit, double t_now, double dt) {
     double tau = py_min(py_max(t_now - fit[9], -fit[12]), fit[11]);
     io[12] = fit[0] + fit[3] * tau + 0.5 * fit[6] * tau * tau;
     io[13] = fit[1] + fit[4] * tau + 0.5 * fit[7] * tau * tau;
@@ -141,10 +143,17 @@ double vehicle_fast_step(double *io, const VehicleParams *p, const double *fit, 
     io[16] = fit[4] + fit[7] * tau;
     io[17] = fit[5] + fit[8] * tau;
     io[18] = fit[6]; io[19] = fit[7]; io[20] = fit[8];
+    for (int i = 0; i < 9; i++) fit[13 + i] = io[12 + i];
     io[21] = fit[10];
     io[23] = io[24] = io[25] = 0.0;
     io[27] = 1.0;
     vehicle_tick(io, p, dt);
     if (io[35] >= 0.0) return io[35];
     return io[26] != 0.0 ? -2.0 : -1.0;
+}
+
+/* A SET_ATTITUDE_TARGET's fields into the fit of a vehicle on the fast path (setpoint_fit.h):
+ * 1 if taken (the window, the fit, u1 and the thrust updated), 0 for the Python path. */
+int vehicle_fast_setpoint(double *fit, const double *sp) {
+    return setpoint_into_fit(fit, sp);
 }
