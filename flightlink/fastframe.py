@@ -47,16 +47,24 @@ def _message_type(cls):
                                           "get_srcComponent": get_srcComponent, "get_msgbuf": get_msgbuf})
 
 
+def _builder(cls):
+    """build(values, sysid, compid, msgbuf) -> the message, from the unpacked wire-ordered values:
+    generated from the class's field lists (as fastpack.py generates its packers), so a frame costs
+    one call, not a loop over its fields (ODOMETRY has 21-float arrays)."""
+    where, pos = {}, 0
+    for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
+        where[name] = f"v[{pos}:{pos + n}]" if n else f"v[{pos}]"     # a tuple's slice is a tuple
+        pos += n or 1
+    src = f"def build(v, sysid, compid, buf):\n    return make({', '.join(where[f] for f in cls.fieldnames)}, " \
+          f"sysid, compid, buf)\n"
+    scope = {"make": _message_type(cls)}
+    exec(compile(src, f"<fastframe {cls.msgname}>", "exec"), scope)      # noqa: S102 (from pymavlink's tables)
+    return scope["build"]
+
+
 class FastFrames:
     def __init__(self, classes):
-        self.types = {}
-        for cls in classes:
-            where, pos = {}, 0
-            for name, n in zip(cls.ordered_fieldnames, cls.array_lengths):
-                where[name] = slice(pos, pos + n) if n else pos
-                pos += n or 1
-            picks = tuple(where[f] for f in cls.fieldnames)
-            self.types[cls.id] = (bytes((cls.crc_extra,)), cls.unpacker, picks, _message_type(cls))
+        self.types = {cls.id: (bytes((cls.crc_extra,)), cls.unpacker, _builder(cls)) for cls in classes}
 
     def parse(self, mav, data: bytes, signed: bool) -> list:
         """A datagram as signing.parse gives it, [(message, verdict)]: through decode when the link
@@ -85,12 +93,11 @@ class FastFrames:
         kind = self.types.get(data[at + 7] | data[at + 8] << 8 | data[at + 9] << 16)
         if kind is None:
             return None
-        crc_extra, unpacker, picks, make = kind
+        crc_extra, unpacker, build = kind
         if plen > unpacker.size or crc16(data[at + 1:end] + crc_extra) != data[end] | data[end + 1] << 8:
             return None
-        payload = data[at + HEADER_LEN:end]
         if plen < unpacker.size:
-            payload += bytes(unpacker.size - plen)
-        values = unpacker.unpack(payload)
-        return make(*[tuple(values[p]) if type(p) is slice else values[p] for p in picks], data[at + 5],
-                    data[at + 6], data[at:end + CRC_LEN])
+            values = unpacker.unpack(data[at + HEADER_LEN:end] + bytes(unpacker.size - plen))
+        else:
+            values = unpacker.unpack_from(data, at + HEADER_LEN)
+        return build(values, data[at + 5], data[at + 6], data[at:end + CRC_LEN])

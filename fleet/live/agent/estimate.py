@@ -36,10 +36,13 @@ def from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, g
     """ODOMETRY (pos NED, q NED<-FRD, body velocity FRD, body rates FRD) + HIGHRES_IMU specific force."""
     phi, theta, psi = frames.euler_from_quat(frames.quat_ned_frd_to_enu_flu(q_ned_frd))
     r = frames.rotation_matrix(phi, theta, psi)
-    v_flu, f_flu, w_flu = frames.frd_to_flu(vel_frd), frames.frd_to_flu(specific_force_frd), frames.frd_to_flu(rates_frd)
-    vel = tuple(r[i][0] * v_flu[0] + r[i][1] * v_flu[1] + r[i][2] * v_flu[2] for i in range(3))
-    f = tuple(r[i][0] * f_flu[0] + r[i][1] * f_flu[1] + r[i][2] * f_flu[2] for i in range(3))
-    acc = (f[0], f[1], f[2] - gravity)                              # a = R f - g e3
+    (v0, v1, v2), (f0, f1, f2) = frames.frd_to_flu(vel_frd), frames.frd_to_flu(specific_force_frd)
+    w_flu = frames.frd_to_flu(rates_frd)
+    r0, r1, r2 = r          # unrolled (R v and R f, row by row): this runs per ODOMETRY of every agent
+    vel = (r0[0] * v0 + r0[1] * v1 + r0[2] * v2, r1[0] * v0 + r1[1] * v1 + r1[2] * v2,
+           r2[0] * v0 + r2[1] * v1 + r2[2] * v2)
+    acc = (r0[0] * f0 + r0[1] * f1 + r0[2] * f2, r1[0] * f0 + r1[1] * f1 + r1[2] * f2,
+           r2[0] * f0 + r2[1] * f1 + r2[2] * f2 - gravity)          # a = R f - g e3
     rates = frames.euler_rates_from_body_rates(phi, theta, *w_flu)  # T of (3)
     x, y, z = frames.ned_to_enu(pos_ned)
     chi = (x, vel[0], y, vel[1], z, vel[2], phi, rates[0], theta, rates[1], psi, rates[2])

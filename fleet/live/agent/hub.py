@@ -1,5 +1,5 @@
-"""One thread for every agent of a process (fleet/live/agent/runner.py's Agent): a single select()
-over their vehicle links and one wake pipe."""
+"""One thread for every agent of a process (fleet/live/agent/runner.py's Agent): a single wait
+over their vehicle links and one wake pipe (epoll on Linux, else select())."""
 from __future__ import annotations
 
 import os
@@ -40,6 +40,11 @@ class AgentHub:
         self._next_timer = 0.0
         self._signalled = False              # a byte is in the wake pipe
         self._feeds: LeaderFeeds | None = None
+        # epoll: select() rebuilt and scanned every fd at each of ~100 wake-ups per agent per second
+        # (14 % of the manager's CPU at N = 30); epoll returns only the ready ones
+        self._epoll = select.epoll() if hasattr(select, "epoll") else None
+        if self._epoll is not None:
+            self._epoll.register(self.wake_r, select.EPOLLIN)
 
     def feeds_for(self, session) -> LeaderFeeds:
         """The process-wide leader subscriptions of `session` (created with the first agent)."""
@@ -49,7 +54,10 @@ class AgentHub:
 
     def add(self, agent) -> None:
         self.agents.append(agent)
-        self.by_fd[agent.link.fileno()] = agent
+        fd = agent.link.fileno()
+        self.by_fd[fd] = agent
+        if self._epoll is not None:
+            self._epoll.register(fd, select.EPOLLIN)
 
     def wake(self, agent) -> None:
         """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
@@ -68,7 +76,10 @@ class AgentHub:
 
     def iterate(self, timeout: float) -> None:
         try:
-            ready = select.select(list(self.by_fd) + [self.wake_r], [], [], timeout)[0]
+            if self._epoll is not None:
+                ready = [fd for fd, _ in self._epoll.poll(timeout)]
+            else:
+                ready = select.select(list(self.by_fd) + [self.wake_r], [], [], timeout)[0]
         except (InterruptedError, ValueError, OSError):
             return
         now = time.time()
@@ -133,5 +144,7 @@ class AgentHub:
         for agent in self.agents:
             agent.close()
         self.agents.clear()
+        if self._epoll is not None:
+            self._epoll.close()
         os.close(self.wake_r)
         os.close(self.wake_w)
