@@ -68,6 +68,15 @@ def build(source: Path) -> Path:
 _LIBS: dict = {}
 
 
+def available(source: Path) -> bool:
+    """Whether the kernel `source` builds and loads here (else its callers run the Python path)."""
+    try:
+        load(source)
+        return True
+    except (KernelUnavailable, OSError):
+        return False
+
+
 def load(source: Path) -> ctypes.CDLL:
     """The library for `source`, built and loaded once per process."""
     if source not in _LIBS:

@@ -215,4 +215,17 @@ class Snapshot:
 
 
 def take(vehicle) -> Snapshot:
-    return Snapshot(vehicle)
+    """The vehicle's Snapshot; with ideal sensors and the state in the C kernel, the 100 Hz values
+    (ODOMETRY, HIGHRES_IMU, ATTITUDE, LOCAL_POSITION_NED) come from one kernel call
+    (sitl/native/telemetry_values.h: the same expressions, the same floats) instead of the
+    properties above, which stay the reference and serve everything else."""
+    s = Snapshot(vehicle)
+    tick = vehicle.kernel_holding_state()
+    if tick is not None:
+        v = tick.telemetry_values(vehicle.telemetry_constants)
+        if v is not None:
+            s.__dict__.update(pos_ned_m=v[0:3], vel_ned_m_s=v[3:6], euler_ned_rad=v[6:9], q_ned_frd=v[9:13],
+                              vel_frd_m_s=v[13:16], rates_frd_rad_s=v[16:19], gyro_frd_rad_s=v[16:19],
+                              specific_force_frd_m_s2=v[19:22], mag_frd_gauss=v[22:25], pressure_alt_m=v[25],
+                              abs_pressure_hpa=v[26])
+    return s

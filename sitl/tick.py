@@ -37,6 +37,7 @@ _FIT = struct.Struct("=13d")     # the fit vehicle_fast_step flies (sitl/native/
 _WINDOW = struct.Struct("=39d")  # [22..60]: the window (count, with rates, 5 samples), the thrust, max thrust
 _FLOWN = struct.Struct("=9d")    # [13..21]: the reference the last fast step flew
 _SETPOINT = struct.Struct("=11d")
+_TELEMETRY = struct.Struct("=27d")   # vehicle_telemetry's out (sitl/native/telemetry_values.h)
 FIT_LEN = 61
 SAMPLE_AT, SAMPLE_LEN = 24, 7
 
@@ -95,6 +96,11 @@ class NativeTick:
         take = lib.vehicle_fast_setpoint
         take.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
         take.restype = ctypes.c_int
+        values = lib.vehicle_telemetry
+        values.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        values.restype = ctypes.c_int
+        self._values, self._telemetry = values, (ctypes.c_double * _TELEMETRY.size)()
+        self._constants_key = self._constants = None
         self._fit = (ctypes.c_double * FIT_LEN)()
         self._sp = (ctypes.c_double * _SETPOINT.size)()
         self._fast, self._take = fast, take
@@ -142,6 +148,18 @@ class NativeTick:
         path must (another mask, or a value it rejects); then nothing changed."""
         _SETPOINT.pack_into(self._sp, 0, *q, *rates, thrust, type_mask, sender_time_s, t_now)
         return self._fit[59] if self._take(self._fit_ref, self._sp_ref) else None
+
+    def telemetry_values(self, constants: tuple) -> tuple | None:
+        """The telemetry values of the state in io (ideal sensors; telemetry_values.h has the
+        layout): a tuple of 27 floats, or None when the Python path must compute them.
+        constants: gravity, home altitude AMSL, magnetic field ENU, sea-level Pa (the same tuple
+        each time: it is copied into C once)."""
+        if constants is not self._constants_key:
+            self._constants_key = constants
+            self._constants = (ctypes.c_double * len(constants))(*constants)
+        if not self._values(self._io_ref, self._constants, self._telemetry):
+            return None
+        return _TELEMETRY.unpack_from(self._telemetry)
 
     def estimator_state(self) -> EstimatorState:
         """The window and fit in the kernel, as refderiv's state."""

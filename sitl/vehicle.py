@@ -8,8 +8,9 @@ No sockets here: the MAVLink and Zenoh adapters call the `handle_*` methods and 
 
 The tick runs in C or Python (sitl/tick.py, bit for bit the same); `engine` picks. In steady
 offboard attitude flight with the C tick (a quiet commander, no wind, ideal sensors) a step is
-one C call that also extrapolates the setpoint fit (`_fast_step`); the plant state and the
-reference flown are then read back from C only when something asks for them.
+one C call that also extrapolates the setpoint fit, and a setpoint goes straight into that fit;
+the plant state, the fit and the reference flown are then read back from C only when something
+asks for them (sitl/fast_path.py).
 
 With non-ideal sensors (`config.sensors`) the vehicle knows itself only through its estimator
 (sitl/onboard.py, stepped after each physics step): `chi`, `pos`, `vel`, `acc` are then the
@@ -24,15 +25,16 @@ import time
 from dataclasses import replace
 
 from flightcore.control.attitude import AttitudeReference
-from flightcore.control.refderiv import MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S, EstimatorState, add_sample, estimate
+from flightcore.control.refderiv import EstimatorState, add_sample, estimate
 from flightcore.dynamics.plant import Plant, PlantState
 from flightcore.flat import REST
 from flightcore.laws.stt import OwnState, stt_law
 from flightlink.px4modes import Mode
 from sitl import commander as cm
 from sitl import flight_tasks as ft
+from sitl.fast_path import FastPath
 from sitl.onboard import Onboard
-from sitl.sensors import BatteryState, battery_step
+from sitl.sensors import MAG_FIELD_ENU_GAUSS, SEA_LEVEL_PA, BatteryState, battery_step
 from sitl.setpoints import AttitudeSetpoint, PositionSetpoint, Rejected
 from sitl.tick import NativeTick, estimated_tick, make_tick
 from sitl.vehicle_config import VehicleConfig
@@ -54,7 +56,7 @@ def _advance(ref: AttitudeReference, tau: float) -> AttitudeReference:
                              tuple(r + q * tau for r, q in zip(ref.rates, ref.accels)), ref.accels)
 
 
-class Vehicle:
+class Vehicle(FastPath):
     def __init__(self, instance: int, config: VehicleConfig, spawn_enu=(0.0, 0.0, 0.0), yaw_enu: float = 0.0,
                  engine: str = "auto"):
         self.instance = instance
@@ -106,46 +108,8 @@ class Vehicle:
             self.tick = lambda state, u1, ref, force_n, dt: estimated_tick(state, self.chi, u1, ref, force_n, dt,
                                                                            plant, gains)
         self.hover_thrust_n = self.c.mass_kg * self.c.gravity
-
-    # -- state the fast path keeps in C until asked ---------------------------------------------
-
-    @property
-    def plant_state(self) -> PlantState:
-        if self._ahead is not None:
-            self._plant_state = self._ahead.state()
-            self._ahead = None
-        return self._plant_state
-
-    @plant_state.setter
-    def plant_state(self, value: PlantState) -> None:
-        self._ahead = self._fast = None        # a state set from outside: the slow step goes on from it
-        self._plant_state = value
-
-    @property
-    def estimator(self) -> EstimatorState:
-        """The setpoint fit (refderiv's state); read back from the kernel after setpoints the fast
-        path took there (take_attitude_target)."""
-        if self._estimator is None:
-            self._estimator = self._estimator_in.estimator_state()
-            self._estimator_in = None
-        return self._estimator
-
-    @estimator.setter
-    def estimator(self, value: EstimatorState) -> None:
-        self._estimator, self._estimator_in = value, None
-
-    @property
-    def reference(self) -> AttitudeReference:
-        """The last attitude reference flown."""
-        if self._reference_lazy is not None:
-            self._reference = self._reference_lazy.flown_reference()
-            self._reference_lazy = None
-        return self._reference
-
-    @reference.setter
-    def reference(self, value: AttitudeReference) -> None:
-        self._reference_lazy = None
-        self._reference = value
+        # what the C kernel's telemetry values need (sitl/snapshot.py take)
+        self.telemetry_constants = (self.c.gravity, config.home.alt_m, *MAG_FIELD_ENU_GAUSS, SEA_LEVEL_PA)
 
     # -- situation ----------------------------------------------------------------------------
 
@@ -253,29 +217,6 @@ class Vehicle:
             self._enter_fast()
         return True
 
-    def take_attitude_target(self, q_ned_frd, body_rates_frd, thrust: float, type_mask: int,
-                             sender_time_s: float) -> bool:
-        """On the fast path, a SET_ATTITUDE_TARGET's fields straight into the kernel's fit
-        (sitl/native/setpoint_fit.h: attitude_setpoint + handle_attitude_setpoint in C, the same
-        numbers); the fit stays there until something reads `estimator`. False: not taken, nothing
-        changed; give it to attitude_setpoint and handle_attitude_setpoint."""
-        fast = self._fast
-        if fast is None or self.commander is not fast[0] or self._estimator is not fast[1] or \
-                self.wind is not fast[2] or self.tick is not fast[3] or self.offboard_is_position:
-            return False
-        tick = fast[3]
-        thrust_n = tick.take_setpoint(q_ned_frd, body_rates_frd, thrust, type_mask, sender_time_s, self.t)
-        if thrust_n is None:
-            return False
-        self.thrust_sp_n = thrust_n
-        self.last_offboard_s = self.t
-        self.counters["setpoints_accepted"] += 1
-        self.counters["kernel_setpoints"] += 1
-        if fast[1] is not None:              # the fit lives in the kernel from now on
-            self._estimator, self._estimator_in = None, tick
-            self._fast = (fast[0], None, fast[2], tick, fast[4])
-        return True
-
     def handle_position_setpoint(self, sp: PositionSetpoint | Rejected) -> bool:
         if isinstance(sp, Rejected):
             self.reject(sp)
@@ -363,33 +304,3 @@ class Vehicle:
             self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n, armed,
                                         self._battery_dt, self.config.battery)
             self._battery_dt = 0.0
-
-    def _enter_fast(self) -> None:
-        """After a step: whether the next steps may take the fast path, and with what. It holds while
-        the commander, the setpoint fit, the wind and the tick are these very objects and the offboard
-        stream stays fresh: then the slow step would run no commander tick (cm.quiet), fly the
-        fit's reference extrapolated to t with the same thrust, and add no force."""
-        tick, c, est, wind = self.tick, self.commander, self.estimator, self.wind
-        if not (isinstance(tick, NativeTick) and self.onboard is None and c.armed and c.mode is Mode.OFFBOARD
-                and not self.offboard_is_position and est.fitted is not None and not wind.pulses
-                and wind.velocity_m_s is None and not self.plant_state.landed and tick.holds(self.plant_state)
-                and cm.quiet(c, self.t, False, self.last_offboard_s, True, self.config.commander)):
-            return
-        u1 = min(max(self.thrust_sp_n, 0.0), self.config.thrust.max_thrust_n)
-        tick.enter_fast(est, u1, self.config.thrust.max_thrust_n, MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S)
-        self._fast = (c, est, wind, tick, self.config.commander.offboard_loss_timeout_s)
-
-    def _fast_step(self, fast, dt: float) -> None:
-        """`step` in steady offboard attitude flight: estimate + attitude control + plant in one C call
-        (vehicle_fast_step), the same numbers as the slow step (tests/unit/test_tick.py)."""
-        tick = fast[3]
-        self._reference_lazy = tick         # the reference flown is left in its buffer
-        r = tick.fast_step(self.t, dt)
-        self._ahead = tick
-        self.counters["fast_steps"] += 1
-        self._battery(dt, True)
-        self.t += dt
-        if r != -1.0:                  # touched down or landed: the slow step takes over
-            if r >= 0.0:
-                self.touchdowns.append(r)
-            self._fast = None

@@ -17,6 +17,7 @@
 
 #include "pyfloat.h"
 #include "setpoint_fit.h"
+#include "telemetry_values.h"
 
 typedef struct {
     double inv_mass, gravity, roll_coupling, pitch_coupling, yaw_coupling, roll_gyro, pitch_gyro;
@@ -156,4 +157,9 @@ double vehicle_fast_step(double *io, const VehicleParams *p, double *fit, double
  * 1 if taken (the window, the fit, u1 and the thrust updated), 0 for the Python path. */
 int vehicle_fast_setpoint(double *fit, const double *sp) {
     return setpoint_into_fit(fit, sp);
+}
+
+/* The telemetry values of the state in io (telemetry_values.h): 1, or 0 for the Python path. */
+int vehicle_telemetry(const double *io, const double *tp, double *out) {
+    return telemetry_values(io, io + 32, tp, out);
 }

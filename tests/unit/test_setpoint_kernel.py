@@ -11,10 +11,10 @@ from flightcore.backend import wrap_pi
 from flightcore.control.refderiv import EstimatorState
 from flightlink.px4modes import Mode
 from sitl import setpoints
-from sitl.tick import NativeTick
+from sitl import native_build
+from sitl.tick import SOURCE, NativeTick
 from sitl.vehicle import Vehicle
 from sitl.vehicle_config import load_vehicle_config
-from tests.unit.test_tick import _have_c
 
 pytestmark = pytest.mark.unit
 
@@ -64,7 +64,7 @@ def test_setpoints_taken_in_the_kernel_fly_as_the_python_path(seed):
     WHEN each takes it as the MAVLink endpoint does THEN after every step the state, the reference
     flown, the thrust setpoint and the counters are identical, the fit read back from the kernel
     (every 1-4 setpoints) equals refderiv's, and most setpoints went into the kernel."""
-    if not _have_c():
+    if not native_build.available(SOURCE):
         pytest.skip("no C compiler here")
     rnd = random.Random(seed)
     cfg = load_vehicle_config(None)
@@ -108,7 +108,7 @@ def test_a_setpoint_the_kernel_cannot_take_changes_nothing_there():
     """GIVEN a C vehicle on the fast path with a fit in the kernel WHEN a setpoint the kernel leaves
     to Python arrives (thrust_body set, mask 32) THEN take_attitude_target says no and the fit read
     back is unchanged; the Python path then takes it."""
-    if not _have_c():
+    if not native_build.available(SOURCE):
         pytest.skip("no C compiler here")
     v = Vehicle(0, load_vehicle_config(None), (0.0, 0.0, 5.0), 0.0, engine="c")
     v.arm(True, force=True)
@@ -185,7 +185,7 @@ def test_the_kernels_fit_is_refderivs_at_every_threshold(seed):
     WHEN 5,000 setpoints come, each near a threshold the code decides on (see _stream) THEN the
     kernel takes exactly those the Python path accepts with mask 0 or 7, and after each one the
     window, the fit and the thrust equal refderiv's bit for bit."""
-    if not _have_c():
+    if not native_build.available(SOURCE):
         pytest.skip("no C compiler here")
     rnd = random.Random(seed)
     cfg = load_vehicle_config(None)

@@ -90,11 +90,7 @@ def test_a_flight_is_the_same_in_both_engines(read_every):
 
 
 def _have_c() -> bool:
-    try:
-        native_build.load(SOURCE)
-        return True
-    except (KernelUnavailable, OSError):
-        return False
+    return native_build.available(SOURCE)
 
 
 def test_without_a_compiler_auto_falls_back_and_c_says_why(monkeypatch, tmp_path):

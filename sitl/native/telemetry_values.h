@@ -1,0 +1,76 @@
+/* The telemetry values of a vehicle with ideal sensors, from the state in the kernel's io, in C,
+ * for vehicle_telemetry (vehicle_kernel.c). It mirrors sitl/snapshot.py's Snapshot, expression for
+ * expression, with the functions it calls: flightcore/frames.py (enu_to_ned, euler_enu_to_ned,
+ * quat_from_euler, quat_enu_flu_to_ned_frd, rotation_matrix, body_rates_from_euler_rates,
+ * flu_to_frd) and sitl/sensors.py (imu, pressure_pa), so the MAVLink frames packed from them are
+ * the Python path's byte for byte (tests/unit/test_telemetry_kernel.py). The numbers are in
+ * MAVLink's frames and units already; the packing stays in flightlink/fastpack.py.
+ *
+ * tp:  [0] gravity (m/s^2), [1] home altitude AMSL (m), [2..4] the magnetic field (ENU, gauss),
+ *      [5] sea-level pressure (Pa)                                       (sitl/sensors.py's)
+ * out: [0..2] pos NED (m), [3..5] vel NED (m/s), [6..8] roll, pitch, yaw of FRD in NED (rad),
+ *      [9..12] q NED<-FRD (w, x, y, z), [13..15] vel FRD (m/s), [16..18] body rates FRD (rad/s;
+ *      the ideal gyro's too), [19..21] specific force FRD (m/s^2), [22..24] magnetic field FRD
+ *      (gauss), [25] barometric altitude AMSL (m), [26] absolute pressure (hPa)
+ */
+#ifndef STT_TELEMETRY_VALUES_H
+#define STT_TELEMETRY_VALUES_H
+#include <math.h>
+
+#include "pyfloat.h"
+
+#define TELEMETRY_LEN 27
+
+/* frames.quat_from_euler then quat_enu_flu_to_ned_frd */
+static void quat_ned_frd_from_euler(double phi, double theta, double psi, double *out) {
+    static const double ned_from_enu[4] = {0.0, 0.7071067811865476, 0.7071067811865476, 0.0};
+    static const double flu_from_frd[4] = {0.0, 1.0, 0.0, 0.0};
+    double cf = cos(phi / 2), sf = sin(phi / 2), ct = cos(theta / 2), st = sin(theta / 2);
+    double cp = cos(psi / 2), sp = sin(psi / 2);
+    double q[4] = {cf * ct * cp + sf * st * sp, sf * ct * cp - cf * st * sp, cf * st * cp + sf * ct * sp,
+                   cf * ct * sp - sf * st * cp};
+    if (!(q[0] >= 0.0)) { q[0] = -q[0]; q[1] = -q[1]; q[2] = -q[2]; q[3] = -q[3]; }
+    double t[4];
+    quat_multiply(ned_from_enu, q, t);
+    quat_multiply(t, flu_from_frd, out);
+    if (!(out[0] >= 0.0)) { out[0] = -out[0]; out[1] = -out[1]; out[2] = -out[2]; out[3] = -out[3]; }
+}
+
+/* CPython's float ** float for pressure_pa's positive base: pow, but 1 ** y and x ** 0 are 1 */
+static double py_pow(double x, double y) {
+    if (y == 0.0 || x == 1.0) return 1.0;
+    if (x == 0.0) return y < 0.0 ? NAN : 0.0;
+    return pow(x, y);
+}
+
+/* 1: out filled; 0: the barometer's formula has a negative base (Python raises: its path decides) */
+static int telemetry_values(const double *x, const double *acc, const double *tp, double *out) {
+    double phi = x[6], theta = x[8], psi = x[10];
+    out[0] = x[2]; out[1] = x[0]; out[2] = -x[4];              /* enu_to_ned(pos) */
+    out[3] = x[3]; out[4] = x[1]; out[5] = -x[5];              /* enu_to_ned(vel) */
+    out[6] = phi; out[7] = -theta; out[8] = wrap_pi(PI / 2 - psi);
+    quat_ned_frd_from_euler(phi, theta, psi, out + 9);
+    double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta), cp = cos(psi), sp = sin(psi);
+    double r[3][3] = {{cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * st * cf},
+                      {sp * ct, cp * cf + sp * st * sf, -cp * sf + sp * st * cf},
+                      {-st, sf * ct, cf * ct}};
+    double f[3] = {acc[0], acc[1], acc[2] + tp[0]}, body_v[3], body_f[3], body_m[3];
+    for (int i = 0; i < 3; i++) {                              /* R^T v, R^T f, R^T m */
+        body_v[i] = r[0][i] * x[1] + r[1][i] * x[3] + r[2][i] * x[5];
+        body_f[i] = r[0][i] * f[0] + r[1][i] * f[1] + r[2][i] * f[2];
+        body_m[i] = r[0][i] * tp[2] + r[1][i] * tp[3] + r[2][i] * tp[4];
+    }
+    double rates[3] = {x[7] - st * x[11], cf * x[9] + sf * ct * x[11], -sf * x[9] + cf * ct * x[11]};
+    double *o = out + 13;
+    o[0] = body_v[0]; o[1] = -body_v[1]; o[2] = -body_v[2];    /* flu_to_frd */
+    o[3] = rates[0]; o[4] = -rates[1]; o[5] = -rates[2];
+    o[6] = body_f[0]; o[7] = -body_f[1]; o[8] = -body_f[2];
+    o[9] = body_m[0]; o[10] = -body_m[1]; o[11] = -body_m[2];
+    double alt = tp[1] + x[4], base = 1.0 - 2.25577e-5 * alt;
+    if (base < 0.0 || isnan(base)) return 0;
+    out[25] = alt;
+    out[26] = tp[5] * py_pow(base, 5.25588) / 100.0;
+    return 1;
+}
+
+#endif

@@ -1,0 +1,92 @@
+"""The telemetry values from the C kernel (sitl/native/telemetry_values.h, via sitl/snapshot.py take)
+against the Snapshot's Python properties, bit for bit, and the frames packed from them."""
+import math
+import random
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightcore.dynamics.plant import PlantState
+from flightcore.control.attitude import AttitudeReference
+from flightlink.fastpack import FastMav
+from sitl import snapshot as snap
+from sitl.mav import telemetry
+from sitl import native_build
+from sitl.tick import SOURCE, NativeTick
+from sitl.vehicle import Vehicle
+from sitl.vehicle_config import load_vehicle_config
+
+pytestmark = pytest.mark.unit
+
+KERNEL_VALUES = ("pos_ned_m", "vel_ned_m_s", "euler_ned_rad", "q_ned_frd", "vel_frd_m_s", "rates_frd_rad_s",
+                 "gyro_frd_rad_s", "specific_force_frd_m_s2", "mag_frd_gauss", "pressure_alt_m", "abs_pressure_hpa")
+
+
+def random_state(rnd, i: int) -> PlantState:
+    """States across the regimes the conversions branch on: yaw about +-pi (the NED yaw wraps),
+    attitudes whose quaternion flips sign, pitch about +-pi/2, high and negative altitudes."""
+    chi = [rnd.uniform(-50.0, 50.0) if k % 2 == 0 else rnd.uniform(-8.0, 8.0) for k in range(12)]
+    chi[6], chi[8], chi[10] = rnd.uniform(-math.pi, math.pi), rnd.uniform(-1.5, 1.5), rnd.uniform(-math.pi, math.pi)
+    if i % 5 == 0:
+        chi[10] = rnd.choice((-1, 1)) * (math.pi - rnd.uniform(0.0, 1e-6))
+    if i % 7 == 0:
+        chi[8] = rnd.choice((-1, 1)) * (math.pi / 2 - rnd.uniform(0.0, 1e-6))
+    if i % 11 == 0:
+        chi[6] = rnd.choice((-1, 1)) * (math.pi - rnd.uniform(0.0, 1e-3))     # upside down: w < 0 before the flip
+    if i % 13 == 0:
+        chi[4] = rnd.uniform(-400.0, 9000.0)
+    if i % 17 == 0:
+        chi[4] = rnd.uniform(44000.0, 46000.0)        # above ~44.3 km the ISA formula has no real value
+    return PlantState(tuple(chi), landed=False, omega_r=0.0)
+
+
+def test_the_kernels_telemetry_values_are_the_snapshots():
+    """GIVEN a C vehicle whose kernel holds a state (random states ticked through it, with random
+    inputs, so the acceleration is the kernel's) WHEN its Snapshot is taken THEN the 100 Hz values
+    came from the kernel and equal the Python properties', and every telemetry stream packs to the
+    same bytes from either; above the barometer formula's range the kernel leaves them to Python."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    rnd = random.Random(11)
+    v = Vehicle(3, load_vehicle_config(None), (0.0, 0.0, 5.0), 0.0, engine="c")
+    mav = mavlink.MAVLink(None, srcSystem=v.sysid, srcComponent=1)
+    fast = FastMav(mav)
+    for i in range(3000):
+        ref = AttitudeReference(tuple(rnd.uniform(-1, 1) for _ in range(3)), tuple(rnd.uniform(-2, 2) for _ in range(3)),
+                                tuple(rnd.uniform(-9, 9) for _ in range(3)))
+        state, _ = v.tick(random_state(rnd, i), rnd.uniform(0.0, 40.0), ref,
+                          tuple(rnd.uniform(-3, 3) for _ in range(3)), 0.001)
+        v.plant_state = state
+        assert v.kernel_holding_state() is v.tick
+        got, want = snap.take(v), snap.Snapshot(v)
+        if 1.0 - 2.25577e-5 * (v.config.home.alt_m + v.pos[2]) < 0.0:     # Python's path decides there
+            assert not any(name in got.__dict__ for name in KERNEL_VALUES), i
+            continue
+        assert all(name in got.__dict__ for name in KERNEL_VALUES), i
+        assert [getattr(got, n) for n in KERNEL_VALUES] == [getattr(want, n) for n in KERNEL_VALUES], i
+        if i % 10 == 0:
+            for name, encode in telemetry.ENCODERS.items():
+                if name == "SYSTEM_TIME":        # the wall clock, read by each snapshot
+                    continue
+                assert encode(fast, got).pack(mav) == encode(fast, want).pack(mav), (i, name)
+
+
+def test_the_kernels_values_are_used_only_where_it_holds_the_state():
+    """GIVEN vehicles whose kernel does not hold the state they report (the Python engine; a state
+    set from outside; non-ideal sensors, whose telemetry is the estimate) WHEN a Snapshot is taken
+    THEN its values are the Python properties' (none was filled in at take)."""
+    cfg = load_vehicle_config(None)
+    python = Vehicle(0, cfg, (0.0, 0.0, 5.0), 0.0, engine="python")
+    assert python.kernel_holding_state() is None
+    assert not any(n in snap.take(python).__dict__ for n in KERNEL_VALUES)
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    c = Vehicle(0, cfg, (0.0, 0.0, 5.0), 0.0, engine="c")
+    assert isinstance(c.tick, NativeTick) and c.kernel_holding_state() is None      # spawned: nothing ticked yet
+    c.step(0.001)
+    assert c.kernel_holding_state() is c.tick and "q_ned_frd" in snap.take(c).__dict__
+    c.plant_state = PlantState((1.0,) * 12)
+    assert c.kernel_holding_state() is None and "q_ned_frd" not in snap.take(c).__dict__
+    noisy = Vehicle(0, load_vehicle_config(None, sensors_profile="px4-sih"), (0.0, 0.0, 5.0), 0.0)
+    noisy.step(0.001)
+    assert noisy.kernel_holding_state() is None
