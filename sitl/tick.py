@@ -38,7 +38,7 @@ _WINDOW = struct.Struct("=39d")  # [22..60]: the window (count, with rates, 5 sa
 _FLOWN = struct.Struct("=9d")    # [13..21]: the reference the last fast step flew
 _SETPOINT = struct.Struct("=11d")
 _TELEMETRY = struct.Struct("=27d")   # vehicle_telemetry's out (sitl/native/telemetry_values.h)
-FIT_LEN = 61
+FIT_LEN = 63
 SAMPLE_AT, SAMPLE_LEN = 24, 7
 
 
@@ -90,15 +90,11 @@ class NativeTick:
                                float(plant.ground))
         self._io = (ctypes.c_double * _OUT.size)()
         self._fn, self._io_ptr, self._params_ptr = fn, ctypes.addressof(self._io), ctypes.addressof(self._params)
-        fast = lib.vehicle_fast_step
-        fast.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+        # The calls of every step and message take pointers only and no argtypes: ctypes converting
+        # argtypes cost 2.2 us a call against 0.8 without (the fast step's times go in its buffer).
+        fast, take, values = lib.vehicle_fast_step, lib.vehicle_fast_setpoint, lib.vehicle_telemetry
         fast.restype = ctypes.c_double
-        take = lib.vehicle_fast_setpoint
-        take.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-        take.restype = ctypes.c_int
-        values = lib.vehicle_telemetry
-        values.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-        values.restype = ctypes.c_int
+        take.restype = values.restype = ctypes.c_int
         self._values, self._telemetry = values, (ctypes.c_double * _TELEMETRY.size)()
         self._constants_key = self._constants = None
         self._fit = (ctypes.c_double * FIT_LEN)()
@@ -179,7 +175,10 @@ class NativeTick:
 
     def fast_step(self, t_now: float, dt: float) -> float:
         """One tick on the fit's reference at t_now: the touchdown speed, -2 (landed) or -1."""
-        return self._fast(self._io_ref, self._params_ref, self._fit_ref, t_now, dt)
+        fit = self._fit
+        fit[61] = t_now
+        fit[62] = dt
+        return self._fast(self._io_ref, self._params_ref, self._fit_ref)
 
     def state(self) -> PlantState:
         """The state in io (after a tick, or after fast steps, which the vehicle reads it from)."""

@@ -21,6 +21,8 @@
  *   [22]     samples in the window (0..5)        [23] they carry rates (0/1)
  *   [24 + 7 i] sample i, oldest first: t, 3 angles, 3 rates
  *   [59]     the last setpoint's thrust (N)      [60] the vehicle's max thrust (N)
+ *   [61]     the fast step's time t_now (s)      [62] its dt (s)   (in the buffer, not arguments:
+ *            a ctypes call with double arguments needs argtypes, which cost 1.4 us a call)
  */
 #ifndef STT_SETPOINT_FIT_H
 #define STT_SETPOINT_FIT_H
@@ -36,7 +38,7 @@
 #define QUAT_NORM_TOLERANCE 0.01 /* setpoints.QUATERNION_NORM_TOLERANCE */
 #define SAMPLES_AT 24
 #define SAMPLE_LEN 7
-#define FIT_LEN 61
+#define FIT_LEN 63
 
 /* CPython's float ** int for the powers of a tau (float_pow: x ** 0 is 1, 0 ** k is 0, a negative
  * base is raised by its absolute value and negated for odd k) */

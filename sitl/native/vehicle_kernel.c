@@ -133,9 +133,10 @@ void vehicle_tick(double *io, const VehicleParams *p, double dt) {
  * vehicle_tick with it and no force, the state kept in io between calls.
  * fit (setpoint_fit.h has the whole layout): [0..2] angles, [3..5] rates, [6..8] accelerations of
  * the fit at its newest sample, [9] that sample's time (s), [10] u1 (N, clamped), [11] max
- * extrapolation (s), [12] max lookback (s); the reference flown is left in [13..21].
+ * extrapolation (s), [12] max lookback (s), [61] t_now, [62] dt; the reference flown is left in [13..21].
  * Returns the touchdown speed (m/s) if the vehicle touched down, -2 if it is landed, else -1. */
-double vehicle_fast_step(double *io, const VehicleParams *p, double *fit, double t_now, double dt) {
+double vehicle_fast_step(double *io, const VehicleParams *p, double *fit) {
+    double t_now = fit[61], dt = fit[62];
     double tau = py_min(py_max(t_now - fit[9], -fit[12]), fit[11]);
     io[12] = fit[0] + fit[3] * tau + 0.5 * fit[6] * tau * tau;
     io[13] = fit[1] + fit[4] * tau + 0.5 * fit[7] * tau * tau;

@@ -20,6 +20,7 @@ from collections import deque
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.estimate import from_telemetry
+from fleet.live.agent.telemetry_kernel import TelemetryReader
 from flightlink import signing
 from flightlink.fastframe import FastFrames
 from flightlink.fastpack import FastMav
@@ -42,8 +43,13 @@ UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITU
 STREAM_REQUESTS = 2 + len(UNUSED_STREAMS)     # SET_MESSAGE_INTERVAL commands in one request burst
 STREAM_BURSTS_MAX = 5          # then the agent takes what the vehicle has (a lossy link may never ack all)
 
-# the 100 Hz telemetry, unpacked without pymavlink's parser when unsigned (flightlink/fastframe.py)
+# the 100 Hz telemetry, unpacked without pymavlink's parser when unsigned: in C, the fields flown on
+# (telemetry_kernel.py), else in Python (flightlink/fastframe.py)
 TELEMETRY_FRAMES = FastFrames((mavlink.MAVLink_odometry_message, mavlink.MAVLink_highres_imu_message))
+TELEMETRY_READER = TelemetryReader([
+    (mavlink.MAVLink_odometry_message, ["time_usec", "x", "y", "z", "q", "vx", "vy", "vz", "rollspeed", "pitchspeed",
+                                        "yawspeed"]),
+    (mavlink.MAVLink_highres_imu_message, ["time_usec", "xacc", "yacc", "zacc"])])
 
 
 class VehicleLink:
@@ -111,6 +117,20 @@ class VehicleLink:
             except OSError:
                 break
             now = time.time()
+            frames = None if self.signed else TELEMETRY_READER.read(data)
+            if frames is not None:           # a tick's ODOMETRY + HIGHRES_IMU, read in C
+                for name, sysid, _, start, end, v in frames:
+                    if sysid != self.sysid:
+                        continue
+                    self.peer = addr
+                    self.counters["rx"] += 1
+                    if self.tlog:
+                        self.tlog.write(struct.pack(">Q", int(now * 1e6)) + data[start:end])
+                    if name == "ODOMETRY":
+                        estimates.append(self._odometry(v[0], v[1:4], v[4:8], v[8:11], v[11:14], now))
+                    else:
+                        self._imu(v[0], v[1:4])
+                continue
             try:
                 msgs = TELEMETRY_FRAMES.parse(self.mav, data, self.signed)
             except Exception:     # pymavlink raises on some malformed frames even when robust
@@ -168,19 +188,23 @@ class VehicleLink:
         self.clock_offset_s = None
         self.imu_prev = self.imu_last = None
 
+    def _odometry(self, time_usec, pos_ned, q, vel_frd, rates_frd, now: float):
+        sim = time_usec * 1e-6
+        if self.sim_clock:                   # lockstep: the fleet's one clock is the vehicles' (flightlink/lockstep.py)
+            return from_telemetry(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim, sim, sim)
+        return from_telemetry(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim,
+                              self.stamp(sim, now), now)
+
+    def _imu(self, time_usec, specific_force_frd) -> None:
+        self.imu_prev, self.imu_last = self.imu_last, (time_usec * 1e-6, specific_force_frd)
+
     def _handle(self, m, now: float):
         t = m.get_type()
         if t == "ODOMETRY":
-            sim = m.time_usec * 1e-6
-            if self.sim_clock:               # lockstep: the fleet's one clock is the vehicles' (flightlink/lockstep.py)
-                return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
-                                      (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_at(sim), self.gravity,
-                                      sim, sim, sim)
-            return from_telemetry((m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
-                                  (m.rollspeed, m.pitchspeed, m.yawspeed), self.imu_at(sim), self.gravity,
-                                  sim, self.stamp(sim, now), now)
+            return self._odometry(m.time_usec, (m.x, m.y, m.z), tuple(m.q), (m.vx, m.vy, m.vz),
+                                  (m.rollspeed, m.pitchspeed, m.yawspeed), now)
         if t == "HIGHRES_IMU":
-            self.imu_prev, self.imu_last = self.imu_last, (m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc))
+            self._imu(m.time_usec, (m.xacc, m.yacc, m.zacc))
         elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
             self.heartbeat = m
         elif t == "COMMAND_ACK":

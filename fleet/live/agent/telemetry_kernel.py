@@ -1,0 +1,82 @@
+"""The agent's 100 Hz telemetry datagrams read in C (fleet/live/agent/native/frames_kernel.c):
+flightlink/fastframe.py's checks without a Python object per frame, and only the fields the agent
+flies on. FastFrames cost 8.7 us for a tick's ODOMETRY + HIGHRES_IMU, about a tenth of the
+manager's CPU at N = 60; this reads the same datagram in about 1.5 us.
+
+`TelemetryReader(kinds).read(data)` -> [(name, sysid, compid, start, end, values)] or None; None
+for anything that is not wholly good unsigned frames of those kinds (the caller then takes
+FastFrames' or pymavlink's path, which drops and counts what is bad), and None everywhere when
+no C compiler is there (`available` says which).
+"""
+from __future__ import annotations
+
+import ctypes
+import re
+import struct
+from pathlib import Path
+
+from sitl import native_build
+from sitl.native_build import KernelUnavailable
+
+SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
+MAX_FIELDS = 16
+MAX_FRAMES = 8
+_TYPES = {"f": 0, "Q": 1, "B": 2}
+
+
+class _Kind(ctypes.Structure):
+    _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
+                ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * MAX_FIELDS),
+                ("type", ctypes.c_int32 * MAX_FIELDS)]
+
+
+def _layout(cls) -> dict:
+    """Field name -> (byte offset, struct code, array length) in the message's wire order (pymavlink's)."""
+    tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format)
+    out, pos = {}, 0
+    for name, n, (_, code) in zip(cls.ordered_fieldnames, cls.array_lengths, tokens):
+        out[name] = (pos, code, n)
+        pos += struct.calcsize(f"<{n or ''}{code}")
+    return out
+
+
+class TelemetryReader:
+    def __init__(self, kinds):
+        """kinds: [(pymavlink message class, [field names; an array field gives all its elements])]."""
+        self.names, self.available = [], True
+        try:
+            fn = native_build.load(SOURCE).read_frames
+        except (KernelUnavailable, OSError):
+            self.available = False
+            return
+        fn.restype = ctypes.c_int       # no argtypes: bytes, ints and pointers only (argtypes cost 1.4 us a call)
+        table = (_Kind * len(kinds))()
+        widest = 0
+        for k, (cls, fields) in zip(table, kinds):
+            layout, n = _layout(cls), 0
+            k.msgid, k.crc_extra, k.size = cls.id, cls.crc_extra, cls.unpacker.size
+            for name in fields:
+                pos, code, count = layout[name]
+                size = struct.calcsize(f"<{code}")
+                for i in range(count or 1):
+                    k.offset[n], k.type[n] = pos + i * size, _TYPES[code]
+                    n += 1
+            k.n_fields = n
+            widest = max(widest, n)
+            self.names.append(cls.msgname)
+        self.stride = 5 + widest
+        self._out = (ctypes.c_double * (self.stride * MAX_FRAMES))()
+        self._rows = [struct.Struct(f"={n * self.stride}d") for n in range(MAX_FRAMES + 1)]
+        self._fn, self._table, self._n = fn, table, len(kinds)
+        self._out_ref, self._table_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self._out, table))
+
+    def read(self, data: bytes):
+        if not self.available:
+            return None
+        n = self._fn(data, len(data), self._table_ref, self._n, self._out_ref, MAX_FRAMES, self.stride)
+        if n < 0:
+            return None
+        names, stride = self.names, self.stride
+        rows = self._rows[n].unpack_from(self._out)
+        return [(names[int(rows[at])], int(rows[at + 1]), int(rows[at + 2]), int(rows[at + 3]), int(rows[at + 4]),
+                 rows[at + 5:at + stride]) for at in range(0, n * stride, stride)]
