@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
+from fleet.live.agent.stt_native import native_stt_law
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from flightcore.dynamics.model import Coefficients
 from flightcore.flat import REST, Flat
@@ -66,6 +67,8 @@ class AgentCore:
         self.c = Coefficients.from_params(self.model)
         self.laws = {name: make_law(name, self.gains, self.pid, self.c, dob=self.dob)
                      for name in (self.law, leader_law_name(self.law))}
+        if "stt" in self.laws:                 # the same law in C where it builds (stt_native.py), else Python's
+            self.laws["stt"] = native_stt_law(self.gains, self.c) or self.laws["stt"]
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
 
