@@ -6,9 +6,11 @@ Two engines compute the same numbers:
 * `python_tick`: the reference, the pure functions of flightcore/control/attitude.py and flightcore/dynamics/plant.py;
 * `NativeTick`: sitl/native/vehicle_kernel.c, the same chain line for line in C with strict IEEE
   arithmetic. It reproduces `python_tick` bit for bit (tests/unit/test_tick.py) at about a fifth of
-  the CPU (12.3 -> 2.5 us a step, the ctypes call included). Its fast path (`fast_step`, for
-  Vehicle.step in steady offboard attitude flight) also extrapolates the setpoint fit in C and
-  keeps the state in its buffer between steps, which spares the packing and the PlantState.
+  the CPU (12.3 -> 2.5 us a step, the ctypes call included). Its fast path (sitl/fast_path.py, for
+  Vehicle.step in steady offboard attitude flight) also takes setpoints into the fit
+  (`take_setpoint`), extrapolates it (`fast_step`) and gives the telemetry values
+  (`telemetry_values`) in C, and keeps the state in its buffer between steps, which spares the
+  packing and the PlantState.
 
 `make_tick` picks one: "c" (or an error naming why not), "python", or "auto" (C when a compiler
 is there, else Python). The C kernel has neither a rotor lag nor an estimator: a vehicle with either

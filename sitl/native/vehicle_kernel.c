@@ -4,7 +4,8 @@
  * It mirrors the Python chain line for line (flightcore/control/attitude.py attitude_control, flightcore/dynamics/plant.py
  * plant_step with flightcore/dynamics/mixer.py, flightcore/dynamics/rk4.py, flightcore/dynamics/model.py and flightcore/dynamics/ground.py): same expressions
  * in the same order, Python's min/max and float % semantics, built with strict IEEE arithmetic. It
- * reproduces the Python chain bit for bit (tests/test_native_step.py). sitl/native_step.py loads it.
+ * reproduces the Python chain bit for bit (tests/unit/test_tick.py). sitl/tick.py loads it. Beside
+ * it: the setpoint fit (setpoint_fit.h) and the telemetry values (telemetry_values.h) of the fast path.
  *
  * io (doubles), in:  [0..11] chi, [12..14] reference angles, [15..17] their rates, [18..20] their
  *                    accelerations, [21] u1 (N, clamped), [22] Omega_r of the last step, [23..25]
