@@ -1,7 +1,7 @@
 """The agent's 100 Hz telemetry datagrams read in C (fleet/live/agent/native/frames_kernel.c):
 flightlink/fastframe.py's checks without a Python object per frame, and only the fields the agent
-flies on. FastFrames cost 8.7 us for a tick's ODOMETRY + HIGHRES_IMU, about a tenth of the
-manager's CPU at N = 60; this reads the same datagram in about 1.5 us.
+flies on. FastFrames cost 8.9 us for a tick's ODOMETRY + HIGHRES_IMU (11.6 % of the manager's
+profile at N = 60); this reads the same datagram in 5.4 us, 1.6 of them in C.
 
 `TelemetryReader(kinds).read(data)` -> [(name, sysid, compid, start, end, values)] or None; None
 for anything that is not wholly good unsigned frames of those kinds (the caller then takes
