@@ -33,6 +33,13 @@ _HEADER = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 
 
+def wire_fields(cls) -> list[tuple[str, int, str]]:
+    """(name, array length or 0, struct code) of each field of a pymavlink message class, in wire
+    order (its unpacker's format: one token per field)."""
+    tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format)
+    return [(name, n, code) for name, n, (_, code) in zip(cls.ordered_fieldnames, cls.array_lengths, tokens)]
+
+
 def _frame_function(cls):
     """frame(seq, sysid, compid, *encode_args) -> bytes, generated from the class's field lists as
     pymavlink generates its own pack methods (one struct.pack over the wire-ordered fields)."""
@@ -41,9 +48,8 @@ def _frame_function(cls):
     for name in cls.fieldnames:
         default = params[name].default
         args.append(name if default is inspect.Parameter.empty else f"{name}={default!r}")
-    tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format)      # one per wire field, in order
     wire = []
-    for name, n, (_, code) in zip(cls.ordered_fieldnames, cls.array_lengths, tokens):
+    for name, n, code in wire_fields(cls):
         # a char array is one bytes value ("16s"); a numeric array is n values, as pymavlink packs them
         wire.extend([name] if not n or code == "s" else [f"{name}[{k}]" for k in range(n)])
     extra = bytes((cls.crc_extra,))

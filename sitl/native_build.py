@@ -41,17 +41,30 @@ def _cache_dir() -> Path:
         return d
 
 
+def _headers(source: Path) -> list[Path]:
+    """The headers `source` includes with quotes, and theirs in turn (each once), in a fixed order."""
+    seen: dict[Path, None] = {}
+    todo = [source]
+    while todo:
+        f = todo.pop(0)
+        for h in re.findall(rb'^#include "([^"]+)"', f.read_bytes(), re.M):
+            path = (f.parent / h.decode()).resolve()
+            if path not in seen:
+                seen[path] = None
+                todo.append(path)
+    return list(seen)
+
+
 def build(source: Path) -> Path:
     """The shared library for `source`, compiled now unless the cache has it (the cache key covers
-    the headers it includes with quotes, so editing one rebuilds)."""
+    the headers it includes with quotes, theirs too, so editing one rebuilds)."""
     if not source.exists():
         raise KernelUnavailable(f"{source} is missing")
     cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         raise KernelUnavailable("no C compiler (cc, gcc) on PATH")
     text = source.read_bytes()
-    headers = [source.parent / h.decode() for h in re.findall(rb'^#include "([^"]+)"', text, re.M)]
-    digest = hashlib.sha256(b"".join([text] + [h.read_bytes() for h in headers]) +
+    digest = hashlib.sha256(b"".join([text] + [h.read_bytes() for h in _headers(source)]) +
                             " ".join([cc] + FLAGS).encode()).hexdigest()[:16]
     out = _cache_dir() / f"{source.stem}-{digest}.so"
     if out.exists():

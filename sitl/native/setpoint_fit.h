@@ -6,8 +6,8 @@
  *   flightcore/control/refderiv.py          add_sample, is_step, _fit, _derivatives_at_newest,
  *                                           _weights and _solve (the least-squares derivatives)
  *
- * with Python's float semantics (pyfloat.h; pow as CPython's float_pow calls it; round() half to
- * even; sums left to right from 0.0), so the fit it leaves is the Python one bit for bit
+ * with Python's float semantics (pyfloat.h: min, max, %, ** as CPython's float_pow; round() half
+ * to even; sums left to right from 0.0) and frames.h's conversions, so the fit it leaves is the Python one bit for bit
  * (tests/unit/test_setpoint_kernel.py). Only the masks an offboard attitude stream uses are taken
  * here (0: attitude, rates and throttle; 7: attitude and throttle); anything else, and anything
  * the Python code would reject, returns "not taken" before a value is changed, and the Python path
@@ -28,6 +28,7 @@
 #define STT_SETPOINT_FIT_H
 #include <math.h>
 
+#include "frames.h"
 #include "pyfloat.h"
 
 #define FIT_WINDOW 5             /* refderiv.WINDOW */
@@ -39,41 +40,6 @@
 #define SAMPLES_AT 24
 #define SAMPLE_LEN 7
 #define FIT_LEN 63
-
-/* CPython's float ** int for the powers of a tau (float_pow: x ** 0 is 1, 0 ** k is 0, a negative
- * base is raised by its absolute value and negated for odd k) */
-static double py_pow_int(double x, int k) {
-    volatile double e = (double)k;      /* no folding pow(x, 2.0) into x * x: CPython calls pow */
-    if (k == 0) return 1.0;
-    if (x == 0.0) return (k & 1) ? x : 0.0;
-    int negate = x < 0.0 && (k & 1);
-    double a = fabs(x);
-    if (a == 1.0) return negate ? -1.0 : 1.0;
-    double r = pow(a, e);
-    return negate ? -r : r;
-}
-
-static void quat_multiply(const double *a, const double *b, double *out) {
-    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3];
-    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2];
-    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1];
-    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0];
-}
-
-/* flightcore/frames.py: quat_ned_frd_to_enu_flu then euler_from_quat */
-static void angles_from_ned_frd(const double *q, double *angles) {
-    static const double ned_from_enu_conj[4] = {0.0, -0.7071067811865476, -0.7071067811865476, -0.0};
-    static const double flu_from_frd_conj[4] = {0.0, -1.0, -0.0, -0.0};
-    double t[4], o[4];
-    quat_multiply(ned_from_enu_conj, q, t);
-    quat_multiply(t, flu_from_frd_conj, o);
-    if (!(o[0] >= 0.0)) { o[0] = -o[0]; o[1] = -o[1]; o[2] = -o[2]; o[3] = -o[3]; }
-    double w = o[0], x = o[1], y = o[2], z = o[3];
-    double sin_theta = 2.0 * (w * y - z * x);
-    angles[1] = asin(py_max(-1.0, py_min(1.0, sin_theta)));
-    angles[0] = atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
-    angles[2] = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
-}
 
 /* refderiv._solve on the normal equations of a degree-`deg` fit through n points; 0 when singular */
 static int solve(int m, int n, double a[4][4 + FIT_WINDOW], double coef[4][FIT_WINDOW]) {
@@ -101,7 +67,7 @@ static int fit_weights(const double *taus, int n, int deg, double w[4][FIT_WINDO
     double powers[FIT_WINDOW][4], a[4][4 + FIT_WINDOW];
     int m = deg + 1;
     for (int j = 0; j < n; j++)
-        for (int k = 0; k < m; k++) powers[j][k] = py_pow_int(taus[j], k);
+        for (int k = 0; k < m; k++) powers[j][k] = py_pow(taus[j], (double)k);
     for (int i = 0; i < m; i++) {
         for (int k = 0; k < m; k++) {
             double s = 0.0;

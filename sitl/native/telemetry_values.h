@@ -17,31 +17,10 @@
 #define STT_TELEMETRY_VALUES_H
 #include <math.h>
 
+#include "frames.h"
 #include "pyfloat.h"
 
 #define TELEMETRY_LEN 27
-
-/* frames.quat_from_euler then quat_enu_flu_to_ned_frd */
-static void quat_ned_frd_from_euler(double phi, double theta, double psi, double *out) {
-    static const double ned_from_enu[4] = {0.0, 0.7071067811865476, 0.7071067811865476, 0.0};
-    static const double flu_from_frd[4] = {0.0, 1.0, 0.0, 0.0};
-    double cf = cos(phi / 2), sf = sin(phi / 2), ct = cos(theta / 2), st = sin(theta / 2);
-    double cp = cos(psi / 2), sp = sin(psi / 2);
-    double q[4] = {cf * ct * cp + sf * st * sp, sf * ct * cp - cf * st * sp, cf * st * cp + sf * ct * sp,
-                   cf * ct * sp - sf * st * cp};
-    if (!(q[0] >= 0.0)) { q[0] = -q[0]; q[1] = -q[1]; q[2] = -q[2]; q[3] = -q[3]; }
-    double t[4];
-    quat_multiply(ned_from_enu, q, t);
-    quat_multiply(t, flu_from_frd, out);
-    if (!(out[0] >= 0.0)) { out[0] = -out[0]; out[1] = -out[1]; out[2] = -out[2]; out[3] = -out[3]; }
-}
-
-/* CPython's float ** float for pressure_pa's positive base: pow, but 1 ** y and x ** 0 are 1 */
-static double py_pow(double x, double y) {
-    if (y == 0.0 || x == 1.0) return 1.0;
-    if (x == 0.0) return y < 0.0 ? NAN : 0.0;
-    return pow(x, y);
-}
 
 /* 1: out filled; 0: the barometer's formula has a negative base (Python raises: its path decides) */
 static int telemetry_values(const double *x, const double *acc, const double *tp, double *out) {

@@ -16,6 +16,7 @@
  */
 #include <math.h>
 
+#include "frames.h"
 #include "pyfloat.h"
 #include "setpoint_fit.h"
 #include "telemetry_values.h"

@@ -122,10 +122,7 @@ class VehicleLink:
                 for name, sysid, _, start, end, v in frames:
                     if sysid != self.sysid:
                         continue
-                    self.peer = addr
-                    self.counters["rx"] += 1
-                    if self.tlog:
-                        self.tlog.write(struct.pack(">Q", int(now * 1e6)) + data[start:end])
+                    self._accept(addr, now, data[start:end] if self.tlog else None)
                     if name == "ODOMETRY":
                         estimates.append(self._odometry(v[0], v[1:4], v[4:8], v[8:11], v[11:14], now))
                     else:
@@ -146,14 +143,18 @@ class VehicleLink:
                     continue
                 if m.get_srcSystem() != self.sysid:
                     continue
-                self.peer = addr
-                self.counters["rx"] += 1
-                if self.tlog:
-                    self.tlog.write(struct.pack(">Q", int(now * 1e6)) + m.get_msgbuf())
+                self._accept(addr, now, m.get_msgbuf() if self.tlog else None)
                 est = self._handle(m, now)
                 if est is not None:
                     estimates.append(est)
         return estimates
+
+    def _accept(self, addr, now: float, frame: bytes | None) -> None:
+        """A frame from our vehicle: where it came from is where setpoints go; counted; in the tlog."""
+        self.peer = addr
+        self.counters["rx"] += 1
+        if frame is not None:
+            self.tlog.write(struct.pack(">Q", int(now * 1e6)) + frame)
 
     def imu_at(self, t: float) -> tuple:
         """The specific force at time t, interpolated (or extrapolated up to 20 ms) from the two

@@ -11,10 +11,10 @@ no C compiler is there (`available` says which).
 from __future__ import annotations
 
 import ctypes
-import re
 import struct
 from pathlib import Path
 
+from flightlink.fastpack import wire_fields
 from sitl import native_build
 from sitl.native_build import KernelUnavailable
 
@@ -32,9 +32,8 @@ class _Kind(ctypes.Structure):
 
 def _layout(cls) -> dict:
     """Field name -> (byte offset, struct code, array length) in the message's wire order (pymavlink's)."""
-    tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format)
     out, pos = {}, 0
-    for name, n, (_, code) in zip(cls.ordered_fieldnames, cls.array_lengths, tokens):
+    for name, n, code in wire_fields(cls):
         out[name] = (pos, code, n)
         pos += struct.calcsize(f"<{n or ''}{code}")
     return out
