@@ -35,6 +35,19 @@ class AgentStatusReply(AgentReply, total=False):
     lockstep: dict | None         # lockstep: the frames it has not answered, the leader states it holds
 
 
+class AgentMetricsReply(AgentReply, total=False):
+    """An agent's answer to Metrics: what `fleet bench live` reads at each end of its window."""
+    vehicle: str
+    role: str | None
+    pid: int                      # the process it runs in (agents of one process share leader_decode_ns)
+    now_s: float                  # its clock when it answered (wall time; lockstep: the frame it answered last)
+    setpoints: int
+    latency_count: int            # latencies logged so far
+    latencies_ms: list            # those after Metrics.latencies_since
+    cost_ns: dict                 # its CPU parts, perf-counter ns (runner.AGENT_COST_KEYS)
+    leader_decode_ns: int         # its process's leader-state decoding (LeaderFeeds), ns
+
+
 class MoveReply(TypedDict, total=False):
     """The manager's answer to OffsetSet or Preset: the offsets accepted and their transition times."""
     ok: bool

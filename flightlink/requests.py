@@ -246,8 +246,22 @@ class ChangeTrajectory:
         return {"op": self.OP, "kind": self.change.kind, "params": self.change.params(), "blend_s": self.blend_s}
 
 
+@dataclass(frozen=True)
+class Metrics:
+    """A benchmark's look at an agent (`fleet bench live`): its counters and CPU parts, and the
+    leader-to-setpoint latencies it logged after the first `latencies_since` (a count it answered
+    before; None: none of them)."""
+    OP: ClassVar[str] = "metrics"
+    latencies_since: int | None = None
+
+    def __post_init__(self):
+        n = self.latencies_since
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 0):
+            raise RequestError("latencies_since: expected a count (an integer >= 0) or null")
+
+
 AgentRequest = (Status | Reset | Formup | Fly | Hold | Resume | Land | ConfigureLeader | ConfigureFollower | Takeoff
-                | SetOffset | StatusText | ChangeTrajectory)
+                | SetOffset | StatusText | ChangeTrajectory | Metrics)
 _SIMPLE = {c.OP: c for c in (Status, Reset, Formup, Fly, Hold, Resume, Land)}
 
 
@@ -271,6 +285,8 @@ def decode_agent_request(d: dict) -> AgentRequest:
             return SetOffset(d.get("offset_m"), d.get("duration_s"))
         if op == "statustext":
             return StatusText(d.get("text"), d.get("severity", 4))
+        if op == "metrics":
+            return Metrics(d.get("latencies_since"))
         if op == "trajectory":
             return ChangeTrajectory(TrajectoryChange.from_wire(d.get("kind"), d.get("params")),
                                     d.get("blend_s", DEFAULT_BLEND_S))

@@ -5,6 +5,7 @@ import json
 import resource
 import time
 
+from fleet.cli.agent_args import add_agent_processes, agent_processes
 from fleet.cli.instance_args import add_instances, check_instances
 from fleet.sim.batch import NumpyEngine, ScalarEngine, grid_offsets, initial_states, plant_only_numpy
 from flightcore.errors import UserError
@@ -36,6 +37,7 @@ def add_arguments(p) -> None:
                       help="measure each N in turn (a fresh process each, the probe before each) and print where "
                            "real time breaks: the knee (rtf_min < 0.98 or a follower under 95 setpoints/s)")
     live.add_argument("--json", action="store_true", help="print one JSON document")
+    add_agent_processes(live)
     add_instances(live)
     live.set_defaults(func=run_live)
 
@@ -151,6 +153,7 @@ def run_live_sweep(args) -> int:
                 "--first-instance", str(args.first_instance), "--gcs-port", str(args.gcs_port), "--json"]
         argv += (["--router", args.router] if args.router else []) + (["--lockstep", "--speed", args.speed]
                                                                       if args.lockstep else [])
+        argv += ["--agent-processes", str(agent_processes(args.agent_processes, n))]
         r = subprocess.run(argv, capture_output=True, text=True)
         if r.returncode != 0:
             raise UserError(f"bench live N = {n} failed: {(r.stderr.strip().splitlines() or ['?'])[-1]}")
@@ -189,7 +192,7 @@ def run_live(args) -> int:
     try:
         doc = measure(args.drones, args.seconds, router=args.router, vehicles_per_sitl=args.vehicles_per_sitl,
                       first_instance=args.first_instance, gcs_port=args.gcs_port, lockstep=args.lockstep,
-                      speed=speed)
+                      speed=speed, agent_processes=agent_processes(args.agent_processes, args.drones))
     except RuntimeError as exc:
         raise UserError(str(exc)) from None
     if probe is not None:
@@ -197,7 +200,9 @@ def run_live(args) -> int:
     if args.json:
         print(json.dumps(doc))
     else:
-        print(f"N = {doc['drones']} live vehicles in {doc['sitl_processes']} sitl processes, {doc['seconds']} s:")
+        agents = f"{doc['agent_processes']} agent processes" if doc["agent_processes"] else "agents in the manager"
+        print(f"N = {doc['drones']} live vehicles in {doc['sitl_processes']} sitl processes, {agents}, "
+              f"{doc['seconds']} s:")
         print(f"  real-time factor min {doc['rtf_min']}, median {doc['rtf_median']}")
         print(f"  follower setpoint rate min {doc['setpoint_rate_hz_min']} Hz")
         print(f"  latency leader sample -> follower setpoint p50 {doc['latency_ms_p50']} ms, p99 {doc['latency_ms_p99']} ms")

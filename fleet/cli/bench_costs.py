@@ -4,10 +4,11 @@ simulated second. Two sources, read at the start and the end of the window:
 * per-thread CPU from /proc: in the manager, its agents' thread ("agents", named by the hub),
   Zenoh's threads (the embedded router and the sessions: rx-*, tx-*, net-*, app-*, acc-*) and the
   rest (the manager's loop, Zenoh callbacks); in each sitl process, its loop and Zenoh's threads;
+  in each agent process (`--agent-processes`), its hub thread (also "agents"), Zenoh's and the rest;
 * the loops' own perf counters: a vehicle's physics (commander, controllers, the tick), MAVLink in,
   MAVLink out and Zenoh (sitl/runtime.py COST_KEYS, in each vehicle's sim/status), an agent's law,
   MAVLink in and out, its state out over Zenoh (fleet/live/agent/runner.py AGENT_COST_KEYS), and
-  the decoding of leader states (LeaderFeeds). "... other" is a thread's CPU minus its parts.
+  the decoding of leader states (LeaderFeeds), all in the agents' Metrics replies. "... other" is a thread's CPU minus its parts.
 """
 from __future__ import annotations
 
@@ -46,20 +47,26 @@ def _group(threads: dict[str, float], main: str) -> dict[str, float]:
             main: sum(threads.values()) - zen - agents}
 
 
-def snapshot(m) -> dict:
-    """Everything the cost table needs, now."""
+def _sum_groups(pids, main: str) -> dict[str, float]:
+    out = {"zenoh_threads": 0.0, "agents_thread": 0.0, main: 0.0}
+    for pid in pids:
+        for k, v in _group(thread_cpu(pid), main).items():
+            out[k] = out.get(k, 0.0) + v
+    return out
+
+
+def snapshot(m, metrics: dict) -> dict:
+    """Everything the cost table needs, now; metrics: every agent's Metrics reply, just asked."""
     man = _group(thread_cpu(os.getpid()), "manager_other")
-    sitl: dict[str, float] = {}
-    for c in m.children:
-        if c.role == "sitl":
-            for k, v in _group(thread_cpu(c.pid), "sitl_loop").items():
-                sitl[k] = sitl.get(k, 0.0) + v
+    sitl = _sum_groups([c.pid for c in m.children if c.role == "sitl"], "sitl_loop")
+    procs = _sum_groups([c.pid for c in m.children if c.role == "agent"], "agent_main")
     parts = {k: sum(s.counters.get(k, 0) for s in m.sim.values()) / 1e9 for k in COST_KEYS}
     parts["sim_s"] = sum(s.sim_time_s for s in m.sim.values())     # the 1 Hz statuses' own instants
-    agents = [sum(a.cost_ns[i] for a in m.agents) / 1e9 for i in range(len(AGENT_COST_KEYS))]
-    feeds = m.hub._feeds if m.hub is not None else None
-    return {"manager": man, "sitl": sitl, "sitl_parts": parts, "agent_parts": dict(zip(AGENT_COST_KEYS, agents)),
-            "decode": (feeds.decode_ns if feeds is not None else 0) / 1e9}
+    agents = {k: sum(a["cost_ns"][k] for a in metrics.values()) / 1e9 for k in AGENT_COST_KEYS}
+    decode = {a["pid"]: a["leader_decode_ns"] for a in metrics.values()}      # one figure per process
+    in_manager = {a["pid"] for a in metrics.values()} == {os.getpid()}
+    return {"manager": man, "sitl": sitl, "agent_procs": procs, "sitl_parts": parts, "agent_parts": agents,
+            "decode": sum(decode.values()) / 1e9, "in_manager": in_manager}
 
 
 def table(a: dict, b: dict, drones: int, sim_s: float) -> dict:
@@ -81,8 +88,14 @@ def table(a: dict, b: dict, drones: int, sim_s: float) -> dict:
     out["vehicle zenoh threads"] = d(("sitl", "zenoh_threads"))
     out.update({f"agent {k}": v for k, v in agent_parts.items()})
     out["agent leader-state decode"] = d(("decode",))
-    out["agent hub other"] = d(("manager", "agents_thread")) - sum(agent_parts.values())
-    out["manager + callbacks"] = d(("manager", "manager_other")) - out["agent leader-state decode"]
+    hub = d(("manager", "agents_thread")) + d(("agent_procs", "agents_thread"))
+    out["agent hub other"] = hub - sum(agent_parts.values())
+    if b["in_manager"]:                  # the decoding ran in the manager's Zenoh callbacks
+        out["manager + callbacks"] = d(("manager", "manager_other")) - out["agent leader-state decode"]
+    else:                                # in the agents' processes' (their main thread is the hub)
+        out["manager + callbacks"] = d(("manager", "manager_other"))
+        out["agent processes' callbacks"] = d(("agent_procs", "agent_main")) - out["agent leader-state decode"]
+        out["agent processes' zenoh threads"] = d(("agent_procs", "zenoh_threads"))
     out["router + zenoh threads (manager)"] = d(("manager", "zenoh_threads"))
     return {k: round(v, 1) for k, v in out.items()}
 

@@ -4,8 +4,10 @@ Keys: drones, rtf_min / rtf_median (each vehicle's simulated seconds per wall se
 window), setpoint_rate_hz_min (the lowest follower setpoint rate), latency_ms_p50 / _p99 (leader
 state sample -> the follower setpoint that used it), sitl_stalls_max (the most backlogs over
 MAX_LAG_S any vehicle's process dropped in the window), cpu_percent and rss_mb per process role
-(manager = the manager with its agent threads and the embedded router; sitl = all vehicle
-processes). Everything is shut down after.
+(manager = the manager with the embedded router, and its agent threads if the agents run there;
+agents = the agents' own processes, `--agent-processes`; sitl = all vehicle processes). The agents'
+figures come over Zenoh (flightlink/requests.py Metrics), wherever they run. Everything is shut
+down after.
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 from fleet.cli import bench_costs as costs
 from fleet.live.manager import FleetSettings, Manager
 from fleet.planning.scenario import load_scenario
+from flightlink import requests as rq
 from flightlink.ports import GCS_REMOTE_PORT
 
 CLK = os.sysconf("SC_CLK_TCK")
@@ -38,15 +41,23 @@ def rss_mb(pid: int) -> float:
     return 0.0
 
 
+def agent_metrics(m, latencies_since: dict | None = None) -> dict:
+    """Every agent's Metrics (flightlink/requests.py), asked at once over Zenoh wherever it runs:
+    {vid: AgentMetricsReply}, with the latencies after latencies_since[vid]."""
+    since = latencies_since or {}
+    return m.call_each({v: rq.Metrics(since.get(v)) for v in m.vids}, timeout=10.0)
+
+
 def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live-circle", router: str | None = None,
             vehicles_per_sitl: int | None = None, first_instance: int = 0, gcs_port: int = GCS_REMOTE_PORT,
-            lockstep: bool = False, speed: float = 0.0) -> dict:
+            lockstep: bool = False, speed: float = 0.0, agent_processes: int | None = None) -> dict:
     """The live figures over `seconds` of wall clock, or in lockstep over `seconds` of sim time
     (rates then per sim second, and sim_s_per_wall_s the lockstep speed reached)."""
     router = router or f"tcp/127.0.0.1:{7700 + (os.getpid() % 200)}"
     settings = FleetSettings(load_scenario(scenario), n, None, None, None, router, quiet=True,
                              vehicles_per_sitl=vehicles_per_sitl, formup_timeout_s=60.0,
-                             first_instance=first_instance, gcs_port=gcs_port, lockstep=lockstep, speed=speed)
+                             first_instance=first_instance, gcs_port=gcs_port, lockstep=lockstep, speed=speed,
+                             agent_processes=agent_processes or 0)
     m = Manager(settings)
     result: dict = {}
     thread = threading.Thread(target=lambda: result.setdefault("code", m.run(install_signals=False)), daemon=True)
@@ -59,12 +70,14 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
             time.sleep(0.2)
         time.sleep(settle_s)
         pids = {"manager": [os.getpid()], "sitl": [c.pid for c in m.children if c.role == "sitl"]}
+        agent_pids = [c.pid for c in m.children if c.role == "agent"]
+        if agent_pids:
+            pids["agents"] = agent_pids
         cpu0 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
-        costs0 = costs.snapshot(m)
+        met0 = agent_metrics(m)
+        costs0 = costs.snapshot(m, met0)
         sim0 = {v: s.sim_time_s for v, s in m.sim.items()}
         stalls0 = {v: s.counters.get("stalls", 0) for v, s in m.sim.items()}
-        sp0 = {a.vid: (a.link.counters["setpoints"], a.now()) for a in m.agents}
-        lat0 = {a.vid: a.latencies_ms.count for a in m.agents}
         w0 = time.monotonic()
         t0 = m.clock.now_s if lockstep else None
         if lockstep:
@@ -75,17 +88,18 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         wall = time.monotonic() - w0
         span = m.clock.now_s - t0 if lockstep else wall     # what rates are per: sim s in lockstep
         cpu1 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
-        costs1 = costs.snapshot(m)
+        met1 = agent_metrics(m, {v: a["latency_count"] for v, a in met0.items()})
+        costs1 = costs.snapshot(m, met1)
         rss = {r: round(sum(rss_mb(p) for p in ps), 1) for r, ps in pids.items()}
         sim1 = {v: s.sim_time_s for v, s in m.sim.items()}
         stalls = [s.counters.get("stalls", 0) - stalls0[v] for v, s in m.sim.items() if v in stalls0]
         rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
         sim_span = span if lockstep else statistics.mean(sim1[v] - sim0[v] for v in sim1 if v in sim0)
-        followers = [a for a in m.agents if a.core.role == "follower"]
-        # per second of each agent's own clock (lockstep: the frame it answered last, exact)
-        rates = [(a.link.counters["setpoints"] - sp0[a.vid][0]) / ((a.now() - sp0[a.vid][1]) if lockstep else span)
-                 for a in followers]
-        lats = np.array([x for a in followers for x in a.latencies_ms.since(lat0[a.vid])])
+        followers = [v for v, a in met1.items() if a["role"] == "follower"]
+        # per second of each agent's own clock, read with its counter (lockstep: the frame it answered last)
+        rates = [(met1[v]["setpoints"] - met0[v]["setpoints"]) / (met1[v]["now_s"] - met0[v]["now_s"])
+                 for v in followers]
+        lats = np.array([x for v in followers for x in met1[v]["latencies_ms"]])
         errs = [st.formation_error_m for v, st in m.states.items() if st.formation_error_m is not None]
     finally:
         m.stop.set()
@@ -95,12 +109,13 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         "lockstep_speed": "max" if speed <= 0 else speed, "sim_seconds": round(span, 2),
         "sim_s_per_wall_s": round(span / wall, 3),
         "cpu_ms_per_drone_per_sim_s": {r: round(1000.0 * c / n / span, 2) for r, c in cpu.items()}}
-    return {"drones": n, "sitl_processes": len(pids["sitl"]), "seconds": round(wall, 2), **extra,
+    return {"drones": n, "sitl_processes": len(pids["sitl"]), "agent_processes": len(agent_pids),
+            "seconds": round(wall, 2), **extra,
             "rtf_min": round(min(rtfs), 4) if rtfs else None,
             "rtf_median": round(statistics.median(rtfs), 4) if rtfs else None,
             "setpoint_rate_hz_min": round(min(rates), 1) if rates else None,
             "setpoint_rate_hz_median": round(statistics.median(rates), 1) if rates else None,
-            "slowest_follower": followers[rates.index(min(rates))].vid if rates else None,
+            "slowest_follower": followers[rates.index(min(rates))] if rates else None,
             "latency_ms_p50": round(float(np.percentile(lats, 50)), 3) if lats.size else None,
             "latency_ms_p99": round(float(np.percentile(lats, 99)), 3) if lats.size else None,
             "formation_error_m_max": round(max(errs), 4) if errs else None,

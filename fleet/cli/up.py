@@ -11,6 +11,7 @@ import time
 
 from fleet.cli.clock import check_link_delay, parse_speed
 from fleet.cli.instance_args import add_instances, check_instances
+from fleet.cli.agent_args import add_agent_processes, agent_processes
 from fleet.live import processes as procs
 from fleet.live.errors import FleetError
 from fleet.live.manager import FleetSettings, Manager
@@ -57,7 +58,7 @@ def add_up(p) -> None:
     p.add_argument("--router", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT",
                    help=f"where the embedded router listens (default {keys.DEFAULT_ROUTER})")
     p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
-    p.add_argument("--agent-processes", action="store_true", help="one process per agent instead of threads")
+    add_agent_processes(p)
     p.add_argument("--vehicles-per-sitl", type=int, metavar="K",
                    help="vehicles per sitl process (default: 1 up to 4 drones, else about 2 processes per core)")
     p.add_argument("--restart-crashed", action="store_true",
@@ -120,11 +121,20 @@ def add_status(p) -> None:
     p.set_defaults(func=run_status)
 
 
+def instance_list(text: str) -> list[int]:
+    """`--vehicle 3` or `--vehicle 3,4,5`: instance numbers, each at most once."""
+    out = [int(x) for x in text.split(",")]
+    if len(set(out)) != len(out) or min(out) < 0:
+        raise ValueError(text)
+    return out
+
+
 def add_agent(p) -> None:
     add_zenoh_config(p, signing=True)
     p.add_argument("--port-base", type=int, default=API_REMOTE_BASE, metavar="PORT",
                    help="listen on PORT+I (default PX4's 14540+I)")
-    p.add_argument("--vehicle", type=int, required=True, metavar="I", help="the vehicle's instance number")
+    p.add_argument("--vehicle", type=instance_list, required=True, metavar="I[,I...]",
+                   help="the vehicle's instance number; several: their agents share this process's one thread")
     p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
     p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
     p.add_argument("--log-dir", metavar="DIR", help="write the vehicle's tlog and CSV here")
@@ -167,7 +177,7 @@ def run_up(args) -> int:
     if args.detach:                            # every check above runs here, in the foreground
         return _detach(args)
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
-                             args.rate, args.agent_processes, vehicles_per_sitl=args.vehicles_per_sitl,
+                             args.rate, agent_processes(args.agent_processes, args.drones), vehicles_per_sitl=args.vehicles_per_sitl,
                              restart_crashed=args.restart_crashed, zenoh_config=args.zenoh_config,
                              signing_key=args.signing_key, agent_port_base=args.agent_port_base,
                              first_instance=args.first_instance, gcs_port=args.gcs_port,
@@ -320,11 +330,13 @@ def run_agent(args) -> int:
         raise FleetError(f"cannot reach the Zenoh router {args.zenoh}: {str(exc).split(' at ')[0]}") from None
     hub = AgentHub()
     try:
-        Agent(args.vehicle, session, args.rate, args.log_dir, hub=hub, signing_key=key, port_base=args.port_base,
-              law=args.law, motor_tau_s=args.motor_tau, lockstep=args.lockstep)
+        for i in args.vehicle:
+            Agent(i, session, args.rate, args.log_dir, hub=hub, signing_key=key, port_base=args.port_base,
+                  law=args.law, motor_tau_s=args.motor_tau, lockstep=args.lockstep)
     except OSError as exc:
+        hub.close()
         session.close()
-        raise FleetError(exc.strerror) from None
+        raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
     signal.signal(signal.SIGTERM, lambda *a: hub.stop.set())
     signal.signal(signal.SIGINT, lambda *a: hub.stop.set())
     try:

@@ -2,7 +2,7 @@
 per vehicle, and the flight: take off -> form up at the scenario's start -> fly -> land.
 
 It talks to its agents only over Zenoh (queries to fleet/<vid>/agent), whether they are threads of
-this process (the default) or processes of their own (`--agent-processes`); followers get the
+this process or run in processes of their own (`--agent-processes`); followers get the
 leader's state over Zenoh too. A one-line status every second; `fleet/manager/status` answers
 `fleet status`.
 """
@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fleet.live import monitor
+from fleet.live import agent_calls, monitor
 from fleet.live import processes as procs
 from fleet.live import recovery, spawn, timebase
 from fleet.live.errors import FleetError
@@ -31,7 +31,7 @@ from flightlink import requests as rq
 from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT
 from flightlink.replies import AgentReply
 from flightlink.signing import load_key
-from flightlink.wire import SimStatus, WireError, decode_json_object, encode_json
+from flightlink.wire import SimStatus, WireError
 from flightlink.zsession import open_client, open_router, undeclare_all
 from sitl import gcpause
 
@@ -45,7 +45,7 @@ class FleetSettings:
     zenoh: str | None = None              # join this router instead of embedding one
     router_listen: str = keys.DEFAULT_ROUTER
     rate_hz: float = 100.0
-    agent_processes: bool = False
+    agent_processes: int = 0               # the agents in this many processes of their own (0: threads here)
     min_altitude_m: float = formation.MIN_ALTITUDE_M
     ready_timeout_s: float = 30.0
     formup_timeout_s: float = 40.0
@@ -163,14 +163,11 @@ class Manager:
 
     def call(self, vid: str, req: rq.AgentRequest, timeout: float = 5.0) -> AgentReply:
         """One typed request (flightlink/requests.py) to vid's agent; its reply, or FleetError."""
-        replies = list(self.session.get(keys.agent(vid), payload=encode_json(rq.agent_wire(req)), timeout=timeout))
-        for r in replies:
-            if r.ok is not None:
-                try:
-                    return decode_json_object(r.ok.payload.to_bytes())
-                except WireError:
-                    break
-        raise FleetError(f"{vid}: the agent did not answer {req.OP!r} within {timeout:.0f} s")
+        return self.call_each({vid: req}, timeout)[vid]
+
+    def call_each(self, reqs: dict, timeout: float = 5.0) -> dict:
+        """{vid: request} sent at once (fleet/live/agent_calls.py); {vid: reply}, or FleetError."""
+        return agent_calls.call_each(self.session, reqs, timeout)
 
     # -- start ----------------------------------------------------------------------------------
 
@@ -205,7 +202,7 @@ class Manager:
                 time.sleep(0.1)
 
     def _statuses(self) -> dict:
-        return {vid: self.call(vid, rq.Status(), timeout=2.0) for vid in self.vids}
+        return self.call_each({vid: rq.Status() for vid in self.vids}, timeout=2.0)
 
     # -- the flight -----------------------------------------------------------------------------
 

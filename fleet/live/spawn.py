@@ -1,5 +1,5 @@
 """The processes a fleet starts: sitl processes (several vehicles each in a big fleet) and the
-agents, as threads of the manager or processes of their own (`--agent-processes`)."""
+agents, as threads of the manager or in processes of their own (`--agent-processes`)."""
 from __future__ import annotations
 
 import math
@@ -24,6 +24,17 @@ def vehicles_per_sitl(drones: int, asked: int | None) -> int:
     return 1 if drones <= 4 else math.ceil(drones / (2 * (os.cpu_count() or 2)))
 
 
+def groups(items: list, k: int) -> list[list]:
+    """items in k consecutive groups whose sizes differ by at most one."""
+    q, r = divmod(len(items), k)
+    out, at = [], 0
+    for j in range(k):
+        n = q + (j < r)
+        out.append(items[at:at + n])
+        at += n
+    return [g for g in out if g]
+
+
 def start_vehicles(m) -> None:
     log = Path(m.s.log_dir) if m.s.log_dir else None
     k = m.vehicles_per_sitl()
@@ -45,14 +56,16 @@ def start_vehicles(m) -> None:
 def start_agents(m) -> None:
     log = Path(m.s.log_dir) if m.s.log_dir else None
     if m.s.agent_processes:
-        for i, vid in zip(m.instances, m.vids):
-            argv = procs.python_module("fleet.cli", "agent", "--vehicle", i, "--zenoh", m.endpoint,
-                                       *child_args(m), "--port-base", m.s.agent_port_base,
+        for group in groups(list(zip(m.instances, m.vids)), m.s.agent_processes):
+            argv = procs.python_module("fleet.cli", "agent", "--vehicle", ",".join(str(i) for i, _ in group),
+                                       "--zenoh", m.endpoint, *child_args(m), "--port-base", m.s.agent_port_base,
                                        "--rate", m.s.rate_hz, "--law", m.s.law,
                                        "--motor-tau", m.s.motor_tau_s or 0.0,
                                        *(["--lockstep"] if m.s.lockstep else []),
                                        *(["--log-dir", m.s.log_dir] if log else []))
-            m.children.append(procs.start("agent", vid, argv, log / f"{vid}-agent.log" if log else None))
+            vids = [v for _, v in group]
+            name = vids[0] if len(vids) == 1 else f"{vids[0]}-{vids[-1]}"
+            m.children.append(procs.start("agent", name, argv, log / f"{name}-agent.log" if log else None, vids))
         return
     from fleet.live.agent.runner import Agent, AgentHub
     m.hub = AgentHub()

@@ -163,6 +163,9 @@ CASES = [
      ("{min_separation_m_text.toml}.formation.min_separation_m", "'close'"), 2, ()),
     ("up-vehicles-per-sitl-0", ["fleet", "up", "--vehicles-per-sitl", "0", *UP],
      ("--vehicles-per-sitl", "0"), 2, ()),
+    ("up-agent-processes-negative", ["fleet", "up", "--agent-processes", "-1", *UP],
+     ("--agent-processes", "'-1'"), 2, ()),
+    ("up-agent-processes-x", ["fleet", "up", "--agent-processes", "x", *UP], ("--agent-processes", "'x'"), 2, ()),
     ("up-detach-vehicles-per-sitl-0", ["fleet", "up", "--detach", "--vehicles-per-sitl", "0", *UP,
                                        "--log-dir", "{detach_logs}"], ("--vehicles-per-sitl",), None, ()),
     # -- fleet report / status / down / agent --------------------------------------------------------
@@ -177,6 +180,8 @@ CASES = [
     ("resume-no-fleet", ["fleet", "resume", "--zenoh", E], (E, "resume"), None, ()),
     ("agent-unreachable-router", ["fleet", "agent", "--vehicle", "{inst}", "--zenoh", E], (E, "router"), None, ()),
     ("agent-vehicle-x", ["fleet", "agent", "--vehicle", "x"], ("--vehicle", "'x'"), 2, ()),
+    ("agent-vehicle-twice", ["fleet", "agent", "--vehicle", "3,4,3"], ("--vehicle", "'3,4,3'"), 2, ()),
+    ("agent-vehicle-negative", ["fleet", "agent", "--vehicle", "3,-1"], ("--vehicle", "'3,-1'"), 2, ()),
     ("agent-no-vehicle", ["fleet", "agent", "--zenoh", E], ("--vehicle",), 2, ()),
     ("fleet-unknown-command", ["fleet", "fly"], ("'fly'",), 2, ()),
     # -- sitl (the test's instance and GCS port, no Zenoh: a case that wrongly starts binds nothing anyone uses)

@@ -211,6 +211,26 @@ def test_bench_live_prints_its_figures(cli_env, ports):
     assert set(doc["cpu_percent"]) == {"manager", "sitl"} and set(doc["rss_mb"]) == {"manager", "sitl"}, doc
     for role in ("manager", "sitl"):
         assert finite_positive(doc["cpu_percent"][role]) and finite_positive(doc["rss_mb"][role]), doc
+    assert doc["agent_processes"] == 0 and "agent processes' zenoh threads" not in doc["cost_us_per_drone_per_sim_s"]
+
+
+def test_bench_live_reads_agents_in_processes_of_their_own(cli_env, ports):
+    """GIVEN `fleet bench live --drones 3 --agent-processes 2` (uav<0> and uav<1> in one `fleet agent
+    --vehicle I,I` process, uav<2> in another) THEN the fleet flies, and the figures the benchmark
+    asked every agent for over Zenoh (setpoints, latencies, CPU parts) are there for both followers
+    in both processes; the two agent processes' CPU is counted apart; nothing is left running."""
+    r, _ = run_fleet(["fleet", "bench", "live", "--drones", "3", "--seconds", "2", "--agent-processes", "2",
+                      *ports.fleet_args(), "--json"], cli_env, 180, ports.router)
+    assert r.returncode == 0, r.stderr
+    assert r.leftovers == [], r.leftovers
+    doc = json.loads(r.stdout)
+    assert doc["drones"] == 3 and doc["agent_processes"] == 2, doc
+    for key in ("rtf_min", "setpoint_rate_hz_min", "latency_ms_p50", "latency_ms_p99"):
+        assert finite_positive(doc[key]), f"{key}: {doc[key]!r}"
+    assert set(doc["cpu_percent"]) == {"manager", "sitl", "agents"}, doc
+    assert finite_positive(doc["cpu_percent"]["agents"]) and finite_positive(doc["rss_mb"]["agents"]), doc
+    costs = doc["cost_us_per_drone_per_sim_s"]
+    assert finite_positive(costs["agent law"]) and finite_positive(costs["agent processes' zenoh threads"]), costs
 
 
 def test_six_drones_share_sitl_processes_fly_in_formation_and_a_diverged_follower_ends_the_run(

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass, field
 
 from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
-from fleet.live.agent.stt_native import native_stt_law
+from fleet.live.agent.stt_native import native_stt
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from flightcore.dynamics.model import Coefficients
 from flightcore.flat import REST, Flat
@@ -67,8 +67,12 @@ class AgentCore:
         self.c = Coefficients.from_params(self.model)
         self.laws = {name: make_law(name, self.gains, self.pid, self.c, dob=self.dob)
                      for name in (self.law, leader_law_name(self.law))}
-        if "stt" in self.laws:                 # the same law in C where it builds (stt_native.py), else Python's
-            self.laws["stt"] = native_stt_law(self.gains, self.c) or self.laws["stt"]
+        native = native_stt(self.gains, self.c) if "stt" in self.laws else None
+        if native is not None:                 # the same law in C where it builds (stt_native.py), else Python's
+            self.laws["stt"] = native.law()
+        # a follower's whole step in one C call (the same floats as the Python one below), for stt
+        self.native_follow = native.follow if native is not None and self.law == "stt" else None
+        self.last_frd: tuple | None = None     # the last command's attitude setpoint in PX4's frames, if made
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
 
@@ -226,21 +230,28 @@ class AgentCore:
             return None
         t_vehicle = self.own.stamp_at(now_wall)      # the vehicle's time now (behind the wall while it catches up)
         tau = self.own.tau_at(now_wall)
-        chi, acc = own_now(self.own, tau, self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0))
-        own = OwnState(chi, acc)
+        jerk = self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0)
         yaw = (self.yaw_rad, 0.0, 0.0)
+        self.last_frd = None
         if self.role == "follower" and self.phase in ("formup", "fly"):
             ls = self.leader_state
             lt = min(max(-MAX_LEADER_EXTRAPOLATION_S, t_vehicle - ls.stamp_unix_s), MAX_LEADER_EXTRAPOLATION_S)
-            leader = flat_now(leader_flat(ls), lt)
             offset = self.current_offset(now_wall)
-            cmd = self._fly(self.law, leader, offset, own, yaw, t_vehicle)
+            if self.native_follow is not None:
+                f = self.native_follow(self.own.chi, self.own.acc, jerk, tau, (ls.pos_enu_m, ls.vel_enu_m_s,
+                                       ls.acc_enu_m_s2, ls.jerk_enu_m_s3, ls.snap_enu_m_s4), lt, offset, yaw)
+                cmd, self.last_reference_pos, self.last_frd = f.command, f.reference_pos, f[2:]
+                self.law_states[self.law], self.law_t = None, t_vehicle      # as _fly (stt keeps no state)
+            else:
+                leader = flat_now(leader_flat(ls), lt)
+                cmd = self._fly(self.law, leader, offset, OwnState(*own_now(self.own, tau, jerk)), yaw, t_vehicle)
+                self.last_reference_pos = tuple(p - d for p, d in zip(leader.pos, offset.pos))
             # the leader sample's age at the instant this setpoint is for, on the vehicles' clock:
             # pipeline delays count, a host freeze that stopped every clock (and its catch-up) does not
             self.last_latency_s, self.last_leader_stamp = t_vehicle - ls.stamp_unix_s, ls.stamp_unix_s
-            self.last_reference_pos = tuple(p - d for p, d in zip(leader.pos, offset.pos))
         else:
             ref = self._reference_at(self.own.sim_time_s + tau)
+            own = OwnState(*own_now(self.own, tau, jerk))
             cmd = self._fly(leader_law_name(self.law), ref, REST, own, yaw, t_vehicle)
             self.last_latency_s = self.last_leader_stamp = None
             self.last_reference_pos = ref.pos

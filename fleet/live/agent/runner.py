@@ -8,6 +8,7 @@ manager's operations. Many agents run in one process (one thread each) or one pe
 from __future__ import annotations
 
 import math
+import os
 import time
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from flightlink import requests as rq
 from flightlink.keys import vid as vid_of
 from flightlink.ports import API_REMOTE_BASE
 from flightlink.px4modes import Mode
-from flightlink.replies import AgentReply, AgentStatusReply
+from flightlink.replies import AgentMetricsReply, AgentReply, AgentStatusReply
 from flightlink.requests import RequestError, decode_agent_request
 from flightlink.wire import VehicleState, WireError, decode_json_object, encode_json
 
@@ -166,7 +167,7 @@ class Agent:
         self.cost_ns[0] += t1 - t0
         if cmd is None:
             return None
-        target = attitude_target(cmd, self.max_thrust_n)
+        target = attitude_target(cmd, self.max_thrust_n, self.core.last_frd)
         if self.core.last_latency_s is not None:
             self.latencies_ms.append(self.core.last_latency_s * 1000.0)
         own = self.core.own
@@ -258,6 +259,8 @@ class Agent:
         match req:
             case rq.Status():
                 return self.status()
+            case rq.Metrics():
+                return self.metrics(req.latencies_since)
             case rq.ConfigureLeader():
                 traj, _ = trajectory_from_table(req.trajectory, req.duration_s)
                 core.configure_leader(traj, req.lift_m)
@@ -336,6 +339,14 @@ class Agent:
         age = self.now() - core.own.stamp_unix_s
         return {"ok": r == 0, "error": None if r == 0 else
                 f"{self.vid}: offboard refused ({r}); telemetry age {age * 1000:.0f} ms, phase {core.phase}"}
+
+    def metrics(self, latencies_since: int | None) -> AgentMetricsReply:
+        feeds = self.hub._feeds
+        return {"ok": True, "vehicle": self.vid, "role": self.core.role, "pid": os.getpid(), "now_s": self.now(),
+                "setpoints": self.link.counters["setpoints"], "latency_count": self.latencies_ms.count,
+                "latencies_ms": [] if latencies_since is None else self.latencies_ms.since(latencies_since),
+                "cost_ns": dict(zip(AGENT_COST_KEYS, self.cost_ns)),
+                "leader_decode_ns": feeds.decode_ns if feeds is not None else 0}
 
     def status(self) -> AgentStatusReply:
         core, est = self.core, self.core.own

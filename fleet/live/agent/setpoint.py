@@ -13,7 +13,10 @@ class AttitudeTarget(NamedTuple):
     type_mask: int = 0        # nothing ignored
 
 
-def attitude_target(command, max_thrust_n: float) -> AttitudeTarget:
+def attitude_target(command, max_thrust_n: float, frd: tuple | None = None) -> AttitudeTarget:
+    """frd: (q_ned_frd, body_rates_frd) already made from command (stt_native.follow), else made here."""
+    if frd is not None:
+        return AttitudeTarget(frd[0], frd[1], min(max(command.u1 / max_thrust_n, 0.0), 1.0))
     ref = command.attitude
     phi, theta, psi = ref.angles
     q = frames.quat_enu_flu_to_ned_frd(frames.quat_from_euler(phi, theta, psi))

@@ -11,9 +11,14 @@
  * out:           [0] u1 (N), [1..3] phi_d, theta_d, psi_d, [4..6] their rates, [7..9] their
  *                accelerations, [10..12] e1 (x, y, z), [13..15] e2, [16..18] commanded
  *                acceleration, [19..21] its jerk, [22..24] its snap
+ *
+ * follower_command is a follower's whole command (fleet/live/agent/core.py AgentCore.command): its
+ * own state and the leader's brought to the present (estimate.py own_now, flat_now), the law, and
+ * the setpoint's attitude in PX4's frames (setpoint.py attitude_target), in one call.
  */
 #include <math.h>
 
+#include "../../../../sitl/native/frames.h"
 #include "../../../../sitl/native/pyfloat.h"
 
 #define DEG 0.017453292519943295
@@ -95,4 +100,53 @@ void stt_command(const double *in, const double *p, double *out) {
         out[10 + a] = ch[a].e1; out[13 + a] = ch[a].e2; out[16 + a] = ch[a].acc;
         out[19 + a] = ch[a].acc_dot; out[22 + a] = ch[a].acc_ddot;
     }
+}
+
+/* estimate.own_now: chi and acc extrapolated tau past the sample, translation along jerk */
+static void own_now(const double *c, const double *a, const double *j, double tau, double *chi, double *acc) {
+    double h = 0.5 * tau * tau, g = py_pow(tau, 3.0) / 6.0;
+    for (int i = 0; i < 3; i++) {
+        acc[i] = a[i] + j[i] * tau;
+        chi[2 * i] = c[2 * i] + c[2 * i + 1] * tau + a[i] * h + j[i] * g;
+        chi[2 * i + 1] = c[2 * i + 1] + a[i] * tau + j[i] * h;
+        chi[6 + 2 * i] = c[6 + 2 * i] + c[7 + 2 * i] * tau;
+        chi[7 + 2 * i] = c[7 + 2 * i];
+    }
+}
+
+/* estimate.flat_now: a Flat (pos, vel, acc, jerk, snap; 3 each) advanced tau along its Taylor series */
+static void flat_now(const double *f, double tau, double *o) {
+    double t2 = tau * tau / 2.0, t3 = py_pow(tau, 3.0) / 6.0, t4 = py_pow(tau, 4.0) / 24.0;
+    const double *p = f, *v = f + 3, *a = f + 6, *j = f + 9, *s = f + 12;
+    for (int i = 0; i < 3; i++) {
+        o[i] = p[i] + v[i] * tau + a[i] * t2 + j[i] * t3 + s[i] * t4;
+        o[3 + i] = v[i] + a[i] * tau + j[i] * t2 + s[i] * t3;
+        o[6 + i] = a[i] + j[i] * tau + s[i] * t2;
+        o[9 + i] = j[i] + s[i] * tau;
+        o[12 + i] = s[i];
+    }
+}
+
+/* in:  [0..11] the own sample's chi, [12..14] its acceleration, [15..17] the last commanded jerk,
+ *      [18] tau (how far past the sample its vehicle is), [19..33] the leader's Flat as received,
+ *      [34] lt (how far to advance it), [35..49] the offset d_i(t) as a Flat, [50..52] yaw reference
+ * out: [0..24] stt_command's, [25..27] the reference flown (leader now - offset, ENU),
+ *      [28..31] the attitude setpoint q NED<-FRD (w, x, y, z), [32..34] its body rates, FRD */
+void follower_command(const double *in, const double *p, double *out) {
+    double law_in[48];
+    flat_now(in + 19, in[34], law_in);
+    for (int k = 0; k < 15; k++) law_in[15 + k] = in[35 + k];
+    own_now(in, in + 12, in + 15, in[18], law_in + 30, law_in + 42);
+    for (int k = 0; k < 3; k++) law_in[45 + k] = in[50 + k];
+    stt_command(law_in, p, out);
+    for (int k = 0; k < 3; k++) out[25 + k] = law_in[k] - in[35 + k];
+    /* setpoint.attitude_target: frames.quat_enu_flu_to_ned_frd(quat_from_euler(angles)), and
+     * flu_to_frd(body_rates_from_euler_rates(phi, theta, *rates)) */
+    double phi = out[1], theta = out[2], psi = out[3];
+    quat_ned_frd_from_euler(phi, theta, psi, out + 28);
+    double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta);
+    double phi_rate = out[4], theta_rate = out[5], psi_rate = out[6];
+    out[32] = phi_rate - st * psi_rate;
+    out[33] = -(cf * theta_rate + sf * ct * psi_rate);
+    out[34] = -(-sf * theta_rate + cf * ct * psi_rate);
 }
