@@ -133,3 +133,48 @@ def test_without_a_compiler_the_reader_says_so_and_fastframe_serves(monkeypatch,
     reader = TelemetryReader([(mavlink.MAVLink_highres_imu_message, ["time_usec"])])
     data = imu(random.Random(2), mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
     assert not reader.available and reader.read(data) is None and TELEMETRY_FRAMES.decode(data) is not None
+
+
+def _unit_quat(rnd):
+    q = [rnd.gauss(0.0, 1.0) for _ in range(4)]
+    n = math.sqrt(sum(c * c for c in q))
+    return [c / n for c in q]
+
+
+def test_the_own_state_from_c_is_from_telemetrys():
+    """GIVEN 20,000 ODOMETRY values as the agent reads them (float32: unit quaternions of either sign,
+    pitch at +-90 deg where sin(theta) leaves [-1, 1] by an ulp, roll and yaw across +-pi, a slightly
+    off-unit q, zero and signed-zero and infinite components) and a specific force WHEN the kernel's
+    own_state and estimate.from_telemetry compute the agent's state THEN chi, acc and the FLU rates
+    are identical (NaN where Python's is NaN)."""
+    if not TELEMETRY_READER.available:
+        pytest.skip("no C compiler here")
+    from fleet.live.agent.estimate import from_telemetry
+
+    def f32(x):
+        return struct.unpack("<f", struct.pack("<f", x))[0]
+
+    def same(a, b):
+        return len(a) == len(b) and all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b))
+
+    rnd, odd = random.Random(9), 0
+    for i in range(20000):
+        q = _unit_quat(rnd)
+        if i % 5 == 0:                      # pitch at +-90 deg: w y - z x = +-0.5 (to an ulp)
+            s = rnd.choice((1.0, -1.0)) * math.sqrt(0.5)
+            q = [s, 0.0, s, 0.0] if i % 2 else [s, -s * 1e-9, -s, 0.0]
+        if i % 7 == 0:
+            q = [-c for c in q]
+        if i % 11 == 0:
+            q = [c * rnd.uniform(0.99, 1.01) for c in q]
+        vals = [rnd.uniform(-100.0, 100.0) for _ in range(9)]
+        if i % 13 == 0:
+            vals[rnd.randrange(9)] = rnd.choice((0.0, -0.0, math.inf, -math.inf))
+            odd += 1
+        pos, vel, rates = [f32(v) for v in vals[0:3]], [f32(v) for v in vals[3:6]], [f32(v) for v in vals[6:9]]
+        q = [f32(c) for c in q]
+        force = tuple(f32(rnd.uniform(-30.0, 30.0)) for _ in range(3))
+        want = from_telemetry(tuple(pos), tuple(q), tuple(vel), tuple(rates), force, 9.80665, 1.0, 2.0, 3.0)
+        chi, acc, w = TELEMETRY_READER.own_state(pos, q, vel, rates, force, 9.80665)
+        assert same(chi, want.chi) and same(acc, want.acc) and same(w, want.rates_flu), (i, pos, q, vel, rates)
+    assert odd > 1000

@@ -19,7 +19,7 @@ from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fleet.live.agent.estimate import from_telemetry
+from fleet.live.agent.estimate import OwnEstimate, from_telemetry
 from fleet.live.agent.telemetry_kernel import TelemetryReader
 from flightlink import signing
 from flightlink.fastframe import FastFrames
@@ -191,10 +191,11 @@ class VehicleLink:
 
     def _odometry(self, time_usec, pos_ned, q, vel_frd, rates_frd, now: float):
         sim = time_usec * 1e-6
-        if self.sim_clock:                   # lockstep: the fleet's one clock is the vehicles' (flightlink/lockstep.py)
-            return from_telemetry(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim, sim, sim)
-        return from_telemetry(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim,
-                              self.stamp(sim, now), now)
+        stamp, rx = (sim, sim) if self.sim_clock else (self.stamp(sim, now), now)   # lockstep: the vehicles' clock
+        if TELEMETRY_READER.available:      # from_telemetry's arithmetic in C, the same floats
+            chi, acc, rates = TELEMETRY_READER.own_state(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity)
+            return OwnEstimate(stamp, sim, chi, acc, rates, rx)
+        return from_telemetry(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim, stamp, rx)
 
     def _imu(self, time_usec, specific_force_frd) -> None:
         self.imu_prev, self.imu_last = self.imu_last, (time_usec * 1e-6, specific_force_frd)

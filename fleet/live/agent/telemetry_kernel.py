@@ -6,7 +6,8 @@ profile at N = 60); this reads the same datagram in 5.4 us, 1.6 of them in C.
 `TelemetryReader(kinds).read(data)` -> [(name, sysid, compid, start, end, values)] or None; None
 for anything that is not wholly good unsigned frames of those kinds (the caller then takes
 FastFrames' or pymavlink's path, which drops and counts what is bad), and None everywhere when
-no C compiler is there (`available` says which).
+no C compiler is there (`available` says which). `own_state` is estimate.from_telemetry's
+arithmetic in C (8.6 -> ~2 us an ODOMETRY).
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
 MAX_FIELDS = 16
 MAX_FRAMES = 8
 _TYPES = {"f": 0, "Q": 1, "B": 2}
+_OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
 
 
 class _Kind(ctypes.Structure):
@@ -68,6 +70,16 @@ class TelemetryReader:
         self._rows = [struct.Struct(f"={n * self.stride}d") for n in range(MAX_FRAMES + 1)]
         self._fn, self._table, self._n = fn, table, len(kinds)
         self._out_ref, self._table_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self._out, table))
+        self._own = native_build.load(SOURCE).own_state
+        self._own.restype = None
+        self._own_in, self._own_out = (ctypes.c_double * 17)(), (ctypes.c_double * 18)()
+
+    def own_state(self, pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, gravity: float):
+        """estimate.from_telemetry's (chi, acc, rates_flu), bit for bit, in C (own_state)."""
+        _OWN_IN.pack_into(self._own_in, 0, *pos_ned, *q_ned_frd, *vel_frd, *rates_frd, *specific_force_frd, gravity)
+        self._own(self._own_in, self._own_out)
+        o = _OWN_OUT.unpack_from(self._own_out)
+        return o[0:12], o[12:15], o[15:18]
 
     def read(self, data: bytes):
         if not self.available:

@@ -8,9 +8,15 @@
  * zero-extended as MAVLink 2 truncates trailing zeros. A datagram that is not wholly such frames
  * is refused whole (-1) and the caller parses it with pymavlink, which drops and counts what is
  * bad, as before (tests/unit/test_telemetry_frames.py checks both readers on good and bad input).
+ *
+ * own_state is fleet/live/agent/estimate.py's from_telemetry on the values read: the agent's
+ * own state from ODOMETRY and the specific force, bit for bit (tests/unit/test_telemetry_frames.py).
  */
+#include <math.h>
 #include <stdint.h>
 #include <string.h>
+
+#include "../../../../sitl/native/frames.h"
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "MAVLink payloads are little-endian: on this host the Python reader serves"
@@ -84,4 +90,34 @@ int read_frames(const uint8_t *data, int len, const Kind *kinds, int n_kinds, do
         at = end + 2;
     }
     return count > 0 ? count : -1;
+}
+
+/* estimate.from_telemetry: in [0..2] position NED, [3..6] q NED<-FRD, [7..9] velocity FRD,
+ * [10..12] body rates FRD, [13..15] specific force FRD, [16] gravity; out [0..11] chi of (7),
+ * [12..14] the world acceleration ENU, [15..17] the body rates FLU */
+void own_state(const double *in, double *out) {
+    double a[3];
+    angles_from_ned_frd(in + 3, a);             /* euler_from_quat(quat_ned_frd_to_enu_flu(q)) */
+    double phi = a[0], theta = a[1], psi = a[2];
+    double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta), cp = cos(psi), sp = sin(psi);
+    double r[3][3] = {{cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * st * cf},      /* rotation_matrix */
+                      {sp * ct, cp * cf + sp * st * sf, -cp * sf + sp * st * cf},
+                      {-st, sf * ct, cf * ct}};
+    double v[3] = {in[7], -in[8], -in[9]}, f[3] = {in[13], -in[14], -in[15]};   /* frd_to_flu */
+    double p = in[10], q = -in[11], w = -in[12];
+    double vel[3], acc[3];
+    for (int i = 0; i < 3; i++) {
+        vel[i] = r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2];
+        acc[i] = r[i][0] * f[0] + r[i][1] * f[1] + r[i][2] * f[2];
+    }
+    acc[2] = acc[2] - in[16];                   /* a = R f - g e3 */
+    double tt = tan(theta);                     /* euler_rates_from_body_rates, T of (3) */
+    double rates[3] = {p + sf * tt * q + cf * tt * w, cf * q - sf * w, (sf * q + cf * w) / ct};
+    double pos[3] = {in[1], in[0], -in[2]};     /* ned_to_enu */
+    for (int i = 0; i < 3; i++) {
+        out[2 * i] = pos[i]; out[2 * i + 1] = vel[i];
+        out[6 + 2 * i] = a[i]; out[7 + 2 * i] = rates[i];
+        out[12 + i] = acc[i];
+    }
+    out[15] = p; out[16] = q; out[17] = w;
 }
