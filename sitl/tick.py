@@ -40,6 +40,7 @@ _WINDOW = struct.Struct("=39d")  # [22..60]: the window (count, with rates, 5 sa
 _FLOWN = struct.Struct("=9d")    # [13..21]: the reference the last fast step flew
 _SETPOINT = struct.Struct("=11d")
 _TELEMETRY = struct.Struct("=27d")   # vehicle_telemetry's out (sitl/native/telemetry_values.h)
+FRAMES_BYTES = 8 * 267               # vehicle_telemetry_frames' out: room for 8 frames of the longest payload
 FIT_LEN = 63
 SAMPLE_AT, SAMPLE_LEN = 24, 7
 
@@ -98,6 +99,11 @@ class NativeTick:
         fast.restype = ctypes.c_double
         take.restype = values.restype = ctypes.c_int
         self._values, self._telemetry = values, (ctypes.c_double * _TELEMETRY.size)()
+        self._frames = lib.vehicle_telemetry_frames
+        self._frames.restype = ctypes.c_int
+        self._frame_spec, self._frame_out = (ctypes.c_double * 4)(), ctypes.create_string_buffer(FRAMES_BYTES)
+        self._frame_spec_ref, self._frame_out_ref = (ctypes.c_void_p(ctypes.addressof(x))
+                                                     for x in (self._frame_spec, self._frame_out))
         self._constants_key = self._constants = None
         self._fit = (ctypes.c_double * FIT_LEN)()
         self._sp = (ctypes.c_double * _SETPOINT.size)()
@@ -158,6 +164,18 @@ class NativeTick:
         if not self._values(self._io_ref, self._constants, self._telemetry):
             return None
         return _TELEMETRY.unpack_from(self._telemetry)
+
+    def telemetry_frames(self, constants: tuple, kinds, n: int, time_usec: int, seq: int, sysid: int,
+                         compid: int) -> bytes | None:
+        """The MAVLink 2 frames of n kinds (sitl/mav/fast_telemetry.py's table, a pointer) from the
+        state in io, seq, seq+1, ...: one datagram's bytes, or None for the Python path."""
+        if constants is not self._constants_key:
+            self._constants_key = constants
+            self._constants = (ctypes.c_double * len(constants))(*constants)
+        spec = self._frame_spec
+        spec[0], spec[1], spec[2], spec[3] = time_usec, seq, sysid, compid
+        size = self._frames(self._io_ref, self._constants, kinds, n, self._frame_spec_ref, self._frame_out_ref)
+        return self._frame_out.raw[:size] if size > 0 else None
 
     def estimator_state(self) -> EstimatorState:
         """The window and fit in the kernel, as refderiv's state."""

@@ -22,7 +22,7 @@ from flightlink.px4modes import CUSTOM_MODE_ENABLED, Mode, mode_from_px4
 from sitl import commander as cm
 from sitl import setpoints
 from sitl import snapshot as snap
-from sitl.mav import telemetry
+from sitl.mav import fast_telemetry, telemetry
 from sitl.mav.deferral import Deferral
 from sitl.mav.link import UdpLink
 from sitl.mav.params import ParamServer, ftp_nak
@@ -260,7 +260,7 @@ class VehicleMavlink:
             return cm.DENIED
         msg_id = int(msg_id)
         if msg_id == CMD.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            link.send(autopilot_version(link, self.vehicle))
+            link.send(telemetry.autopilot_version(link.mav, self.vehicle.sysid))
             return cm.ACCEPTED
         name = telemetry.NAMES_BY_ID.get(msg_id)
         if name is None:
@@ -351,6 +351,12 @@ class VehicleMavlink:
         for link in links or self.links:
             due = []
             names = self.schedulers[link].due(now)
+            if names and not link.signed:
+                t_us = fast_telemetry.send(link, self.vehicle, names)
+                if t_us is not None:              # framed in C (sitl/mav/fast_telemetry.py)
+                    if link is self.api and "ODOMETRY" in names:
+                        self.api_frame_ms = t_us // 1000
+                    continue
             for name in names:     # to the partner, from boot (PX4's send_finish)
                 if s is None:
                     s = snap.take(self.vehicle)
@@ -388,12 +394,3 @@ _GNSS_FAILURES = {CMD.FAILURE_TYPE_OK: "ok", CMD.FAILURE_TYPE_OFF: "off", CMD.FA
                   CMD.FAILURE_TYPE_GARBAGE: "garbage"}
 _REPEATABLE = {CMD.MAV_CMD_REQUEST_MESSAGE, CMD.MAV_CMD_SET_MESSAGE_INTERVAL,
                CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, CMD.MAV_CMD_GET_HOME_POSITION}
-
-
-def autopilot_version(link, vehicle):
-    caps = (CMD.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | CMD.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET |
-            CMD.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED | CMD.MAV_PROTOCOL_CAPABILITY_COMMAND_INT |
-            CMD.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
-    version = (1 << 24) | (15 << 16) | (0 << 8) | 255     # reported as PX4 v1.15.0 (official)
-    return link.mav.autopilot_version_encode(caps, version, version, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0x3185, 0x5740,
-                                             0x5354540000000000 | vehicle.sysid, [0] * 18)

@@ -160,11 +160,15 @@ class UdpLink:
             self._send_datagram(frames)
 
     def _send_datagram(self, frames: list) -> None:
+        self.send_datagram(b"".join(frames), len(frames))
+
+    def send_datagram(self, data: bytes, n_frames: int) -> None:
+        """n_frames packed frames (with this link's seq) in one datagram to the partner."""
         try:
-            self.sock.sendto(b"".join(frames), self.remote)
-            self.counters["tx_messages"] += len(frames)
+            self.sock.sendto(data, self.remote)
+            self.counters["tx_messages"] += n_frames
         except OSError:
-            self.counters["tx_errors"] += len(frames)
+            self.counters["tx_errors"] += n_frames
 
     def close(self) -> None:
         self.sock.close()

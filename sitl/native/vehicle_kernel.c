@@ -5,7 +5,8 @@
  * plant_step with flightcore/dynamics/mixer.py, flightcore/dynamics/rk4.py, flightcore/dynamics/model.py and flightcore/dynamics/ground.py): same expressions
  * in the same order, Python's min/max and float % semantics, built with strict IEEE arithmetic. It
  * reproduces the Python chain bit for bit (tests/unit/test_tick.py). sitl/tick.py loads it. Beside
- * it: the setpoint fit (setpoint_fit.h) and the telemetry values (telemetry_values.h) of the fast path.
+ * it: the setpoint fit (setpoint_fit.h), the telemetry values (telemetry_values.h) and frames
+ * (telemetry_frames.h) of the fast path.
  *
  * io (doubles), in:  [0..11] chi, [12..14] reference angles, [15..17] their rates, [18..20] their
  *                    accelerations, [21] u1 (N, clamped), [22] Omega_r of the last step, [23..25]
@@ -19,6 +20,7 @@
 #include "frames.h"
 #include "pyfloat.h"
 #include "setpoint_fit.h"
+#include "telemetry_frames.h"
 #include "telemetry_values.h"
 
 typedef struct {
@@ -165,4 +167,10 @@ int vehicle_fast_setpoint(double *fit, const double *sp) {
 /* The telemetry values of the state in io (telemetry_values.h): 1, or 0 for the Python path. */
 int vehicle_telemetry(const double *io, const double *tp, double *out) {
     return telemetry_values(io, io + 32, tp, out);
+}
+
+/* The telemetry frames of the state in io (telemetry_frames.h): their length, or -1 for the Python path. */
+int vehicle_telemetry_frames(const double *io, const double *tp, const FrameKind *kinds, int n, const double *spec,
+                             uint8_t *out) {
+    return telemetry_frames(io, io + 32, tp, kinds, n, spec, out);
 }

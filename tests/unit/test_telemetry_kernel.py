@@ -1,6 +1,7 @@
 """The telemetry values from the C kernel (sitl/native/telemetry_values.h, via sitl/snapshot.py take)
 against the Snapshot's Python properties, bit for bit, and the frames packed from them."""
 import math
+import struct
 import random
 
 import pytest
@@ -90,3 +91,67 @@ def test_the_kernels_values_are_used_only_where_it_holds_the_state():
     noisy = Vehicle(0, load_vehicle_config(None, sensors_profile="px4-sih"), (0.0, 0.0, 5.0), 0.0)
     noisy.step(0.001)
     assert noisy.kernel_holding_state() is None
+
+
+def test_the_kernels_telemetry_frames_are_the_python_paths_bytes():
+    """GIVEN a C vehicle whose kernel holds random states (see random_state) at random instants WHEN
+    a tick's ODOMETRY and HIGHRES_IMU are framed in C (sitl/mav/fast_telemetry.py), in either order
+    or alone, with any seq (255 wraps to 0), sysid and compid THEN the datagram is the one the Python
+    path packs (Snapshot, telemetry.py's encoders, fastpack), byte for byte; where Python refuses (the
+    barometer formula's range, a position beyond float32's) the kernel leaves it to Python."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    from sitl.mav import fast_telemetry
+    rnd = random.Random(4)
+    v = Vehicle(3, load_vehicle_config(None), (0.0, 0.0, 5.0), 0.0, engine="c")
+    orders = [("ODOMETRY", "HIGHRES_IMU"), ("HIGHRES_IMU", "ODOMETRY"), ("ODOMETRY",), ("HIGHRES_IMU",)]
+    framed = refused = 0
+    for i in range(3000):
+        ref = AttitudeReference(tuple(rnd.uniform(-1, 1) for _ in range(3)), tuple(rnd.uniform(-2, 2) for _ in range(3)),
+                                tuple(rnd.uniform(-9, 9) for _ in range(3)))
+        state = random_state(rnd, i)
+        if i % 23 == 0:                       # beyond float32: Python's struct.pack raises
+            state = state._replace(chi=(rnd.choice((4e38, -4e38)),) + state.chi[1:])
+        state, _ = v.tick(state, rnd.uniform(0.0, 40.0), ref, tuple(rnd.uniform(-3, 3) for _ in range(3)), 0.001)
+        v.plant_state, v.t = state, rnd.choice((0.0, rnd.uniform(0.0, 1e5), 0.0095))
+        seq, sysid, compid = rnd.choice((0, 254, 255, rnd.randrange(256))), rnd.randrange(1, 256), rnd.choice((1, 191))
+        names = rnd.choice(orders)
+        table, n = fast_telemetry.table_for(names)
+        t_us = int(round(v.t * 1e6))
+        got = v.tick.telemetry_frames(v.telemetry_constants, table, n, t_us, seq, sysid, compid)
+        mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        mav.seq = seq
+        s = snap.take(v)
+        from_kernel = "q_ned_frd" in s.__dict__      # before the encoders read (and cache) the properties
+        try:
+            want = b""
+            for name in names:
+                want += telemetry.ENCODERS[name](FastMav(mav), s).pack(mav)
+                mav.seq = (mav.seq + 1) % 256
+        except (OverflowError, struct.error):
+            want = None
+        if not from_kernel:                   # the kernel had no values (the barometer's range)
+            want = None
+        assert got == want, (i, names)
+        framed += got is not None
+        refused += got is None
+    assert framed > 2000 and refused > 100, (framed, refused)
+    assert fast_telemetry.table_for(("ODOMETRY", "ATTITUDE")) is None
+
+
+def test_an_all_zero_payload_keeps_one_byte_as_pymavlink_packs_it():
+    """GIVEN a frame kind whose payload is all zeros (HIGHRES_IMU's size, nothing variable) WHEN the
+    kernel frames it THEN MAVLink 2's truncation keeps one byte, as pymavlink does."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    import ctypes
+
+    from sitl.mav.fast_telemetry import FrameKind
+    cls = mavlink.MAVLink_highres_imu_message
+    kind = FrameKind(msgid=cls.id, crc_extra=cls.crc_extra, size=cls.unpacker.size, n_fields=0)
+    v = Vehicle(3, load_vehicle_config(None), (0.0, 0.0, 5.0), 0.0, engine="c")
+    v.step(0.001)
+    got = v.tick.telemetry_frames(v.telemetry_constants, ctypes.c_void_p(ctypes.addressof(kind)), 1, 0, 7, 3, 1)
+    mav = mavlink.MAVLink(None, srcSystem=3, srcComponent=1)
+    mav.seq = 7
+    assert got == mav.highres_imu_encode(*([0] * 15)).pack(mav) and got[1] == 1

@@ -17,40 +17,22 @@
 #include <string.h>
 
 #include "../../../../sitl/native/frames.h"
+#include "../../../../sitl/native/mavlink_frame.h"
 
 #if defined(__BYTE_ORDER__) && __BYTE_ORDER__ != __ORDER_LITTLE_ENDIAN__
 #error "MAVLink payloads are little-endian: on this host the Python reader serves"
 #endif
 
-#define STX_V2 0xFD
-#define HEADER_LEN 10
+#define STX_V2 MAVLINK_STX_V2
+#define HEADER_LEN MAVLINK_HEADER_LEN
 #define MAX_FIELDS 16
-#define MAX_PAYLOAD 255
+#define MAX_PAYLOAD MAVLINK_MAX_PAYLOAD
 
 typedef struct {
     int32_t msgid, crc_extra, size, n_fields;
     int32_t offset[MAX_FIELDS];
     int32_t type[MAX_FIELDS];        /* 0: float32, 1: uint64, 2: uint8 */
 } Kind;
-
-/* MAVLink's crc_accumulate (X.25, CRC-16/MCRF4XX), a byte at a time through a table of it */
-static uint16_t crc_table[256];
-static int crc_ready = 0;
-
-static uint16_t crc_accumulate(uint8_t b, uint16_t crc) {
-    uint8_t tmp = b ^ (uint8_t)(crc & 0xFF);
-    tmp ^= (uint8_t)(tmp << 4);
-    return (uint16_t)((crc >> 8) ^ ((uint16_t)tmp << 8) ^ ((uint16_t)tmp << 3) ^ (tmp >> 4));
-}
-
-static uint16_t crc_x25(const uint8_t *p, int n, uint16_t crc) {
-    if (!crc_ready) {               /* crc_accumulate(b, c) = (c >> 8) ^ table[(b ^ c) & 0xFF] */
-        for (int i = 0; i < 256; i++) crc_table[i] = crc_accumulate((uint8_t)i, 0);
-        crc_ready = 1;
-    }
-    for (int i = 0; i < n; i++) crc = (uint16_t)((crc >> 8) ^ crc_table[(p[i] ^ crc) & 0xFF]);
-    return crc;
-}
 
 /* The frames of data[0..len): per frame a row of `stride` doubles in out: kind index, sysid, compid,
  * start and end of the frame in data, then the kind's fields. Returns the number of frames, or -1

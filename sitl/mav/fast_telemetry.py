@@ -1,0 +1,105 @@
+"""A vehicle's 100 Hz telemetry (ODOMETRY and HIGHRES_IMU, what its agent flies on) framed in C
+from the kernel's state (sitl/native/telemetry_frames.h): one call for a tick's datagram instead of
+a Snapshot, two encoders and two fastpack frames in Python (about 20 us a tick).
+
+The C side knows no message. This module gives it, per message, pymavlink's msgid, CRC_EXTRA and
+payload size, the payload with every constant field packed in place by sitl/mav/telemetry.py's own
+encoder (so a constant lives there only), and, per variable field, its byte offset, its type and
+which of the kernel's telemetry values (telemetry_values.h's layout) goes there. The frames are the
+Python path's byte for byte (tests/unit/test_telemetry_kernel.py); anything else (another stream
+due, a signing link, no kernel holding the state) takes that path.
+"""
+from __future__ import annotations
+
+import ctypes
+import inspect
+import struct
+from types import SimpleNamespace
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightlink.fastpack import FastMav, wire_fields
+from sitl.mav import telemetry
+
+FRAME_FIELDS = 24
+TIME_USEC = 27                      # the value index of time_usec, after telemetry_values.h's 27
+# which telemetry value each variable field carries (telemetry.py's encoders read the same ones
+# from the Snapshot; a wrong index here fails the byte-for-byte test)
+VARIABLE = {
+    "ODOMETRY": {"time_usec": TIME_USEC, "x": 0, "y": 1, "z": 2, "q": (9, 10, 11, 12), "vx": 13, "vy": 14,
+                 "vz": 15, "rollspeed": 16, "pitchspeed": 17, "yawspeed": 18},
+    "HIGHRES_IMU": {"time_usec": TIME_USEC, "xacc": 19, "yacc": 20, "zacc": 21, "xgyro": 16, "ygyro": 17,
+                    "zgyro": 18, "xmag": 22, "ymag": 23, "zmag": 24, "abs_pressure": 26, "pressure_alt": 25},
+}
+_TYPES = {"f": 0, "Q": 1}
+_ZERO = SimpleNamespace(time_usec=0, pos_ned_m=(0.0,) * 3, q_ned_frd=(0.0,) * 4, vel_frd_m_s=(0.0,) * 3,
+                        rates_frd_rad_s=(0.0,) * 3, specific_force_frd_m_s2=(0.0,) * 3, gyro_frd_rad_s=(0.0,) * 3,
+                        mag_frd_gauss=(0.0,) * 3, abs_pressure_hpa=0.0, pressure_alt_m=0.0)
+
+
+class FrameKind(ctypes.Structure):
+    _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
+                ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * FRAME_FIELDS),
+                ("type", ctypes.c_int32 * FRAME_FIELDS), ("value", ctypes.c_int32 * FRAME_FIELDS),
+                ("payload", ctypes.c_uint8 * 255)]
+
+
+def _fill(kind: FrameKind, name: str) -> None:
+    cls = getattr(mavlink, f"MAVLink_{name.lower()}_message")
+    prepared = telemetry.ENCODERS[name](FastMav(mavlink.MAVLink(None)), _ZERO)
+    params = inspect.signature(cls.__init__).parameters
+    values = {f: (prepared.args[i] if i < len(prepared.args) else params[f].default)
+              for i, f in enumerate(cls.fieldnames)}
+    flat, at, n = [], 0, 0
+    for field, count, code in wire_fields(cls):
+        size = struct.calcsize(f"<{code}")
+        value = values[field]
+        flat.extend(list(value) if count else [value])
+        where = VARIABLE[name].get(field)
+        for i in range(count or 1):
+            if where is not None:
+                kind.offset[n], kind.type[n] = at + i * size, _TYPES[code]
+                kind.value[n] = where[i] if count else where
+                n += 1
+        at += size * (count or 1)
+    payload = cls.unpacker.pack(*flat)
+    kind.msgid, kind.crc_extra, kind.size, kind.n_fields = cls.id, cls.crc_extra, len(payload), n
+    kind.payload[:len(payload)] = payload
+
+
+_TABLES: dict = {}
+
+
+def table_for(names) -> tuple | None:
+    """(pointer to the FrameKind table, count) for a tick's due streams in that order, or None when
+    one of them has no C frame (remembered too: the GCS link asks every tick it sends)."""
+    key = tuple(names)
+    if key not in _TABLES:
+        if key and all(n in VARIABLE for n in key):
+            kinds = (FrameKind * len(key))()
+            for kind, name in zip(kinds, key):
+                _fill(kind, name)
+            _TABLES[key] = (kinds, ctypes.c_void_p(ctypes.addressof(kinds)), len(key))
+        else:
+            _TABLES[key] = None
+    table = _TABLES[key]
+    return None if table is None else table[1:]
+
+
+def send(link, vehicle, names) -> int | None:
+    """A tick's due streams `names` framed in C from the kernel's state and sent on `link` (unsigned)
+    as the Python path would send them; the frames' time_usec, or None when that path must serve
+    (nothing sent)."""
+    table = table_for(names)
+    tick = vehicle.kernel_holding_state() if table is not None else None
+    if tick is None:
+        return None
+    mav = link.mav
+    t_us = int(round(vehicle.t * 1e6))          # the Snapshot's instant
+    data = tick.telemetry_frames(vehicle.telemetry_constants, table[0], table[1], t_us, mav.seq, mav.srcSystem,
+                                 mav.srcComponent)
+    if data is None:
+        return None
+    mav.seq = (mav.seq + table[1]) % 256
+    link.send_datagram(data, table[1])
+    return t_us
