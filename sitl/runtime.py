@@ -101,6 +101,7 @@ class RealTimeLoop:
 
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
+        unit_fds = [(u, frozenset(u.mavlink.fileno_list())) for u in self.units]
         dt = self.dt
         pc = time.perf_counter_ns
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
@@ -119,12 +120,12 @@ class RealTimeLoop:
                 except InterruptedError:
                     readable = set(fds)
             for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
-                for u in self.units:
+                for u, own in unit_fds:
                     t0 = pc()
-                    if readable:
+                    if readable and not own.isdisjoint(readable):     # only the vehicles something came for
                         u.mavlink.poll(readable)
                     t1 = pc()
-                    if u.zenoh is not None:
+                    if u.zenoh is not None and u.zenoh.inbox:      # most steps: nothing came
                         u.zenoh.apply_commands(u.vehicle)
                     t2 = pc()
                     u.vehicle.step(dt)

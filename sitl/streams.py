@@ -111,11 +111,16 @@ class Scheduler:
         self.next_due = {name: 0.0 for name in self.rates_hz}
         self._k = {name: 0 for name in self.rates_hz}
         self.earliest = 0.0            # min of next_due over the active streams: one test per tick
+        self._active = self._streams_on()   # due() looks at these only (a link has ~20 streams, 2-7 on)
+
+    def _streams_on(self) -> list[str]:
+        return [name for name, hz in self.rates_hz.items() if hz > 0.0]     # rates_hz's order: due's order
 
     def set_rate(self, name: str, hz: float, now: float) -> None:
         """New rate from `now`, phase-aligned to multiples of the period in sim time, so streams of
         the same rate go out on the same tick (a client pairing them sees one instant)."""
         self.rates_hz[name] = hz
+        self._active = self._streams_on()
         if hz > 0:
             self._k[name] = math.ceil(now * hz - 1e-9)
             self.next_due[name] = self._k[name] / hz
@@ -126,9 +131,10 @@ class Scheduler:
     def due(self, now: float) -> list[str]:
         if now < self.earliest:
             return []
-        out = []
-        for name, hz in self.rates_hz.items():
-            if hz > 0.0 and now >= self.next_due[name]:
+        out, rates, next_due = [], self.rates_hz, self.next_due
+        for name in self._active:
+            if now >= next_due[name]:
+                hz = rates[name]
                 k = self._k.get(name, 0) + 1
                 # late by less than a period: keep the phase (the rate holds under jitter);
                 # later than that (a stall): resume from now rather than bursting to catch up
@@ -136,8 +142,7 @@ class Scheduler:
                     k = math.ceil(now * hz - 1e-9)
                     k = k + 1 if k / hz <= now else k
                 self._k[name] = k
-                self.next_due[name] = k / hz
+                next_due[name] = k / hz
                 out.append(name)
-        active = [self.next_due[n] for n, hz in self.rates_hz.items() if hz > 0.0]
-        self.earliest = min(active) if active else math.inf
+        self.earliest = min(map(next_due.__getitem__, self._active)) if self._active else math.inf
         return out

@@ -31,7 +31,7 @@ from flightlink.ports import API_REMOTE_BASE
 from flightlink.px4modes import Mode
 from flightlink.replies import AgentMetricsReply, AgentReply, AgentStatusReply
 from flightlink.requests import RequestError, decode_agent_request
-from flightlink.wire import VehicleState, WireError, decode_json_object, encode_json
+from flightlink.wire import WireError, decode_json_object, encode_json, encode_state
 
 ACK_TIMEOUT_S = 2.0
 AGENT_COST_KEYS = ("law", "mavlink_in", "mavlink_out", "zenoh_out")    # Agent.cost_ns (perf counter ns)
@@ -205,7 +205,7 @@ class Agent:
         c = est.chi
         self.seq += 1
         t0 = time.perf_counter_ns()
-        self.bus.publish(VehicleState(
+        self.bus.publish(encode_state(        # a VehicleState's bytes (flightlink/wire.py)
             self.vid, self.seq, est.stamp_unix_s, est.sim_time_s, (c[0], c[2], c[4]), (c[1], c[3], c[5]), est.acc,
             cmd.jerk_cmd if cmd else zero, cmd.snap_cmd if cmd else zero, (c[6], c[8], c[10]), est.rates_flu,
             self.link.armed, self.link.mode, core.role, offset, err, core.last_reference_pos))

@@ -85,8 +85,9 @@ class AgentBus:
         if leader is not None:
             self.feeds.subscribe(leader, self)
 
-    def publish(self, state: VehicleState) -> None:
-        self.publisher.put(state.encode())        # binary: 100 Hz per vehicle (flightlink/wire.py)
+    def publish(self, state: bytes) -> None:
+        """A VehicleState's binary form (flightlink/wire.py encode_state), 100 Hz per vehicle."""
+        self.publisher.put(state)
 
     def next_query(self):
         return self.control.try_recv()
