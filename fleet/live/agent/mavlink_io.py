@@ -166,7 +166,7 @@ class VehicleLink:
             return f1
         t0, f0 = self.imu_prev
         w = max(-1.0, min((t - t1) / (t1 - t0), 0.02 / (t1 - t0)))
-        return tuple(b + w * (b - a) for a, b in zip(f0, f1))
+        return (f1[0] + w * (f1[0] - f0[0]), f1[1] + w * (f1[1] - f0[1]), f1[2] + w * (f1[2] - f0[2]))
 
     def stamp(self, sim_time_s: float, arrival_wall_s: float) -> float:
         """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset of the
