@@ -91,14 +91,14 @@ class NativeTick:
                                float(gains.feedforward), float(m.enabled), m.thrust_factor, m.drag_factor,
                                m.arm_length_m, m.rotor_speed_min_rad_s ** 2, m.rotor_speed_max_rad_s ** 2,
                                float(plant.ground))
-        self._io = (ctypes.c_double * _OUT.size)()
+        self._io = (ctypes.c_double * (_OUT.size // 8))()
         self._fn, self._io_ptr, self._params_ptr = fn, ctypes.addressof(self._io), ctypes.addressof(self._params)
         # The calls of every step and message take pointers only and no argtypes: ctypes converting
         # argtypes cost 2.2 us a call against 0.8 without (the fast step's times go in its buffer).
         fast, take, values = lib.vehicle_fast_step, lib.vehicle_fast_setpoint, lib.vehicle_telemetry
         fast.restype = ctypes.c_double
         take.restype = values.restype = ctypes.c_int
-        self._values, self._telemetry = values, (ctypes.c_double * _TELEMETRY.size)()
+        self._values, self._telemetry = values, (ctypes.c_double * (_TELEMETRY.size // 8))()
         self._frames = lib.vehicle_telemetry_frames
         self._frames.restype = ctypes.c_int
         self._frame_spec, self._frame_out = (ctypes.c_double * 4)(), ctypes.create_string_buffer(FRAMES_BYTES)
@@ -106,7 +106,7 @@ class NativeTick:
                                                      for x in (self._frame_spec, self._frame_out))
         self._constants_key = self._constants = None
         self._fit = (ctypes.c_double * FIT_LEN)()
-        self._sp = (ctypes.c_double * _SETPOINT.size)()
+        self._sp = (ctypes.c_double * (_SETPOINT.size // 8))()
         self._fast, self._take = fast, take
         self._io_ref, self._params_ref, self._fit_ref, self._sp_ref = (
             ctypes.c_void_p(ctypes.addressof(x)) for x in (self._io, self._params, self._fit, self._sp))

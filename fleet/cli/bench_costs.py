@@ -8,7 +8,8 @@ simulated second. Two sources, read at the start and the end of the window:
 * the loops' own perf counters: a vehicle's physics (commander, controllers, the tick), MAVLink in,
   MAVLink out and Zenoh (sitl/runtime.py COST_KEYS, in each vehicle's sim/status), an agent's law,
   MAVLink in and out, its state out over Zenoh (fleet/live/agent/runner.py AGENT_COST_KEYS), and
-  the decoding of leader states (LeaderFeeds), all in the agents' Metrics replies. "... other" is a thread's CPU minus its parts.
+  the decoding of leader states (LeaderFeeds), all in the agents' Metrics replies. "... other" is a
+  thread's CPU minus its parts.
 """
 from __future__ import annotations
 

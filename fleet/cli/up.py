@@ -9,9 +9,9 @@ import subprocess
 import sys
 import time
 
+from fleet.cli.agent_args import add_agent_processes, agent_processes
 from fleet.cli.clock import check_link_delay, parse_speed
 from fleet.cli.instance_args import add_instances, check_instances
-from fleet.cli.agent_args import add_agent_processes, agent_processes
 from fleet.live import processes as procs
 from fleet.live.errors import FleetError
 from fleet.live.manager import FleetSettings, Manager
@@ -177,7 +177,8 @@ def run_up(args) -> int:
     if args.detach:                            # every check above runs here, in the foreground
         return _detach(args)
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
-                             args.rate, agent_processes(args.agent_processes, args.drones), vehicles_per_sitl=args.vehicles_per_sitl,
+                             args.rate, agent_processes(args.agent_processes, args.drones),
+                             vehicles_per_sitl=args.vehicles_per_sitl,
                              restart_crashed=args.restart_crashed, zenoh_config=args.zenoh_config,
                              signing_key=args.signing_key, agent_port_base=args.agent_port_base,
                              first_instance=args.first_instance, gcs_port=args.gcs_port,

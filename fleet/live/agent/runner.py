@@ -3,7 +3,8 @@
 Setpoints are computed the moment fresh information arrives: the leader on its own telemetry, a
 follower on each leader state (its own state brought to the present), so the delay from the
 leader's sample to the follower's setpoint is the transport alone. `fleet/<vid>/agent` takes the
-manager's operations. Many agents run in one process (one thread each) or one per process.
+manager's operations. Many agents share one hub thread (hub.py), in the manager or in a process of
+their own (`fleet agent --vehicle I,J,...`).
 """
 from __future__ import annotations
 
@@ -341,7 +342,7 @@ class Agent:
                 f"{self.vid}: offboard refused ({r}); telemetry age {age * 1000:.0f} ms, phase {core.phase}"}
 
     def metrics(self, latencies_since: int | None) -> AgentMetricsReply:
-        feeds = self.hub._feeds
+        feeds = self.bus.feeds               # its process's leader subscriptions (decoded once for all)
         return {"ok": True, "vehicle": self.vid, "role": self.core.role, "pid": os.getpid(), "now_s": self.now(),
                 "setpoints": self.link.counters["setpoints"], "latency_count": self.latencies_ms.count,
                 "latencies_ms": [] if latencies_since is None else self.latencies_ms.since(latencies_since),

@@ -7,7 +7,7 @@ profile at N = 60); this reads the same datagram in 5.4 us, 1.6 of them in C.
 for anything that is not wholly good unsigned frames of those kinds (the caller then takes
 FastFrames' or pymavlink's path, which drops and counts what is bad), and None everywhere when
 no C compiler is there (`available` says which). `own_state` is estimate.from_telemetry's
-arithmetic in C (8.6 -> ~2 us an ODOMETRY).
+arithmetic in C (7.7 -> 3.0 us an ODOMETRY, its OwnEstimate included).
 """
 from __future__ import annotations
 
