@@ -178,8 +178,8 @@ class Manager:
         spawn.start_vehicles(self)
         self.start_agents()
 
-    def start_agents(self) -> None:
-        spawn.start_agents(self)
+    def start_agents(self, vids=None) -> None:
+        spawn.start_agents(self, vids)
 
     def _check_children(self) -> None:
         for c in self.children:

@@ -35,22 +35,24 @@ def run_info(m) -> dict:
             "lockstep": {"speed": s.speed, "link_delay_ms": s.link_delay_ms} if s.lockstep else None,
             "children": [{"role": c.role, "vehicle": c.vehicle, "vehicles": list(c.vehicles), "pid": c.pid,
                           "argv": list(c.argv), "log": str(c.log_path) if c.log_path else None}
-                         for c in m.children if c.role == "sitl"],
+                         for c in m.children if c.role in ("sitl", "agent")],
             "pids": [c.pid for c in m.children]}      # every child, agents too: who started what
 
 
 def adopt(m, info: dict) -> None:
-    """Take over the sitl processes of a manager that died, and run fresh agents for them."""
+    """Take over the sitl processes of a manager that died, and its agent processes that still run
+    (`--agent-processes`: they hold their vehicles' API ports); fresh agents for the others."""
     for c in info["children"]:
         if not procs.pid_alive(c["pid"]):
             continue
-        m.children.append(procs.ForeignChild("sitl", c["vehicle"], c["pid"], Path(c["log"]) if c["log"] else None,
+        m.children.append(procs.ForeignChild(c["role"], c["vehicle"], c["pid"], Path(c["log"]) if c["log"] else None,
                                              tuple(c["vehicles"]), tuple(c["argv"])))
-    alive = {v for c in m.children for v in c.vehicles}
+    alive = {v for c in m.children if c.role == "sitl" for v in c.vehicles}
     missing = [v for v in m.vids if v not in alive]
     if missing:
         raise FleetError(f"fleet resume: no running vehicle process for {', '.join(missing)}")
-    m.start_agents()
+    served = {v for c in m.children if c.role == "agent" for v in c.vehicles}
+    m.start_agents([v for v in m.vids if v not in served])
 
 
 class Supervisor:

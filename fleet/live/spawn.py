@@ -53,23 +53,27 @@ def start_vehicles(m) -> None:
                                       m.vids[first:first + count]))
 
 
-def start_agents(m) -> None:
+def start_agents(m, vids=None) -> None:
+    """The agents of vids (default: every vehicle), as `--agent-processes` asks."""
     log = Path(m.s.log_dir) if m.s.log_dir else None
+    chosen = [(i, v) for i, v in zip(m.instances, m.vids) if vids is None or v in vids]
+    if not chosen:                       # fleet resume: every agent process still runs
+        return
     if m.s.agent_processes:
-        for group in groups(list(zip(m.instances, m.vids)), m.s.agent_processes):
+        for group in groups(chosen, m.s.agent_processes):
             argv = procs.python_module("fleet.cli", "agent", "--vehicle", ",".join(str(i) for i, _ in group),
                                        "--zenoh", m.endpoint, *child_args(m), "--port-base", m.s.agent_port_base,
                                        "--rate", m.s.rate_hz, "--law", m.s.law,
                                        "--motor-tau", m.s.motor_tau_s or 0.0,
                                        *(["--lockstep"] if m.s.lockstep else []),
                                        *(["--log-dir", m.s.log_dir] if log else []))
-            vids = [v for _, v in group]
-            name = vids[0] if len(vids) == 1 else f"{vids[0]}-{vids[-1]}"
-            m.children.append(procs.start("agent", name, argv, log / f"{name}-agent.log" if log else None, vids))
+            served = [v for _, v in group]
+            name = served[0] if len(served) == 1 else f"{served[0]}-{served[-1]}"
+            m.children.append(procs.start("agent", name, argv, log / f"{name}-agent.log" if log else None, served))
         return
     from fleet.live.agent.runner import Agent, AgentHub
     m.hub = AgentHub()
-    for i in m.instances:
+    for i, _ in chosen:
         try:
             m.agents.append(Agent(i, m.session, m.s.rate_hz, m.s.log_dir, hub=m.hub,
                                   signing_key=m.signing_key, port_base=m.s.agent_port_base,

@@ -142,6 +142,36 @@ def test_manager_killed_vehicles_hold_then_fleet_resume_reforms(cli_env, detache
     assert r.stdout.strip().endswith("fleet: landed, every process stopped"), r.stdout
 
 
+def test_a_resumed_fleet_adopts_the_agent_processes_that_outlived_their_manager(cli_env, detached_fleet):
+    """GIVEN a 3-drone fleet whose agents run in 2 processes of their own (`--agent-processes 2`)
+    WHEN its manager is SIGKILLed (the agent processes live on, holding the vehicles' API ports)
+    AND `fleet resume` runs THEN it adopts those very processes (no agent of its own fights them
+    for the ports), re-forms the fleet, flies, lands, exit 0, and nothing is left running."""
+    ports = detached_fleet.ports
+    ep = detached_fleet("--agent-processes", "2")
+    vids = [ports.vid(k) for k in range(3)]
+    wait_converged(ep, vids[1:])
+    doc = fleet_status(cli_env, ep)
+    agents = {p["vehicle"]: p["pid"] for p in doc["processes"] if p["role"] == "agent"}
+    assert set(agents) == set(vids) and len(set(agents.values())) == 2, agents
+    os.kill(doc["manager_pid"], signal.SIGKILL)
+    wait_for("the manager to be gone", lambda: not os.path.exists(f"/proc/{doc['manager_pid']}"), 10)
+    assert all(os.path.exists(f"/proc/{pid}") for pid in agents.values()), "an agent process died with its manager"
+    with foreground(["fleet", "resume", "--zenoh", ep], cli_env, ep) as fleet:
+        wait_flying(fleet, ep)
+        again = wait_converged(ep, vids[1:])
+        adopted = {p["vehicle"]: p["pid"] for p in again["processes"] if p["role"] == "agent"}
+        assert adopted == agents, f"the resumed fleet's agents are not the adopted processes: {adopted} != {agents}"
+        detached_fleet.processes.record(again)
+        down = run(cli_env, "fleet", "down", "--zenoh", ep, timeout=90)
+        assert down.returncode == 0, down.stdout + down.stderr
+        r, _ = fleet.result(120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stdout.strip().endswith("fleet: landed, every process stopped"), r.stdout
+    assert r.leftovers == [], r.leftovers
+    assert not detached_fleet.processes.alive(), detached_fleet.processes.alive()
+
+
 def test_grounded_vehicles_resume_and_a_crash_in_the_resumed_fleet_is_restarted(cli_env, detached_fleet):
     """GIVEN a 3-drone fleet whose manager was SIGKILLed, and whose vehicles held, then landed by
     themselves COM_OBL_LAND_T (10 s) after the Hold (vehicle clock), and disarmed on the ground
