@@ -40,6 +40,15 @@ def wire_fields(cls) -> list[tuple[str, int, str]]:
     return [(name, n, code) for name, n, (_, code) in zip(cls.ordered_fieldnames, cls.array_lengths, tokens)]
 
 
+def wire_layout(cls) -> dict[str, tuple[int, str, int]]:
+    """Field name -> (byte offset in the payload, struct code, array length or 0), from wire_fields."""
+    out, pos = {}, 0
+    for name, n, code in wire_fields(cls):
+        out[name] = (pos, code, n)
+        pos += struct.calcsize(f"<{n or ''}{code}")
+    return out
+
+
 def _frame_function(cls):
     """frame(seq, sysid, compid, *encode_args) -> bytes, generated from the class's field lists as
     pymavlink generates its own pack methods (one struct.pack over the wire-ordered fields)."""

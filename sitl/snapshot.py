@@ -30,6 +30,11 @@ class _lazy:
         return value
 
 
+def time_usec(vehicle) -> int:
+    """The vehicle's instant in whole µs, as its telemetry stamps it: t accumulates dt, 0.00999.. is 10 ms."""
+    return int(round(vehicle.t * 1e6))
+
+
 class Snapshot:
     """The telemetry of `vehicle` at its current instant. Each value is computed when an encoder
     first reads it and kept: a tick that sends ODOMETRY and HIGHRES_IMU (100 Hz per vehicle) pays
@@ -37,7 +42,7 @@ class Snapshot:
 
     def __init__(self, vehicle):
         self.v = vehicle
-        t_us = int(round(vehicle.t * 1e6))   # the step's instant: t accumulates dt, 0.00999.. is 10 ms
+        t_us = time_usec(vehicle)
         self.time_usec = t_us
         self.time_boot_ms = t_us // 1000
 

@@ -18,7 +18,8 @@ from types import SimpleNamespace
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightlink.fastpack import FastMav, wire_fields
+from flightlink.fastpack import FastMav, wire_fields, wire_layout
+from sitl import snapshot as snap
 from sitl.mav import telemetry
 
 FRAME_FIELDS = 24
@@ -50,18 +51,17 @@ def _fill(kind: FrameKind, name: str) -> None:
     params = inspect.signature(cls.__init__).parameters
     values = {f: (prepared.args[i] if i < len(prepared.args) else params[f].default)
               for i, f in enumerate(cls.fieldnames)}
-    flat, at, n = [], 0, 0
-    for field, count, code in wire_fields(cls):
+    flat = []
+    for field, count, _ in wire_fields(cls):
+        flat.extend(list(values[field]) if count else [values[field]])
+    layout, n = wire_layout(cls), 0
+    for field, where in VARIABLE[name].items():
+        at, code, count = layout[field]
         size = struct.calcsize(f"<{code}")
-        value = values[field]
-        flat.extend(list(value) if count else [value])
-        where = VARIABLE[name].get(field)
         for i in range(count or 1):
-            if where is not None:
-                kind.offset[n], kind.type[n] = at + i * size, _TYPES[code]
-                kind.value[n] = where[i] if count else where
-                n += 1
-        at += size * (count or 1)
+            kind.offset[n], kind.type[n] = at + i * size, _TYPES[code]
+            kind.value[n] = where[i] if count else where
+            n += 1
     payload = cls.unpacker.pack(*flat)
     kind.msgid, kind.crc_extra, kind.size, kind.n_fields = cls.id, cls.crc_extra, len(payload), n
     kind.payload[:len(payload)] = payload
@@ -95,7 +95,7 @@ def send(link, vehicle, names) -> int | None:
     if tick is None:
         return None
     mav = link.mav
-    t_us = int(round(vehicle.t * 1e6))          # the Snapshot's instant
+    t_us = snap.time_usec(vehicle)
     data = tick.telemetry_frames(vehicle.telemetry_constants, table[0], table[1], t_us, mav.seq, mav.srcSystem,
                                  mav.srcComponent)
     if data is None:

@@ -1,5 +1,6 @@
-/* flightcore/frames.py's quaternion conversions in C, expression for expression, for the kernels
- * that reproduce the Python path bit for bit (setpoint_fit.h, telemetry_values.h). */
+/* flightcore/frames.py's conversions in C, expression for expression, for the kernels that
+ * reproduce the Python path bit for bit (setpoint_fit.h, telemetry_values.h, and the agents'
+ * fleet/live/agent/native/ frames_kernel.c and stt_kernel.c). */
 #ifndef STT_FRAMES_H
 #define STT_FRAMES_H
 #include <math.h>
@@ -42,6 +43,33 @@ static void quat_ned_frd_from_euler(double phi, double theta, double psi, double
     quat_multiply(ned_from_enu, q, t);
     quat_multiply(t, flu_from_frd, out);
     if (!(out[0] >= 0.0)) { out[0] = -out[0]; out[1] = -out[1]; out[2] = -out[2]; out[3] = -out[3]; }
+}
+
+/* frames.rotation_matrix (R of (2), body FLU -> world ENU, row-major), from the angles' cosines
+ * and sines (the callers need them too) */
+static inline void rotation_matrix(double cf, double sf, double ct, double st, double cp, double sp,
+                                   double r[3][3]) {
+    r[0][0] = cp * ct; r[0][1] = -sp * cf + cp * st * sf; r[0][2] = sp * sf + cp * st * cf;
+    r[1][0] = sp * ct; r[1][1] = cp * cf + sp * st * sf; r[1][2] = -cp * sf + sp * st * cf;
+    r[2][0] = -st; r[2][1] = sf * ct; r[2][2] = cf * ct;
+}
+
+/* frames.euler_rates_from_body_rates (T of (3)) of FLU body rates (p, q, r), from cos, sin of
+ * roll and cos, tan of pitch */
+static inline void euler_rates_from_body_rates(double cf, double sf, double ct, double tt, double p, double q,
+                                               double r, double *out) {
+    out[0] = p + sf * tt * q + cf * tt * r;
+    out[1] = cf * q - sf * r;
+    out[2] = (sf * q + cf * r) / ct;
+}
+
+/* frames.flu_to_frd(frames.body_rates_from_euler_rates(...)): FRD body rates from Euler rates,
+ * from cos, sin of roll and pitch */
+static inline void body_rates_frd(double cf, double sf, double ct, double st, double phi_rate, double theta_rate,
+                                  double psi_rate, double *out) {
+    out[0] = phi_rate - st * psi_rate;
+    out[1] = -(cf * theta_rate + sf * ct * psi_rate);
+    out[2] = -(-sf * theta_rate + cf * ct * psi_rate);
 }
 
 #endif

@@ -177,10 +177,8 @@ static int setpoint_into_fit(double *fit, const double *sp) {
     if (mask == 0) {                    /* frames.frd_to_flu, then euler_rates_from_body_rates (3) */
         for (int i = 4; i < 7; i++) if (!isfinite(sp[i])) return 0;
         double p = sp[4], qr = -sp[5], r = -sp[6];
-        double cf = cos(angles[0]), sf = sin(angles[0]), ct = cos(angles[1]), tt = tan(angles[1]);
-        euler_rates[0] = p + sf * tt * qr + cf * tt * r;
-        euler_rates[1] = cf * qr - sf * r;
-        euler_rates[2] = (sf * qr + cf * r) / ct;
+        euler_rates_from_body_rates(cos(angles[0]), sin(angles[0]), cos(angles[1]), tan(angles[1]), p, qr, r,
+                                    euler_rates);
     }
     double thrust = sp[7];
     if (!isfinite(thrust) || !(0.0 <= thrust && thrust <= 1.0)) return 0;

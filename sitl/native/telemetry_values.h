@@ -30,19 +30,17 @@ static int telemetry_values(const double *x, const double *acc, const double *tp
     out[6] = phi; out[7] = -theta; out[8] = wrap_pi(PI / 2 - psi);
     quat_ned_frd_from_euler(phi, theta, psi, out + 9);
     double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta), cp = cos(psi), sp = sin(psi);
-    double r[3][3] = {{cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * st * cf},
-                      {sp * ct, cp * cf + sp * st * sf, -cp * sf + sp * st * cf},
-                      {-st, sf * ct, cf * ct}};
+    double r[3][3];
+    rotation_matrix(cf, sf, ct, st, cp, sp, r);
     double f[3] = {acc[0], acc[1], acc[2] + tp[0]}, body_v[3], body_f[3], body_m[3];
     for (int i = 0; i < 3; i++) {                              /* R^T v, R^T f, R^T m */
         body_v[i] = r[0][i] * x[1] + r[1][i] * x[3] + r[2][i] * x[5];
         body_f[i] = r[0][i] * f[0] + r[1][i] * f[1] + r[2][i] * f[2];
         body_m[i] = r[0][i] * tp[2] + r[1][i] * tp[3] + r[2][i] * tp[4];
     }
-    double rates[3] = {x[7] - st * x[11], cf * x[9] + sf * ct * x[11], -sf * x[9] + cf * ct * x[11]};
     double *o = out + 13;
     o[0] = body_v[0]; o[1] = -body_v[1]; o[2] = -body_v[2];    /* flu_to_frd */
-    o[3] = rates[0]; o[4] = -rates[1]; o[5] = -rates[2];
+    body_rates_frd(cf, sf, ct, st, x[7], x[9], x[11], o + 3);
     o[6] = body_f[0]; o[7] = -body_f[1]; o[8] = -body_f[2];
     o[9] = body_m[0]; o[10] = -body_m[1]; o[11] = -body_m[2];
     double alt = tp[1] + x[4], base = 1.0 - 2.25577e-5 * alt;

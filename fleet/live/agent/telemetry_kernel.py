@@ -15,7 +15,7 @@ import ctypes
 import struct
 from pathlib import Path
 
-from flightlink.fastpack import wire_fields
+from flightlink.fastpack import wire_layout
 from sitl import native_build
 from sitl.native_build import KernelUnavailable
 
@@ -32,29 +32,21 @@ class _Kind(ctypes.Structure):
                 ("type", ctypes.c_int32 * MAX_FIELDS)]
 
 
-def _layout(cls) -> dict:
-    """Field name -> (byte offset, struct code, array length) in the message's wire order (pymavlink's)."""
-    out, pos = {}, 0
-    for name, n, code in wire_fields(cls):
-        out[name] = (pos, code, n)
-        pos += struct.calcsize(f"<{n or ''}{code}")
-    return out
-
-
 class TelemetryReader:
     def __init__(self, kinds):
         """kinds: [(pymavlink message class, [field names; an array field gives all its elements])]."""
         self.names, self.available = [], True
         try:
-            fn = native_build.load(SOURCE).read_frames
+            lib = native_build.load(SOURCE)
         except (KernelUnavailable, OSError):
             self.available = False
             return
+        fn = lib.read_frames
         fn.restype = ctypes.c_int       # no argtypes: bytes, ints and pointers only (argtypes cost 1.4 us a call)
         table = (_Kind * len(kinds))()
         widest = 0
         for k, (cls, fields) in zip(table, kinds):
-            layout, n = _layout(cls), 0
+            layout, n = wire_layout(cls), 0
             k.msgid, k.crc_extra, k.size = cls.id, cls.crc_extra, cls.unpacker.size
             for name in fields:
                 pos, code, count = layout[name]
@@ -70,7 +62,7 @@ class TelemetryReader:
         self._rows = [struct.Struct(f"={n * self.stride}d") for n in range(MAX_FRAMES + 1)]
         self._fn, self._table, self._n = fn, table, len(kinds)
         self._out_ref, self._table_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self._out, table))
-        self._own = native_build.load(SOURCE).own_state
+        self._own = lib.own_state
         self._own.restype = None
         self._own_in, self._own_out = (ctypes.c_double * 17)(), (ctypes.c_double * 18)()
 

@@ -23,10 +23,7 @@
 #error "MAVLink payloads are little-endian: on this host the Python reader serves"
 #endif
 
-#define STX_V2 MAVLINK_STX_V2
-#define HEADER_LEN MAVLINK_HEADER_LEN
 #define MAX_FIELDS 16
-#define MAX_PAYLOAD MAVLINK_MAX_PAYLOAD
 
 typedef struct {
     int32_t msgid, crc_extra, size, n_fields;
@@ -40,10 +37,10 @@ typedef struct {
 int read_frames(const uint8_t *data, int len, const Kind *kinds, int n_kinds, double *out, int max_frames,
                 int stride) {
     int at = 0, count = 0;
-    uint8_t payload[MAX_PAYLOAD];
+    uint8_t payload[MAVLINK_MAX_PAYLOAD];
     while (at < len) {
-        if (len - at < HEADER_LEN + 2 || data[at] != STX_V2 || data[at + 2] != 0) return -1;
-        int plen = data[at + 1], end = at + HEADER_LEN + plen;
+        if (len - at < MAVLINK_HEADER_LEN + 2 || data[at] != MAVLINK_STX_V2 || data[at + 2] != 0) return -1;
+        int plen = data[at + 1], end = at + MAVLINK_HEADER_LEN + plen;
         if (end + 2 > len) return -1;
         int32_t msgid = data[at + 7] | data[at + 8] << 8 | data[at + 9] << 16;
         const Kind *k = 0;
@@ -52,10 +49,10 @@ int read_frames(const uint8_t *data, int len, const Kind *kinds, int n_kinds, do
             if (kinds[which].msgid == msgid) { k = kinds + which; break; }
         if (k == 0 || plen > k->size || count == max_frames) return -1;
         uint8_t extra = (uint8_t)k->crc_extra;
-        uint16_t crc = crc_x25(&extra, 1, crc_x25(data + at + 1, HEADER_LEN - 1 + plen, 0xFFFF));
+        uint16_t crc = crc_x25(&extra, 1, crc_x25(data + at + 1, MAVLINK_HEADER_LEN - 1 + plen, 0xFFFF));
         if (crc != (data[end] | data[end + 1] << 8)) return -1;
         memset(payload, 0, (size_t)k->size);
-        memcpy(payload, data + at + HEADER_LEN, (size_t)plen);
+        memcpy(payload, data + at + MAVLINK_HEADER_LEN, (size_t)plen);
         double *row = out + (long)count * stride;
         row[0] = which; row[1] = data[at + 5]; row[2] = data[at + 6]; row[3] = at; row[4] = end + 2;
         for (int f = 0; f < k->n_fields; f++) {
@@ -82,9 +79,8 @@ void own_state(const double *in, double *out) {
     angles_from_ned_frd(in + 3, a);             /* euler_from_quat(quat_ned_frd_to_enu_flu(q)) */
     double phi = a[0], theta = a[1], psi = a[2];
     double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta), cp = cos(psi), sp = sin(psi);
-    double r[3][3] = {{cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * st * cf},      /* rotation_matrix */
-                      {sp * ct, cp * cf + sp * st * sf, -cp * sf + sp * st * cf},
-                      {-st, sf * ct, cf * ct}};
+    double r[3][3];
+    rotation_matrix(cf, sf, ct, st, cp, sp, r);
     double v[3] = {in[7], -in[8], -in[9]}, f[3] = {in[13], -in[14], -in[15]};   /* frd_to_flu */
     double p = in[10], q = -in[11], w = -in[12];
     double vel[3], acc[3];
@@ -93,8 +89,8 @@ void own_state(const double *in, double *out) {
         acc[i] = r[i][0] * f[0] + r[i][1] * f[1] + r[i][2] * f[2];
     }
     acc[2] = acc[2] - in[16];                   /* a = R f - g e3 */
-    double tt = tan(theta);                     /* euler_rates_from_body_rates, T of (3) */
-    double rates[3] = {p + sf * tt * q + cf * tt * w, cf * q - sf * w, (sf * q + cf * w) / ct};
+    double rates[3];
+    euler_rates_from_body_rates(cf, sf, ct, tan(theta), p, q, w, rates);
     double pos[3] = {in[1], in[0], -in[2]};     /* ned_to_enu */
     for (int i = 0; i < 3; i++) {
         out[2 * i] = pos[i]; out[2 * i + 1] = vel[i];

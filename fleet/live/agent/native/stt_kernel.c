@@ -144,9 +144,5 @@ void follower_command(const double *in, const double *p, double *out) {
      * flu_to_frd(body_rates_from_euler_rates(phi, theta, *rates)) */
     double phi = out[1], theta = out[2], psi = out[3];
     quat_ned_frd_from_euler(phi, theta, psi, out + 28);
-    double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta);
-    double phi_rate = out[4], theta_rate = out[5], psi_rate = out[6];
-    out[32] = phi_rate - st * psi_rate;
-    out[33] = -(cf * theta_rate + sf * ct * psi_rate);
-    out[34] = -(-sf * theta_rate + cf * ct * psi_rate);
+    body_rates_frd(cos(phi), sin(phi), cos(theta), sin(theta), out[4], out[5], out[6], out + 32);
 }
