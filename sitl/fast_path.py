@@ -21,7 +21,8 @@ class FastPath:
     def plant_state(self) -> PlantState:
         if self._ahead is not None:
             self._plant_state = self._ahead.state()
-            self._ahead = None
+            if not self.in_batch:           # a batch steps the buffer on without telling: read it each time
+                self._ahead = None
         return self._plant_state
 
     @plant_state.setter
@@ -56,7 +57,8 @@ class FastPath:
         """The last attitude reference flown."""
         if self._reference_lazy is not None:
             self._reference = self._reference_lazy.flown_reference()
-            self._reference_lazy = None
+            if not self.in_batch:
+                self._reference_lazy = None
         return self._reference
 
     @reference.setter
@@ -64,15 +66,24 @@ class FastPath:
         self._reference_lazy = None
         self._reference = value
 
+    def fast_entry(self) -> tuple | None:
+        """What the fast path was entered with, if the next step may take it (the offboard stream's
+        freshness aside): the commander, the setpoint fit, the wind and the tick are those very
+        objects and the offboard setpoint is an attitude."""
+        fast = self._fast
+        if fast is not None and self.commander is fast[0] and self._estimator is fast[1] and self.wind is fast[2] \
+                and self.tick is fast[3] and not self.offboard_is_position:
+            return fast
+        return None
+
     def take_attitude_target(self, q_ned_frd, body_rates_frd, thrust: float, type_mask: int,
                              sender_time_s: float) -> bool:
         """On the fast path, a SET_ATTITUDE_TARGET's fields straight into the kernel's fit
         (sitl/native/setpoint_fit.h: attitude_setpoint + handle_attitude_setpoint in C, the same
         numbers); the fit stays there until something reads `estimator`. False: not taken, nothing
         changed; give it to attitude_setpoint and handle_attitude_setpoint."""
-        fast = self._fast
-        if fast is None or self.commander is not fast[0] or self._estimator is not fast[1] or \
-                self.wind is not fast[2] or self.tick is not fast[3] or self.offboard_is_position:
+        fast = self.fast_entry()
+        if fast is None:
             return False
         tick = fast[3]
         thrust_n = tick.take_setpoint(q_ned_frd, body_rates_frd, thrust, type_mask, sender_time_s, self.t)

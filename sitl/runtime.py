@@ -8,16 +8,22 @@ one read at arrival, and not waiting on the sockets spares every sender (thirty 
 the wake-up of a sleeping process. When steps are due is sitl/pacing.py's (a fixed-rate schedule,
 and a bounded catch-up after the host froze). The loop measures its own real-time factor
 (simulated seconds per wall second) over a sliding window.
+
+The vehicles on the offboard fast path step together in one C call (sitl/fast_batch.py); Python
+sees one of them only when something came for it, its telemetry is due or its fast path ended.
 """
 from __future__ import annotations
 
+import math
 import select
 import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
 
+from sitl.fast_batch import make_batch
 from sitl.pacing import Pacer
+from sitl.vehicle import BATTERY_PERIOD_S
 
 RTF_WINDOW_S = 2.0
 
@@ -82,6 +88,8 @@ class RealTimeLoop:
         self.late_max_s = 0.0          # how far the loop fell behind its schedule (max, this status period)
         self.late_over_5ms = 0         # wake-ups more than 5 ms late
         self.stop = threading.Event()
+        # the fast-path vehicles step in one C call (None without a compiler: each steps itself)
+        self.batch = make_batch([u.vehicle for u in units], BATTERY_PERIOD_S, [u.cost_ns for u in units])
 
     @property
     def steps(self) -> int:
@@ -96,14 +104,16 @@ class RealTimeLoop:
         return self.meter.rtf
 
     def counters(self, unit: Unit) -> dict:
+        if self.batch is not None:
+            self.batch.flush()           # its members' fast steps and time into their counters
         return {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
                 "late_over_5ms": self.late_over_5ms, **unit_counters(unit)}
 
     def run(self) -> None:
         fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
-        unit_fds = [(u, frozenset(u.mavlink.fileno_list())) for u in self.units]
+        self._unit_fds = [(i, u, frozenset(u.mavlink.fileno_list())) for i, u in enumerate(self.units)]
+        self._zenoh = [(i, u) for i, u in enumerate(self.units) if u.zenoh is not None]
         dt = self.dt
-        pc = time.perf_counter_ns
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
         next_status = pacer.origin
         while not self.stop.is_set():
@@ -120,24 +130,7 @@ class RealTimeLoop:
                 except InterruptedError:
                     readable = set(fds)
             for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
-                for u, own in unit_fds:
-                    t0 = pc()
-                    if readable and not own.isdisjoint(readable):     # only the vehicles something came for
-                        u.mavlink.poll(readable)
-                    t1 = pc()
-                    if u.zenoh is not None and u.zenoh.inbox:      # most steps: nothing came
-                        u.zenoh.apply_commands(u.vehicle)
-                    t2 = pc()
-                    u.vehicle.step(dt)
-                    if u.truth is not None:
-                        u.truth.sample(u.vehicle)
-                    t3 = pc()
-                    u.mavlink.send_due()      # per step: stream rates hold in sim time even after a late wake
-                    c = u.cost_ns
-                    c[0] += t3 - t2
-                    c[1] += t1 - t0
-                    c[2] += pc() - t3
-                    c[3] += t2 - t1
+                self._step(dt, readable)
                 pacer.took(1)
                 readable = ()
             now = time.monotonic()
@@ -148,10 +141,84 @@ class RealTimeLoop:
                     if u.zenoh is not None:
                         u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
                 self.late_max_s = 0.0
+                self._check_members(range(len(self.units)))      # the status read them
             else:
-                for u in self.units:          # the operator sees a wind command applied at once, not within 1 s
-                    if u.zenoh is not None and u.zenoh.changed:
+                for i, u in self._zenoh:      # the operator sees a wind command applied at once, not within 1 s
+                    if u.zenoh.changed:
                         u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+                        self._check_members((i,))
             timeout = pacer.wake(now) - time.monotonic()
             if timeout > 0.0:
                 time.sleep(timeout)
+
+    def _step(self, dt: float, readable) -> None:
+        """One physics step of every vehicle: what arrived for it, its step, the telemetry due.
+        The fast-path vehicles step in the batch's one C call (sitl/fast_batch.py); a vehicle
+        Python touched (a message, a command) is checked first, and sends whatever is due."""
+        pc = time.perf_counter_ns
+        units, batch = self.units, self.batch
+        touched = []
+        if readable:
+            for i, u, own in self._unit_fds:
+                if not own.isdisjoint(readable):     # only the vehicles something came for
+                    t0 = pc()
+                    u.mavlink.poll(readable)
+                    u.cost_ns[1] += pc() - t0
+                    touched.append(i)
+        for i, u in self._zenoh:
+            if u.zenoh.inbox:                         # most steps: nothing came
+                t0 = pc()
+                u.zenoh.apply_commands(u.vehicle)
+                u.cost_ns[3] += pc() - t0
+                touched.append(i)
+        if batch is None:
+            for u in units:
+                self._step_unit(u, dt)
+            return
+        if touched:
+            self._check_members(touched)
+        outside = batch.outside
+        stale, due = batch.step(dt)
+        for i in outside:
+            self._step_unit(units[i], dt)
+        for i in stale:
+            self._step_unit(units[i], dt)
+        for group in (outside, stale):
+            for i in group:
+                if units[i].vehicle.fast_entry() is not None:      # its step put it on the fast path
+                    batch.enter(i, next_send_s(units[i].mavlink))
+        if touched or due:
+            for i in set(touched).union(due).difference(outside, stale):
+                u = units[i]
+                t0 = pc()
+                u.mavlink.send_due()
+                u.cost_ns[2] += pc() - t0
+                if batch.inside[i]:
+                    batch.set_due(i, next_send_s(u.mavlink))
+
+    def _step_unit(self, u: Unit, dt: float) -> None:
+        pc = time.perf_counter_ns
+        t2 = pc()
+        u.vehicle.step(dt)
+        if u.truth is not None:
+            u.truth.sample(u.vehicle)
+        t3 = pc()
+        u.mavlink.send_due()          # per step: stream rates hold in sim time even after a late wake
+        c = u.cost_ns
+        c[0] += t3 - t2
+        c[2] += pc() - t3
+
+    def _check_members(self, indices) -> None:
+        batch = self.batch
+        if batch is not None:
+            for i in indices:
+                if batch.inside[i]:
+                    batch.check(i, next_send_s(self.units[i].mavlink))
+
+
+def next_send_s(endpoint) -> float:
+    """The sim time at which the endpoint next has something to send (its send_due's first test):
+    at once while STATUSTEXT or a parameter burst waits, else its earliest stream."""
+    if endpoint.vehicle.texts or endpoint.params.queue:
+        return -math.inf
+    return endpoint._earliest_due()

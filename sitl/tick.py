@@ -200,6 +200,14 @@ class NativeTick:
         fit[62] = dt
         return self._fast(self._io_ref, self._params_ref, self._fit_ref)
 
+    def buffer_addresses(self) -> tuple[int, int, int]:
+        """The addresses of io, the params and the fit (sitl/fast_batch.py steps them in C)."""
+        return self._io_ptr, self._params_ptr, ctypes.addressof(self._fit)
+
+    def realised_u1(self) -> float:
+        """The thrust u1 the last tick realised (N): the state's u[0], without unpacking it."""
+        return self._io[28]
+
     def state(self) -> PlantState:
         """The state in io (after a tick, or after fast steps, which the vehicle reads it from)."""
         out = _OUT.unpack_from(self._io)

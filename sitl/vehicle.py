@@ -65,6 +65,7 @@ class Vehicle(FastPath):
         self._fast = None            # what the fast path was entered with (see step)
         self._reference_lazy = None  # the NativeTick whose last fast step flew the reference, not yet read
         self._estimator_in = None    # the NativeTick whose buffer holds the setpoint fit (take_attitude_target)
+        self.in_batch = False        # stepped by a sitl process's FastBatch (sitl/fast_batch.py)
         self.sysid = instance + 1
         self.t = 0.0
         self.configure(config)
@@ -259,9 +260,8 @@ class Vehicle(FastPath):
         return min(max(u1, 0.0), self.config.thrust.max_thrust_n), ref
 
     def step(self, dt: float) -> None:
-        fast = self._fast
-        if fast is not None and self.commander is fast[0] and self._estimator is fast[1] and self.wind is fast[2] and \
-                self.tick is fast[3] and not self.offboard_is_position and self.t - self.last_offboard_s <= fast[4]:
+        fast = self.fast_entry()
+        if fast is not None and self.t - self.last_offboard_s <= fast[4]:
             self._fast_step(fast, dt)
             return
         self._fast = None
@@ -301,6 +301,10 @@ class Vehicle(FastPath):
     def _battery(self, dt: float, armed: bool) -> None:
         self._battery_dt += dt
         if self._battery_dt >= BATTERY_PERIOD_S:       # the charge changes slowly: integrate at 100 Hz
-            self.battery = battery_step(self.battery, self.plant_state.u[0], self.hover_thrust_n, armed,
-                                        self._battery_dt, self.config.battery)
-            self._battery_dt = 0.0
+            self.charge(armed, self.plant_state.u[0])
+
+    def charge(self, armed: bool, u1_realised_n: float) -> None:
+        """The battery over the time accumulated in _battery_dt, at the realised thrust u1."""
+        self.battery = battery_step(self.battery, u1_realised_n, self.hover_thrust_n, armed, self._battery_dt,
+                                    self.config.battery)
+        self._battery_dt = 0.0

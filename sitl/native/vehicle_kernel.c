@@ -174,3 +174,66 @@ int vehicle_telemetry_frames(const double *io, const double *tp, const FrameKind
                              uint8_t *out) {
     return telemetry_frames(io, io + 32, tp, kinds, n, spec, out);
 }
+
+/* Every fast-path vehicle of a sitl process stepped in one call (sitl/fast_batch.py): for each
+ * active slot, what Vehicle.step does on the fast path (sitl/vehicle.py step, sitl/fast_path.py
+ * _fast_step and Vehicle._battery), with the same double arithmetic:
+ *   the offboard stream still fresh:  t - last_offboard_s <= timeout_s, else EV_STALE, not stepped
+ *                                     (the Python step then runs the slow step, as Vehicle.step would)
+ *   vehicle_fast_step at t; steps += 1
+ *   battery_dt += dt; >= battery_period: EV_BATTERY, its value in battery_due_dt, battery_dt = 0
+ *   t += dt
+ *   touched down or landed: EV_GROUND (touchdown: the speed, or -2), the slot leaves
+ *   t >= next_due (the endpoint's earliest telemetry instant): EV_DUE
+ * A slot with any event is listed in events; returns how many. */
+typedef struct {
+    double *io;
+    const VehicleParams *p;
+    double *fit;
+    double t, last_offboard_s, timeout_s, battery_dt, battery_period, next_due, battery_due_dt, touchdown;
+    int64_t steps;
+    int32_t active, event;
+} FastSlot;
+
+typedef struct {
+    int32_t n, pad;
+    double dt;
+} BatchControl;
+
+enum { EV_STALE = 1, EV_GROUND = 2, EV_BATTERY = 4, EV_DUE = 8 };
+
+int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events) {
+    const double dt = ctl->dt;
+    int k = 0;
+    for (int i = 0; i < ctl->n; i++) {
+        FastSlot *s = slots + i;
+        if (!s->active) continue;
+        int ev = 0;
+        if (!(s->t - s->last_offboard_s <= s->timeout_s)) {
+            s->active = 0;
+            s->event = EV_STALE;
+            events[k++] = i;
+            continue;
+        }
+        s->fit[61] = s->t;
+        s->fit[62] = dt;
+        double r = vehicle_fast_step(s->io, s->p, s->fit);
+        s->steps += 1;
+        s->battery_dt += dt;
+        if (s->battery_dt >= s->battery_period) {
+            s->battery_due_dt = s->battery_dt;
+            s->battery_dt = 0.0;
+            ev |= EV_BATTERY;
+        }
+        s->t += dt;
+        if (r != -1.0) {
+            s->touchdown = r;
+            s->active = 0;
+            ev |= EV_GROUND;
+        }
+        if (s->t >= s->next_due) ev |= EV_DUE;
+        s->event = ev;
+        if (ev) events[k++] = i;
+    }
+    return k;
+}
