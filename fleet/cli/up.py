@@ -60,7 +60,7 @@ def add_up(p) -> None:
     p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
     add_agent_processes(p)
     p.add_argument("--vehicles-per-sitl", type=int, metavar="K",
-                   help="vehicles per sitl process (default: 1 up to 4 drones, else about 2 processes per core)")
+                   help="vehicles per sitl process (default: 1 up to 4 drones, else one process per core)")
     p.add_argument("--restart-crashed", action="store_true",
                    help="restart a vehicle process that dies in flight and bring its vehicles back into formation")
     p.add_argument("--agent-port-base", type=int, default=API_REMOTE_BASE, metavar="PORT",

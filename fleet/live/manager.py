@@ -50,7 +50,7 @@ class FleetSettings:
     ready_timeout_s: float = 30.0
     formup_timeout_s: float = 40.0
     quiet: bool = False
-    vehicles_per_sitl: int | None = None   # None: auto (1 for small fleets, ~2 processes per core)
+    vehicles_per_sitl: int | None = None   # None: auto (1 for small fleets, else a process per core)
     restart_crashed: bool = False          # restart a vehicle process that dies, and re-form it
     resume: dict | None = None             # attach to the vehicles of a manager that died (fleet resume)
     zenoh_config: str | None = None        # a Zenoh config file for every session (auth, TLS, ACL)

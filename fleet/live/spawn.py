@@ -17,11 +17,13 @@ def child_args(m) -> list[str]:
 
 
 def vehicles_per_sitl(drones: int, asked: int | None) -> int:
-    """Vehicles hosted by each sitl process: one each for a handful, else about two processes
-    per core (one Python process per vehicle cannot hold dozens in real time on a laptop)."""
+    """Vehicles hosted by each sitl process: one each for a handful, else one process per core
+    (one Python process per vehicle cannot hold dozens in real time on a laptop; since the fast-path
+    vehicles of a process step in one C call, fuller processes cost less: at N = 60 two processes
+    took 51 % of a core where four took 61 %, README)."""
     if asked:
         return asked
-    return 1 if drones <= 4 else math.ceil(drones / (2 * (os.cpu_count() or 2)))
+    return 1 if drones <= 4 else math.ceil(drones / (os.cpu_count() or 2))
 
 
 def groups(items: list, k: int) -> list[list]:

@@ -235,7 +235,7 @@ def test_bench_live_reads_agents_in_processes_of_their_own(cli_env, ports):
 
 def test_six_drones_share_sitl_processes_fly_in_formation_and_a_diverged_follower_ends_the_run(
         cli_env, tmp_path, ports):
-    """GIVEN `fleet up --drones 6` (above 4 drones the default is about two sitl processes per core)
+    """GIVEN `fleet up --drones 6` (above 4 drones the default is one sitl process per core)
     THEN `fleet status` shows several vehicles per sitl pid, each with its own sysid and ports, and
     every vehicle flying OFFBOARD in formation;
     WHEN a follower is pushed more than 25 m out of its slot (a 200 N pulse through its simulator plane)
@@ -243,7 +243,7 @@ def test_six_drones_share_sitl_processes_fly_in_formation_and_a_diverged_followe
     n, logs = 6, tmp_path / "logs"
     vids = [ports.vid(k) for k in range(n)]
     cores = os.cpu_count() or 2
-    per_sitl = math.ceil(n / (2 * cores))              # the README's rule: about 2 processes per core
+    per_sitl = math.ceil(n / cores)                    # the README's rule: one process per core
     with foreground_fleet(["fleet", "up", "--drones", n, "--log-dir", logs, *ports.fleet_args()], cli_env,
                           ports.router) as fleet:
         wait_flying(fleet)
