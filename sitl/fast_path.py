@@ -76,6 +76,19 @@ class FastPath:
             return fast
         return None
 
+    def kernel_fit(self) -> NativeTick | None:
+        """The tick whose fit takes SET_ATTITUDE_TARGETs in C with no Python per setpoint
+        (sitl/mav/fast_link.py): on the fast path with the fit already in the kernel, else None."""
+        fast = self.fast_entry()
+        return fast[3] if fast is not None and fast[1] is None else None
+
+    def took_setpoints(self, n: int, tick: NativeTick) -> None:
+        """What take_attitude_target does after each of n setpoints C took into kernel_fit()'s fit."""
+        self.thrust_sp_n = tick.setpoint_thrust_n()
+        self.last_offboard_s = self.t
+        self.counters["setpoints_accepted"] += n
+        self.counters["kernel_setpoints"] += n
+
     def take_attitude_target(self, q_ned_frd, body_rates_frd, thrust: float, type_mask: int,
                              sender_time_s: float) -> bool:
         """On the fast path, a SET_ATTITUDE_TARGET's fields straight into the kernel's fit

@@ -111,6 +111,7 @@ class NativeTick:
         self._io_ref, self._params_ref, self._fit_ref, self._sp_ref = (
             ctypes.c_void_p(ctypes.addressof(x)) for x in (self._io, self._params, self._fit, self._sp))
         self._held = None               # the PlantState io holds (the last result)
+        self.fit_ref = self._fit_ref    # where the fit is (sitl/mav/fast_link.py takes setpoints into it)
 
     def __call__(self, state: PlantState, u1: float, ref: AttitudeReference | None, force_n,
                  dt: float) -> tuple[PlantState, float | None]:
@@ -203,6 +204,10 @@ class NativeTick:
     def buffer_addresses(self) -> tuple[int, int, int]:
         """The addresses of io, the params and the fit (sitl/fast_batch.py steps them in C)."""
         return self._io_ptr, self._params_ptr, ctypes.addressof(self._fit)
+
+    def setpoint_thrust_n(self) -> float:
+        """The last setpoint's thrust (N) the fit took."""
+        return self._fit[59]
 
     def realised_u1(self) -> float:
         """The thrust u1 the last tick realised (N): the state's u[0], without unpacking it."""

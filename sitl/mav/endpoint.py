@@ -22,7 +22,7 @@ from flightlink.px4modes import CUSTOM_MODE_ENABLED, Mode, mode_from_px4
 from sitl import commander as cm
 from sitl import setpoints
 from sitl import snapshot as snap
-from sitl.mav import fast_telemetry, telemetry
+from sitl.mav import fast_link, fast_telemetry, telemetry
 from sitl.mav.deferral import Deferral
 from sitl.mav.link import UdpLink
 from sitl.mav.params import ParamServer, ftp_nak
@@ -106,7 +106,7 @@ class VehicleMavlink:
         for link in self.links:
             if readable is not None and link.fileno() not in readable:
                 continue
-            for msg, addr in link.poll():
+            for msg, addr in fast_link.read(self, link):
                 if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
                     continue          # our own messages echoed back by a forwarder
                 handler = self.handlers.get(msg.get_type())

@@ -74,7 +74,8 @@ class UdpLink:
         self.peer_seen = False          # a client has claimed the link (PX4: client source initialized)
         self.peer_heard = 0.0           # when the partner last sent anything (monotonic)
         self.counters = {"rx_packets": 0, "rx_messages": 0, "rx_bad": 0, "rx_mavlink1": 0,
-                         "rx_unsigned_refused": 0, "rx_badsig_refused": 0, "tx_messages": 0, "tx_errors": 0}
+                         "rx_unsigned_refused": 0, "rx_badsig_refused": 0, "tx_messages": 0, "tx_errors": 0,
+                         "rx_setpoint_datagrams_in_c": 0}
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -90,27 +91,39 @@ class UdpLink:
                 break
             except OSError:       # e.g. ICMP port unreachable reported on a connected path
                 break
-            self.counters["rx_packets"] += 1
-            try:
-                msgs = SETPOINT_FRAMES.parse(self.mav, data, self.signed)
-            except Exception:     # pymavlink raises on some malformed frames even when robust
-                self.counters["rx_bad"] += 1
-                self.mav.buf = bytearray()
-                self.mav.buf_index = 0
-                continue
-            for m, refused in msgs:
-                if refused is not None:
-                    self.counters[f"rx_{refused}_refused"] += 1
-                    continue
-                if m.get_type() == "BAD_DATA":
-                    self.counters["rx_bad"] += 1
-                    continue
-                if m.get_msgbuf()[:1] == b"\xfe":       # MAVLink 1 frame: accepted, counted
-                    self.counters["rx_mavlink1"] += 1
-                self.counters["rx_messages"] += 1
-                self._heard(m, addr)
-                out.append((m, addr))
+            self.datagram(data, addr, out)
         return out
+
+    def datagram(self, data: bytes, addr, out: list) -> None:
+        """One datagram received from addr: its valid messages onto out as (message, addr)."""
+        self.counters["rx_packets"] += 1
+        try:
+            msgs = SETPOINT_FRAMES.parse(self.mav, data, self.signed)
+        except Exception:     # pymavlink raises on some malformed frames even when robust
+            self.counters["rx_bad"] += 1
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+            return
+        for m, refused in msgs:
+            if refused is not None:
+                self.counters[f"rx_{refused}_refused"] += 1
+                continue
+            if m.get_type() == "BAD_DATA":
+                self.counters["rx_bad"] += 1
+                continue
+            if m.get_msgbuf()[:1] == b"\xfe":       # MAVLink 1 frame: accepted, counted
+                self.counters["rx_mavlink1"] += 1
+            self.counters["rx_messages"] += 1
+            self._heard(m, addr)
+            out.append((m, addr))
+
+    def heard_partner(self, datagrams: int, frames: int) -> None:
+        """Datagrams of valid frames from the partner that were handled without `datagram`
+        (sitl/mav/fast_link.py): their counts, and the partner's time."""
+        self.counters["rx_packets"] += datagrams
+        self.counters["rx_messages"] += frames
+        self.counters["rx_setpoint_datagrams_in_c"] += datagrams
+        self.peer_heard = time.monotonic()
 
     def _heard(self, m, addr) -> None:
         """The partner rules of the module docstring, for one valid message from `addr`."""

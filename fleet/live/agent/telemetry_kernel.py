@@ -22,7 +22,7 @@ from sitl.native_build import KernelUnavailable
 SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
 MAX_FIELDS = 16
 MAX_FRAMES = 8
-_TYPES = {"f": 0, "Q": 1, "B": 2}
+_TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}
 _OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
 
 

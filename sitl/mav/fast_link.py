@@ -1,0 +1,127 @@
+"""A vehicle's links read in C (sitl/native/link_reader.c): one recvmmsg() for every datagram
+waiting, and the offboard stream's SET_ATTITUDE_TARGET datagrams from the partner taken straight
+into the fast path's fit, with what the Python path does after each (the link's counters and its
+partner's time, the endpoint's last setpoint instant, Vehicle.took_setpoints). Everything else
+goes through UdpLink.datagram and the endpoint's handlers, in the order it came. Without a C
+compiler, UdpLink.poll serves (the same results: tests/unit/test_fast_link.py).
+"""
+from __future__ import annotations
+
+import ctypes
+import socket
+import struct
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightlink.fastpack import wire_layout
+from sitl import native_build
+from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
+
+SOURCE = Path(__file__).resolve().parent.parent / "native" / "link_reader.c"
+MAX_DATAGRAMS = 64                  # link_reader.c's
+# the fields link_reader.c reads, in its order (F_TIME_BOOT_MS ...)
+FIELDS = ("time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "type_mask",
+          "target_system", "target_component")
+_TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}
+MAX_FIELDS = 16
+
+
+class _Kind(ctypes.Structure):       # frame_reader.h's Kind
+    _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
+                ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * MAX_FIELDS),
+                ("type", ctypes.c_int32 * MAX_FIELDS)]
+
+
+class _LinkRead(ctypes.Structure):   # link_reader.c's LinkRead
+    _fields_ = [("fd", ctypes.c_int32), ("sysid", ctypes.c_int32), ("max_datagrams", ctypes.c_int32),
+                ("take", ctypes.c_int32), ("partner_ip", ctypes.c_uint32), ("partner_port", ctypes.c_int32),
+                ("t_now", ctypes.c_double), ("datagrams", ctypes.c_int32), ("taken_datagrams", ctypes.c_int32),
+                ("taken_frames", ctypes.c_int32), ("rest_from", ctypes.c_int32), ("rest_skip", ctypes.c_int32),
+                ("error", ctypes.c_int32), ("last_ms", ctypes.c_double),
+                ("len", ctypes.c_int32 * MAX_DATAGRAMS), ("ip", ctypes.c_uint32 * MAX_DATAGRAMS),
+                ("port", ctypes.c_int32 * MAX_DATAGRAMS)]
+
+
+def _setpoint_kind() -> _Kind:
+    cls = mavlink.MAVLink_set_attitude_target_message
+    kind, layout, n = _Kind(), wire_layout(cls), 0
+    kind.msgid, kind.crc_extra, kind.size = cls.id, cls.crc_extra, cls.unpacker.size
+    for name in FIELDS:
+        at, code, count = layout[name]
+        size = struct.calcsize(f"<{code}")
+        for i in range(count or 1):
+            kind.offset[n], kind.type[n] = at + i * size, _TYPES[code]
+            n += 1
+    kind.n_fields = n
+    return kind
+
+
+class LinkReader:
+    """The C reader (one per process: link_reader.c reads into one set of buffers)."""
+
+    def __init__(self):
+        lib = native_build.load(SOURCE)
+        self._read, self._buffer = lib.link_read, lib.link_buffer
+        self._read.restype = ctypes.c_int
+        self._buffer.restype = ctypes.c_void_p
+        self._buffer.argtypes = [ctypes.c_int]
+        self._kind = _setpoint_kind()
+        self.c = _LinkRead()
+        self.c.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, MAX_DATAGRAMS)
+        self._c_ref, self._kind_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self.c, self._kind))
+        self._buffers = [self._buffer(i) for i in range(MAX_DATAGRAMS)]
+        self._partners: dict = {}       # (host, port) -> (ip as an int, port)
+
+    def read(self, endpoint, link) -> list:
+        """What arrived on `link` of `endpoint`: the (message, addr) pairs for the handlers, after
+        the setpoints C took have had their effects."""
+        vehicle = endpoint.vehicle
+        c = self.c
+        c.fd, c.sysid, c.t_now = link.fileno(), vehicle.sysid, vehicle.t
+        tick = vehicle.kernel_fit() if (link.peer_seen and not link.signed and endpoint.deferred is None) else None
+        c.take = tick is not None
+        if tick is not None:
+            c.partner_ip, c.partner_port = self._partner(link.remote)
+        if self._read(self._c_ref, self._kind_ref, tick.fit_ref if tick is not None else None) < 0:
+            return []                     # e.g. ICMP port unreachable: UdpLink.poll stops there too
+        n = c.datagrams
+        if c.taken_frames:
+            link.heard_partner(c.taken_datagrams, c.taken_frames)
+            endpoint.last_setpoint_ms = max(endpoint.last_setpoint_ms, int(c.last_ms))
+            vehicle.took_setpoints(c.taken_frames, tick)
+        out: list = []
+        for i in range(c.rest_from, n):
+            skip = c.rest_skip if i == c.rest_from else 0
+            data = ctypes.string_at(self._buffers[i] + skip, c.len[i] - skip)
+            link.datagram(data, (socket.inet_ntoa(c.ip[i].to_bytes(4, "big")), c.port[i]), out)
+        return out
+
+    def _partner(self, remote) -> tuple[int, int]:
+        p = self._partners.get(remote)
+        if p is None:
+            try:
+                p = (int.from_bytes(socket.inet_aton(remote[0]), "big"), int(remote[1]))
+            except OSError:                # not a dotted IPv4 address: no datagram matches it
+                p = (0, -1)
+            self._partners[remote] = p
+        return p
+
+
+def make_reader() -> LinkReader | None:
+    """The C reader, or None where it cannot be built (UdpLink.poll then reads)."""
+    try:
+        return LinkReader()
+    except (native_build.KernelUnavailable, OSError):
+        return None
+
+
+_reader: list = []                  # built on first use: [LinkReader or None]
+
+
+def read(endpoint, link) -> list:
+    """What arrived on the link, as UdpLink.poll gives it (C where it can)."""
+    if not _reader:
+        _reader.append(make_reader())
+    reader = _reader[0]
+    return link.poll() if reader is None else reader.read(endpoint, link)

@@ -1,0 +1,120 @@
+/* A vehicle's MAVLink link read in C, for sitl/mav/fast_link.py: every datagram waiting on the
+ * socket in one recvmmsg() (Python's recvfrom loop makes a system call, and raises, to learn the
+ * socket is empty), and the datagrams that are wholly SET_ATTITUDE_TARGET frames from the link's
+ * partner for this vehicle taken straight into the fast path's fit, as sitl/mav/link.py poll,
+ * sitl/mav/endpoint.py _attitude_target and Vehicle.take_attitude_target would take them:
+ *
+ *   from the partner (link.py _heard: it only refreshes the partner's time), unsigned good
+ *   MAVLink 2 frames (frame_reader.h), none of them ours (sysid, component 1), each for our
+ *   system or 0 and component 0 or 1 (endpoint.py _for_us), into setpoint_fit.h's
+ *   setpoint_into_fit with the sender time time_boot_ms / 1000 and t_now.
+ *
+ * The first datagram that is anything else (another message, another sender, a frame the fit
+ * refuses: from that frame on), and every datagram after it, is handed back for the Python path,
+ * in order, so everything is handled in the order it came (tests/unit/test_fast_link.py). */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <netinet/in.h>
+#include <stdint.h>
+#include <sys/socket.h>
+
+#include "frame_reader.h"
+#include "setpoint_fit.h"
+
+#define MAX_DATAGRAMS 64               /* link.py MAX_DATAGRAMS_PER_POLL */
+#define DATAGRAM_BYTES 65536           /* link.py's recvfrom(65536) */
+#define MAX_SETPOINT_FRAMES 8
+#define ROW 18                         /* 5 + the 13 fields below */
+
+/* the SET_ATTITUDE_TARGET fields the Kind asks for, in this order (sitl/mav/fast_link.py builds it) */
+enum { F_TIME_BOOT_MS = 5, F_Q = 6, F_RATES = 10, F_THRUST = 13, F_TYPE_MASK = 14, F_TARGET_SYSTEM = 15,
+       F_TARGET_COMPONENT = 16 };
+
+static uint8_t buffers[MAX_DATAGRAMS][DATAGRAM_BYTES];    /* one process reads its links one at a time */
+
+typedef struct {
+    int32_t fd, sysid, max_datagrams, take;   /* take: the fit may take setpoints (the Python side's test) */
+    uint32_t partner_ip;                      /* host order, with */
+    int32_t partner_port;
+    double t_now;                             /* the vehicle's time */
+    /* out */
+    int32_t datagrams, taken_datagrams, taken_frames, rest_from;   /* datagrams rest_from.. are Python's */
+    int32_t rest_skip, error;                 /* bytes of datagram rest_from already taken; errno, or 0 */
+    double last_ms;                           /* the newest time_boot_ms taken, -1 when none */
+    int32_t len[MAX_DATAGRAMS];
+    uint32_t ip[MAX_DATAGRAMS];               /* each datagram's sender, host order */
+    int32_t port[MAX_DATAGRAMS];
+} LinkRead;
+
+/* where datagram i's bytes are (Python copies the ones handed back) */
+const uint8_t *link_buffer(int i) {
+    return buffers[i];
+}
+
+/* Whether every frame of a datagram (rows) is a setpoint the Python path would hand to the fit. */
+static int for_the_fit(const double *rows, int n, int sysid) {
+    for (int j = 0; j < n; j++) {
+        const double *r = rows + j * ROW;
+        if (r[1] == sysid && r[2] == 1) return 0;                              /* our own, echoed */
+        if (r[F_TARGET_SYSTEM] != sysid && r[F_TARGET_SYSTEM] != 0) return 0;  /* counted by Python */
+        if (r[F_TARGET_COMPONENT] != 0 && r[F_TARGET_COMPONENT] != 1) return 0;
+    }
+    return 1;
+}
+
+/* Reads the socket and takes what it may (see the top); 0, or -1 when recvmmsg failed (errno in error). */
+int link_read(LinkRead *c, const Kind *kind, double *fit) {
+    struct mmsghdr msgs[MAX_DATAGRAMS];
+    struct iovec iov[MAX_DATAGRAMS];
+    struct sockaddr_in from[MAX_DATAGRAMS];
+    int vlen = c->max_datagrams < MAX_DATAGRAMS ? c->max_datagrams : MAX_DATAGRAMS;
+    memset(msgs, 0, sizeof(struct mmsghdr) * (size_t)vlen);
+    for (int i = 0; i < vlen; i++) {
+        iov[i].iov_base = buffers[i];
+        iov[i].iov_len = DATAGRAM_BYTES;
+        msgs[i].msg_hdr.msg_iov = iov + i;
+        msgs[i].msg_hdr.msg_iovlen = 1;
+        msgs[i].msg_hdr.msg_name = from + i;
+        msgs[i].msg_hdr.msg_namelen = sizeof(struct sockaddr_in);
+    }
+    c->datagrams = c->taken_datagrams = c->taken_frames = c->rest_skip = c->error = 0;
+    c->rest_from = 0;
+    c->last_ms = -1.0;
+    int n = recvmmsg(c->fd, msgs, (unsigned)vlen, MSG_DONTWAIT, 0);
+    if (n < 0) {
+        c->error = (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : errno;
+        return c->error ? -1 : 0;
+    }
+    c->datagrams = n;
+    for (int i = 0; i < n; i++) {
+        c->len[i] = (int32_t)msgs[i].msg_len;
+        c->ip[i] = ntohl(from[i].sin_addr.s_addr);
+        c->port[i] = ntohs(from[i].sin_port);
+    }
+    double rows[MAX_SETPOINT_FRAMES * ROW], sp[11];
+    int i = 0;
+    for (; i < n && c->take; i++) {
+        if (c->ip[i] != c->partner_ip || c->port[i] != c->partner_port) break;
+        int k = mavlink_read_frames(buffers[i], c->len[i], kind, 1, rows, MAX_SETPOINT_FRAMES, ROW);
+        if (k < 0 || !for_the_fit(rows, k, c->sysid)) break;
+        int j = 0;
+        for (; j < k; j++) {
+            const double *r = rows + j * ROW;
+            for (int q = 0; q < 4; q++) sp[q] = r[F_Q + q];
+            sp[4] = r[F_RATES]; sp[5] = r[F_RATES + 1]; sp[6] = r[F_RATES + 2];
+            sp[7] = r[F_THRUST]; sp[8] = r[F_TYPE_MASK];
+            sp[9] = r[F_TIME_BOOT_MS] / 1000.0;          /* endpoint.py: msg.time_boot_ms / 1000.0 */
+            sp[10] = c->t_now;
+            if (!setpoint_into_fit(fit, sp)) break;     /* refused before a value changed */
+            c->taken_frames++;
+            if (r[F_TIME_BOOT_MS] > c->last_ms) c->last_ms = r[F_TIME_BOOT_MS];
+        }
+        if (j < k) {                 /* Python takes it from this frame on (and counts it as its datagram) */
+            c->rest_skip = (int32_t)rows[j * ROW + 3];
+            break;
+        }
+        c->taken_datagrams++;
+    }
+    c->rest_from = i;
+    return 0;
+}
