@@ -13,24 +13,19 @@
  * refuses: from that frame on), and every datagram after it, is handed back for the Python path,
  * in order, so everything is handled in the order it came (tests/unit/test_fast_link.py). */
 #define _GNU_SOURCE
-#include <errno.h>
-#include <netinet/in.h>
 #include <stdint.h>
-#include <sys/socket.h>
 
 #include "frame_reader.h"
 #include "setpoint_fit.h"
+#include "udp_batch.h"
 
-#define MAX_DATAGRAMS 64               /* link.py MAX_DATAGRAMS_PER_POLL */
-#define DATAGRAM_BYTES 65536           /* link.py's recvfrom(65536) */
+#define MAX_DATAGRAMS UDP_MAX_DATAGRAMS
 #define MAX_SETPOINT_FRAMES 8
 #define ROW 18                         /* 5 + the 13 fields below */
 
 /* the SET_ATTITUDE_TARGET fields the Kind asks for, in this order (sitl/mav/fast_link.py builds it) */
 enum { F_TIME_BOOT_MS = 5, F_Q = 6, F_RATES = 10, F_THRUST = 13, F_TYPE_MASK = 14, F_TARGET_SYSTEM = 15,
        F_TARGET_COMPONENT = 16 };
-
-static uint8_t buffers[MAX_DATAGRAMS][DATAGRAM_BYTES];    /* one process reads its links one at a time */
 
 typedef struct {
     int32_t fd, sysid, max_datagrams, take;   /* take: the fit may take setpoints (the Python side's test) */
@@ -48,7 +43,7 @@ typedef struct {
 
 /* where datagram i's bytes are (Python copies the ones handed back) */
 const uint8_t *link_buffer(int i) {
-    return buffers[i];
+    return udp_buffers[i];
 }
 
 /* Whether every frame of a datagram (rows) is a setpoint the Python path would hand to the fit. */
@@ -64,38 +59,16 @@ static int for_the_fit(const double *rows, int n, int sysid) {
 
 /* Reads the socket and takes what it may (see the top); 0, or -1 when recvmmsg failed (errno in error). */
 int link_read(LinkRead *c, const Kind *kind, double *fit) {
-    struct mmsghdr msgs[MAX_DATAGRAMS];
-    struct iovec iov[MAX_DATAGRAMS];
-    struct sockaddr_in from[MAX_DATAGRAMS];
-    int vlen = c->max_datagrams < MAX_DATAGRAMS ? c->max_datagrams : MAX_DATAGRAMS;
-    memset(msgs, 0, sizeof(struct mmsghdr) * (size_t)vlen);
-    for (int i = 0; i < vlen; i++) {
-        iov[i].iov_base = buffers[i];
-        iov[i].iov_len = DATAGRAM_BYTES;
-        msgs[i].msg_hdr.msg_iov = iov + i;
-        msgs[i].msg_hdr.msg_iovlen = 1;
-        msgs[i].msg_hdr.msg_name = from + i;
-        msgs[i].msg_hdr.msg_namelen = sizeof(struct sockaddr_in);
-    }
-    c->datagrams = c->taken_datagrams = c->taken_frames = c->rest_skip = c->error = 0;
-    c->rest_from = 0;
+    c->datagrams = c->taken_datagrams = c->taken_frames = c->rest_skip = c->rest_from = 0;
     c->last_ms = -1.0;
-    int n = recvmmsg(c->fd, msgs, (unsigned)vlen, MSG_DONTWAIT, 0);
-    if (n < 0) {
-        c->error = (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) ? 0 : errno;
-        return c->error ? -1 : 0;
-    }
+    int n = udp_receive(c->fd, c->max_datagrams, c->len, c->ip, c->port, &c->error);
+    if (n <= 0) return n;
     c->datagrams = n;
-    for (int i = 0; i < n; i++) {
-        c->len[i] = (int32_t)msgs[i].msg_len;
-        c->ip[i] = ntohl(from[i].sin_addr.s_addr);
-        c->port[i] = ntohs(from[i].sin_port);
-    }
     double rows[MAX_SETPOINT_FRAMES * ROW], sp[11];
     int i = 0;
     for (; i < n && c->take; i++) {
         if (c->ip[i] != c->partner_ip || c->port[i] != c->partner_port) break;
-        int k = mavlink_read_frames(buffers[i], c->len[i], kind, 1, rows, MAX_SETPOINT_FRAMES, ROW);
+        int k = mavlink_read_frames(udp_buffers[i], c->len[i], kind, 1, rows, MAX_SETPOINT_FRAMES, ROW);
         if (k < 0 || !for_the_fit(rows, k, c->sysid)) break;
         int j = 0;
         for (; j < k; j++) {

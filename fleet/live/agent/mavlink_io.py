@@ -20,6 +20,7 @@ from collections import deque
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.estimate import OwnEstimate, from_telemetry
+from fleet.live.agent.telemetry_kernel import MAX_DATAGRAMS as RECEIVE_BATCH
 from fleet.live.agent.telemetry_kernel import TelemetryReader
 from flightlink import signing
 from flightlink.fastframe import FastFrames
@@ -108,7 +109,20 @@ class VehicleLink:
 
     def poll(self) -> list:
         """Read what is waiting; returns the own-state estimates (one per ODOMETRY), oldest first."""
-        estimates = []
+        estimates, received = [], 0
+        while received < MAX_DATAGRAMS:
+            batch = TELEMETRY_READER.receive(self.sock.fileno())     # one recvmmsg, each datagram read in C
+            if batch is None:                                         # no C reader here
+                return self._poll_python(estimates)
+            now = time.time()
+            for data, addr, frames in batch:
+                self._datagram(data, addr, None if self.signed else frames, now, estimates)
+            received += len(batch)
+            if len(batch) < RECEIVE_BATCH:
+                break
+        return estimates
+
+    def _poll_python(self, estimates: list) -> list:
         for _ in range(MAX_DATAGRAMS):
             try:
                 data, addr = self.sock.recvfrom(65536)
@@ -116,38 +130,40 @@ class VehicleLink:
                 break
             except OSError:
                 break
-            now = time.time()
-            frames = None if self.signed else TELEMETRY_READER.read(data)
-            if frames is not None:           # a tick's ODOMETRY + HIGHRES_IMU, read in C
-                for name, sysid, _, start, end, v in frames:
-                    if sysid != self.sysid:
-                        continue
-                    self._accept(addr, now, data[start:end] if self.tlog else None)
-                    if name == "ODOMETRY":
-                        estimates.append(self._odometry(v[0], v[1:4], v[4:8], v[8:11], v[11:14], now))
-                    else:
-                        self._imu(v[0], v[1:4])
-                continue
-            try:
-                msgs = TELEMETRY_FRAMES.parse(self.mav, data, self.signed)
-            except Exception:     # pymavlink raises on some malformed frames even when robust
-                self.counters["bad"] += 1
-                self.mav.buf, self.mav.buf_index = bytearray(), 0
-                continue
-            for m, refused in msgs:
-                if refused is not None:
-                    self.counters["refused"] += 1
-                    continue
-                if m.get_type() == "BAD_DATA":
-                    self.counters["bad"] += 1
-                    continue
-                if m.get_srcSystem() != self.sysid:
-                    continue
-                self._accept(addr, now, m.get_msgbuf() if self.tlog else None)
-                est = self._handle(m, now)
-                if est is not None:
-                    estimates.append(est)
+            self._datagram(data, addr, None if self.signed else TELEMETRY_READER.read(data), time.time(), estimates)
         return estimates
+
+    def _datagram(self, data: bytes, addr, frames, now: float, estimates: list) -> None:
+        """One datagram: frames, the C reader's reading of it (None: pymavlink's path)."""
+        if frames is not None:           # a tick's ODOMETRY + HIGHRES_IMU, read in C
+            for name, sysid, _, start, end, v in frames:
+                if sysid != self.sysid:
+                    continue
+                self._accept(addr, now, data[start:end] if self.tlog else None)
+                if name == "ODOMETRY":
+                    estimates.append(self._odometry(v[0], v[1:4], v[4:8], v[8:11], v[11:14], now))
+                else:
+                    self._imu(v[0], v[1:4])
+            return
+        try:
+            msgs = TELEMETRY_FRAMES.parse(self.mav, data, self.signed)
+        except Exception:     # pymavlink raises on some malformed frames even when robust
+            self.counters["bad"] += 1
+            self.mav.buf, self.mav.buf_index = bytearray(), 0
+            return
+        for m, refused in msgs:
+            if refused is not None:
+                self.counters["refused"] += 1
+                continue
+            if m.get_type() == "BAD_DATA":
+                self.counters["bad"] += 1
+                continue
+            if m.get_srcSystem() != self.sysid:
+                continue
+            self._accept(addr, now, m.get_msgbuf() if self.tlog else None)
+            est = self._handle(m, now)
+            if est is not None:
+                estimates.append(est)
 
     def _accept(self, addr, now: float, frame: bytes | None) -> None:
         """A frame from our vehicle: where it came from is where setpoints go; counted; in the tlog."""

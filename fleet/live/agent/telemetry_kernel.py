@@ -12,6 +12,7 @@ arithmetic in C (7.7 -> 3.0 us an ODOMETRY, its OwnEstimate included).
 from __future__ import annotations
 
 import ctypes
+import socket
 import struct
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from sitl.native_build import KernelUnavailable
 SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
 MAX_FIELDS = 16
 MAX_FRAMES = 8
+MAX_DATAGRAMS = 64                  # udp_batch.h's UDP_MAX_DATAGRAMS: one recvmmsg
 _TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}
 _OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
 
@@ -30,6 +32,13 @@ class _Kind(ctypes.Structure):
     _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
                 ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * MAX_FIELDS),
                 ("type", ctypes.c_int32 * MAX_FIELDS)]
+
+
+class _AgentRead(ctypes.Structure):     # frames_kernel.c's
+    _fields_ = [("fd", ctypes.c_int32), ("max_datagrams", ctypes.c_int32), ("n_kinds", ctypes.c_int32),
+                ("max_frames", ctypes.c_int32), ("stride", ctypes.c_int32), ("error", ctypes.c_int32),
+                ("frames", ctypes.c_int32 * MAX_DATAGRAMS), ("len", ctypes.c_int32 * MAX_DATAGRAMS),
+                ("ip", ctypes.c_uint32 * MAX_DATAGRAMS), ("port", ctypes.c_int32 * MAX_DATAGRAMS)]
 
 
 class TelemetryReader:
@@ -62,9 +71,40 @@ class TelemetryReader:
         self._rows = [struct.Struct(f"={n * self.stride}d") for n in range(MAX_FRAMES + 1)]
         self._fn, self._table, self._n = fn, table, len(kinds)
         self._out_ref, self._table_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self._out, table))
+        self._receive, buffer = lib.agent_receive, lib.agent_buffer
+        self._receive.restype = ctypes.c_int
+        buffer.restype, buffer.argtypes = ctypes.c_void_p, [ctypes.c_int]
+        self._buffers = [buffer(i) for i in range(MAX_DATAGRAMS)]
+        self._recv = _AgentRead(0, MAX_DATAGRAMS, len(kinds), MAX_FRAMES, self.stride)
+        self._recv_rows = (ctypes.c_double * (self.stride * MAX_FRAMES * MAX_DATAGRAMS))()
+        self._recv_ref, self._recv_rows_ref = (ctypes.c_void_p(ctypes.addressof(x))
+                                               for x in (self._recv, self._recv_rows))
         self._own = lib.own_state
         self._own.restype = None
         self._own_in, self._own_out = (ctypes.c_double * 17)(), (ctypes.c_double * 18)()
+
+    def receive(self, fd: int) -> list | None:
+        """Every datagram waiting on socket fd (at most MAX_DATAGRAMS, one recvmmsg): [(its bytes,
+        its sender (host, port), its frames as `read` gives them or None)], [] when none waited
+        or on a socket error (the Python readers stop there too), None without the C reader."""
+        if not self.available:
+            return None
+        c = self._recv
+        c.fd = fd
+        n = self._receive(self._recv_ref, self._table_ref, self._recv_rows_ref)
+        out, names, stride, at = [], self.names, self.stride, 0
+        for i in range(max(n, 0)):
+            data = ctypes.string_at(self._buffers[i], c.len[i])
+            addr = (socket.inet_ntoa(c.ip[i].to_bytes(4, "big")), c.port[i])
+            k = c.frames[i]
+            if k < 0:
+                out.append((data, addr, None))
+                continue
+            rows = self._rows[k].unpack_from(self._recv_rows, at * 8)
+            at += k * stride
+            out.append((data, addr, [(names[int(rows[j])], int(rows[j + 1]), int(rows[j + 2]), int(rows[j + 3]),
+                                      int(rows[j + 4]), rows[j + 5:j + stride]) for j in range(0, k * stride, stride)]))
+        return out
 
     def own_state(self, pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, gravity: float):
         """estimate.from_telemetry's (chi, acc, rates_flu), bit for bit, in C (own_state)."""

@@ -8,17 +8,45 @@
  * own_state is fleet/live/agent/estimate.py's from_telemetry on the values read: the agent's
  * own state from ODOMETRY and the specific force, bit for bit (tests/unit/test_telemetry_frames.py).
  */
+#define _GNU_SOURCE
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
 #include "../../../../sitl/native/frames.h"
 #include "../../../../sitl/native/frame_reader.h"
+#include "../../../../sitl/native/udp_batch.h"
 
 /* The frames of a datagram (frame_reader.h has the row layout), or -1 for the Python path. */
 int read_frames(const uint8_t *data, int len, const Kind *kinds, int n_kinds, double *out, int max_frames,
                 int stride) {
     return mavlink_read_frames(data, len, kinds, n_kinds, out, max_frames, stride);
+}
+
+/* Every datagram waiting on the agent's socket (udp_batch.h), each read as read_frames reads one:
+ * frames[i] rows of datagram i follow those of datagram i - 1 in rows (max_frames each at most),
+ * or -1: the Python path parses it (its bytes at agent_buffer(i)). Returns the datagram count, 0
+ * when none waited, -1 on an error (errno in error). */
+typedef struct {
+    int32_t fd, max_datagrams, n_kinds, max_frames, stride, error;
+    int32_t frames[UDP_MAX_DATAGRAMS];
+    int32_t len[UDP_MAX_DATAGRAMS];
+    uint32_t ip[UDP_MAX_DATAGRAMS];
+    int32_t port[UDP_MAX_DATAGRAMS];
+} AgentRead;
+
+int agent_receive(AgentRead *c, const Kind *kinds, double *rows) {
+    int n = udp_receive(c->fd, c->max_datagrams, c->len, c->ip, c->port, &c->error);
+    double *at = rows;
+    for (int i = 0; i < n; i++) {
+        c->frames[i] = mavlink_read_frames(udp_buffers[i], c->len[i], kinds, c->n_kinds, at, c->max_frames, c->stride);
+        if (c->frames[i] > 0) at += (long)c->frames[i] * c->stride;
+    }
+    return n;
+}
+
+const uint8_t *agent_buffer(int i) {
+    return udp_buffers[i];
 }
 
 /* estimate.from_telemetry: in [0..2] position NED, [3..6] q NED<-FRD, [7..9] velocity FRD,
