@@ -71,11 +71,9 @@ class FastBatch:
         tick = self._ticks[i] = fast[3]
         s = self._slots[i]
         s.io, s.p, s.fit = tick.buffer_addresses()
-        s.battery_dt, s.battery_period, s.steps = v._battery_dt, self.battery_period_s, 0
+        s.battery_dt, s.battery_period, s.steps = v.join_batch(tick), self.battery_period_s, 0
         self._sync(s, v, fast, next_due)
         s.active = 1
-        v.in_batch = True
-        v._ahead = v._reference_lazy = tick       # the buffer holds the state and the reference flown
         self.inside[i] = True
         self._members_changed()
         return True
@@ -98,9 +96,8 @@ class FastBatch:
             return
         s, v = self._slots[i], self.vehicles[i]
         s.active = 0
-        v._battery_dt = s.battery_dt
         self._flush(i, s, v)
-        v.in_batch = False
+        v.leave_batch(s.battery_dt)
         self.inside[i] = False
         self._ticks[i] = None
         self._members_changed()
@@ -141,12 +138,9 @@ class FastBatch:
                     continue
                 v = self.vehicles[i]
                 if ev & EV_BATTERY:          # Vehicle._battery, at the realised thrust of this step
-                    v._battery_dt = s.battery_due_dt
-                    v.charge(True, self._ticks[i].realised_u1())
+                    v.batch_charge(s.battery_due_dt, self._ticks[i].realised_u1())
                 if ev & EV_GROUND:           # sitl/fast_path.py _fast_step: the slow step takes over
-                    if s.touchdown >= 0.0:
-                        v.touchdowns.append(s.touchdown)
-                    v._fast = None
+                    v.batch_grounded(s.touchdown)
                     self.leave(i)
                 if ev & EV_DUE:
                     due.append(i)

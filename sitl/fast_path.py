@@ -76,6 +76,31 @@ class FastPath:
             return fast
         return None
 
+    # -- stepped by a sitl process's FastBatch (sitl/fast_batch.py), which keeps t's twin, the
+    #    offboard deadline and the battery's accumulated time in C ---------------------------------
+
+    def join_batch(self, tick: NativeTick) -> float:
+        """From now on the batch steps the tick's buffer (state, reference flown); the battery's
+        accumulated time, which the batch keeps from here."""
+        self.in_batch = True
+        self._ahead = self._reference_lazy = tick
+        return self._battery_dt
+
+    def leave_batch(self, battery_dt: float) -> None:
+        self._battery_dt = battery_dt
+        self.in_batch = False
+
+    def batch_charge(self, battery_dt: float, u1_realised_n: float) -> None:
+        """_battery's charge after a batch step that made battery_dt reach the period."""
+        self._battery_dt = battery_dt
+        self.charge(True, u1_realised_n)
+
+    def batch_grounded(self, touchdown: float) -> None:
+        """_fast_step's end after a batch step that touched down (the speed) or landed (-2)."""
+        if touchdown >= 0.0:
+            self.touchdowns.append(touchdown)
+        self._fast = None
+
     def kernel_fit(self) -> NativeTick | None:
         """The tick whose fit takes SET_ATTITUDE_TARGETs in C with no Python per setpoint
         (sitl/mav/fast_link.py): on the fast path with the fit already in the kernel, else None."""

@@ -221,4 +221,4 @@ def next_send_s(endpoint) -> float:
     at once while STATUSTEXT or a parameter burst waits, else its earliest stream."""
     if endpoint.vehicle.texts or endpoint.params.queue:
         return -math.inf
-    return endpoint._earliest_due()
+    return endpoint.earliest_due()

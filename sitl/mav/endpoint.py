@@ -328,7 +328,7 @@ class VehicleMavlink:
 
     # -- outbound -------------------------------------------------------------------------------
 
-    def _earliest_due(self) -> float:
+    def earliest_due(self) -> float:
         gcs, api = self.schedulers[self.gcs], self.schedulers[self.api]
         return gcs.earliest if gcs.earliest < api.earliest else api.earliest
 
@@ -343,7 +343,7 @@ class VehicleMavlink:
         default both)."""
         now = self.vehicle.t
         # Most physics steps have nothing to send: say so in one test (this runs at 1 kHz per vehicle).
-        if now < self._earliest_due() and not self.vehicle.texts and not self.params.queue and \
+        if now < self.earliest_due() and not self.vehicle.texts and not self.params.queue and \
                 self.vehicle.commander is self._commander_seen:
             return
         self._commander_seen = self.vehicle.commander

@@ -9,13 +9,12 @@ from __future__ import annotations
 
 import ctypes
 import socket
-import struct
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightlink.fastpack import wire_layout
 from sitl import native_build
+from sitl.frame_kind import FrameKind, fill_kind, sender
 from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
 
 SOURCE = Path(__file__).resolve().parent.parent / "native" / "link_reader.c"
@@ -23,14 +22,6 @@ MAX_DATAGRAMS = 64                  # link_reader.c's
 # the fields link_reader.c reads, in its order (F_TIME_BOOT_MS ...)
 FIELDS = ("time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "type_mask",
           "target_system", "target_component")
-_TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}
-MAX_FIELDS = 16
-
-
-class _Kind(ctypes.Structure):       # frame_reader.h's Kind
-    _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
-                ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * MAX_FIELDS),
-                ("type", ctypes.c_int32 * MAX_FIELDS)]
 
 
 class _LinkRead(ctypes.Structure):   # link_reader.c's LinkRead
@@ -43,17 +34,9 @@ class _LinkRead(ctypes.Structure):   # link_reader.c's LinkRead
                 ("port", ctypes.c_int32 * MAX_DATAGRAMS)]
 
 
-def _setpoint_kind() -> _Kind:
-    cls = mavlink.MAVLink_set_attitude_target_message
-    kind, layout, n = _Kind(), wire_layout(cls), 0
-    kind.msgid, kind.crc_extra, kind.size = cls.id, cls.crc_extra, cls.unpacker.size
-    for name in FIELDS:
-        at, code, count = layout[name]
-        size = struct.calcsize(f"<{code}")
-        for i in range(count or 1):
-            kind.offset[n], kind.type[n] = at + i * size, _TYPES[code]
-            n += 1
-    kind.n_fields = n
+def _setpoint_kind() -> FrameKind:
+    kind = FrameKind()
+    fill_kind(kind, mavlink.MAVLink_set_attitude_target_message, FIELDS)
     return kind
 
 
@@ -94,7 +77,7 @@ class LinkReader:
         for i in range(c.rest_from, n):
             skip = c.rest_skip if i == c.rest_from else 0
             data = ctypes.string_at(self._buffers[i] + skip, c.len[i] - skip)
-            link.datagram(data, (socket.inet_ntoa(c.ip[i].to_bytes(4, "big")), c.port[i]), out)
+            link.datagram(data, sender(c.ip[i], c.port[i]), out)
         return out
 
     def _partner(self, remote) -> tuple[int, int]:

@@ -12,26 +12,17 @@ arithmetic in C (7.7 -> 3.0 us an ODOMETRY, its OwnEstimate included).
 from __future__ import annotations
 
 import ctypes
-import socket
 import struct
 from pathlib import Path
 
-from flightlink.fastpack import wire_layout
 from sitl import native_build
+from sitl.frame_kind import FrameKind, fill_kind, sender
 from sitl.native_build import KernelUnavailable
 
 SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
-MAX_FIELDS = 16
 MAX_FRAMES = 8
 MAX_DATAGRAMS = 64                  # udp_batch.h's UDP_MAX_DATAGRAMS: one recvmmsg
-_TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}
 _OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
-
-
-class _Kind(ctypes.Structure):
-    _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
-                ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * MAX_FIELDS),
-                ("type", ctypes.c_int32 * MAX_FIELDS)]
 
 
 class _AgentRead(ctypes.Structure):     # frames_kernel.c's
@@ -52,19 +43,10 @@ class TelemetryReader:
             return
         fn = lib.read_frames
         fn.restype = ctypes.c_int       # no argtypes: bytes, ints and pointers only (argtypes cost 1.4 us a call)
-        table = (_Kind * len(kinds))()
+        table = (FrameKind * len(kinds))()
         widest = 0
         for k, (cls, fields) in zip(table, kinds):
-            layout, n = wire_layout(cls), 0
-            k.msgid, k.crc_extra, k.size = cls.id, cls.crc_extra, cls.unpacker.size
-            for name in fields:
-                pos, code, count = layout[name]
-                size = struct.calcsize(f"<{code}")
-                for i in range(count or 1):
-                    k.offset[n], k.type[n] = pos + i * size, _TYPES[code]
-                    n += 1
-            k.n_fields = n
-            widest = max(widest, n)
+            widest = max(widest, fill_kind(k, cls, fields))
             self.names.append(cls.msgname)
         self.stride = 5 + widest
         self._out = (ctypes.c_double * (self.stride * MAX_FRAMES))()
@@ -95,7 +77,7 @@ class TelemetryReader:
         out, names, stride, at = [], self.names, self.stride, 0
         for i in range(max(n, 0)):
             data = ctypes.string_at(self._buffers[i], c.len[i])
-            addr = (socket.inet_ntoa(c.ip[i].to_bytes(4, "big")), c.port[i])
+            addr = sender(c.ip[i], c.port[i])
             k = c.frames[i]
             if k < 0:
                 out.append((data, addr, None))

@@ -1,0 +1,39 @@
+"""The message description sitl/native/frame_reader.h reads frames by (its Kind), filled from
+pymavlink's own tables, and the sender of a datagram udp_batch.h received; shared by the vehicle's
+link reader (sitl/mav/fast_link.py) and the agents' (fleet/live/agent/telemetry_kernel.py)."""
+from __future__ import annotations
+
+import ctypes
+import socket
+import struct
+
+from flightlink.fastpack import wire_layout
+
+MAX_FIELDS = 16                      # frame_reader.h's
+TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}     # float32, uint64, uint8, uint32
+
+
+class FrameKind(ctypes.Structure):   # frame_reader.h's Kind
+    _fields_ = [("msgid", ctypes.c_int32), ("crc_extra", ctypes.c_int32), ("size", ctypes.c_int32),
+                ("n_fields", ctypes.c_int32), ("offset", ctypes.c_int32 * MAX_FIELDS),
+                ("type", ctypes.c_int32 * MAX_FIELDS)]
+
+
+def fill_kind(kind: FrameKind, cls, fields) -> int:
+    """kind for pymavlink message class cls, reading `fields` in that order (an array field gives
+    all its elements); the number of values a frame gives."""
+    layout, n = wire_layout(cls), 0
+    kind.msgid, kind.crc_extra, kind.size = cls.id, cls.crc_extra, cls.unpacker.size
+    for name in fields:
+        at, code, count = layout[name]
+        size = struct.calcsize(f"<{code}")
+        for i in range(count or 1):
+            kind.offset[n], kind.type[n] = at + i * size, TYPES[code]
+            n += 1
+    kind.n_fields = n
+    return n
+
+
+def sender(ip: int, port: int) -> tuple[str, int]:
+    """A datagram's sender as recvfrom gives it, from udp_batch.h's host-order address."""
+    return socket.inet_ntoa(ip.to_bytes(4, "big")), port
