@@ -23,7 +23,7 @@ import ctypes
 import time
 
 from sitl import native_build
-from sitl.tick import SOURCE
+from sitl.tick import SOURCE, NativeTick
 
 EV_STALE, EV_GROUND, EV_BATTERY, EV_DUE = 1, 2, 4, 8    # vehicle_fast_batch's events
 NO_EVENTS = ()
@@ -164,7 +164,10 @@ class FastBatch:
 
 
 def make_batch(vehicles: list, battery_period_s: float, costs: list | None = None) -> FastBatch | None:
-    """A FastBatch, or None where the C kernel cannot be built (each vehicle then steps itself)."""
+    """A FastBatch, or None where no vehicle runs the C tick or the kernel cannot be built (each
+    vehicle then steps itself)."""
+    if not any(isinstance(v.tick, NativeTick) for v in vehicles):
+        return None                      # --engine python: nothing compiled
     try:
         return FastBatch(vehicles, battery_period_s, costs)
     except (native_build.KernelUnavailable, OSError):

@@ -82,6 +82,7 @@ class FastPath:
     def join_batch(self, tick: NativeTick) -> float:
         """From now on the batch steps the tick's buffer (state, reference flown); the battery's
         accumulated time, which the batch keeps from here."""
+        tick.set_flown_reference(self.reference)    # what was flown last, until the batch flies a step
         self.in_batch = True
         self._ahead = self._reference_lazy = tick
         return self._battery_dt

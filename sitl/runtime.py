@@ -109,10 +109,14 @@ class RealTimeLoop:
         return {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
                 "late_over_5ms": self.late_over_5ms, **unit_counters(unit)}
 
-    def run(self) -> None:
-        fds = [fd for u in self.units for fd in u.mavlink.fileno_list()]
+    def prepare(self) -> list[int]:
+        """The sockets and planes the steps look at (run() starts with it); every MAVLink fd."""
         self._unit_fds = [(i, u, frozenset(u.mavlink.fileno_list())) for i, u in enumerate(self.units)]
         self._zenoh = [(i, u) for i, u in enumerate(self.units) if u.zenoh is not None]
+        return [fd for u in self.units for fd in u.mavlink.fileno_list()]
+
+    def run(self) -> None:
+        fds = self.prepare()
         dt = self.dt
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
         next_status = pacer.origin

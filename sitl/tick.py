@@ -194,6 +194,10 @@ class NativeTick:
         r = _FLOWN.unpack_from(self._fit, 13 * 8)
         return AttitudeReference(r[0:3], r[3:6], r[6:9])
 
+    def set_flown_reference(self, ref: AttitudeReference) -> None:
+        """The reference `flown_reference` gives until the next fast step flies its own."""
+        _FLOWN.pack_into(self._fit, 13 * 8, *ref.angles, *ref.rates, *ref.accels)
+
     def fast_step(self, t_now: float, dt: float) -> float:
         """One tick on the fit's reference at t_now: the touchdown speed, -2 (landed) or -1."""
         fit = self._fit

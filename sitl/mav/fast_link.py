@@ -104,6 +104,8 @@ _reader: list = []                  # built on first use: [LinkReader or None]
 
 def read(endpoint, link) -> list:
     """What arrived on the link, as UdpLink.poll gives it (C where it can)."""
+    if endpoint.vehicle.engine == "python":      # the reference: nothing compiled
+        return link.poll()
     if not _reader:
         _reader.append(make_reader())
     reader = _reader[0]

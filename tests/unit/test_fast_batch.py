@@ -97,7 +97,8 @@ def test_a_batch_flies_its_vehicles_as_they_fly_themselves(dt):
         for v in alone:
             v.step(dt)
         ground_seen += bool(batched[3].touchdowns) and not alone[3].touchdowns   # never: they agree
-        if rnd.random() < 0.02 or k in (at['lost'] - 1, at['lost'], at['lost'] + 1, steps - 1):
+        if rnd.random() < 0.02 or k in (at['lost'] - 1, at['lost'], at['lost'] + 1, steps - 1) or \
+                at['arm'] <= k < at['arm'] + round(0.3 / dt):     # every step while they take off and enter
             for i in range(N):
                 assert state_of(batched[i]) == state_of(alone[i]), (k, i)
     batch.flush()

@@ -1,0 +1,156 @@
+"""The sitl real-time loop's step with the fast-path batch and its C setpoint reader
+(sitl/fast_batch.py, sitl/mav/fast_link.py) against the same loop with every vehicle stepping and
+reading itself, over real loopback UDP: what the agents receive and the vehicles' states."""
+import math
+import select
+import socket
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from fleet.live.agent.mavlink_io import UNUSED_STREAMS
+from flightcore import frames
+from flightlink.px4modes import Mode
+from sitl import native_build
+from sitl.mav.endpoint import VehicleMavlink
+from sitl.runtime import RealTimeLoop, Unit
+from sitl.tick import SOURCE
+from sitl.vehicle import Vehicle
+from sitl.vehicle_config import load_vehicle_config
+
+pytestmark = pytest.mark.unit
+N = 3
+STEPS = 3000
+WALL_CLOCK = {"SYSTEM_TIME"}
+
+
+class Fleet:
+    """N vehicles in one loop (batched or not), each with an agent socket that claims its API link."""
+
+    def __init__(self, first: int, gcs_port: int, batched: bool):
+        cfg = load_vehicle_config(None)
+        self.units = []
+        for k in range(N):
+            v = Vehicle(first + k, cfg, (2.0 * k, 0.0, 0.0), 0.2 * k, engine="c")
+            ep = VehicleMavlink(v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, gcs_mode="minimal")
+            self.units.append(Unit(v, ep))
+        self.loop = RealTimeLoop(self.units)
+        if not batched:
+            self.loop.batch = None
+        self.fds = self.loop.prepare()
+        self.agents = []
+        for u in self.units:
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind(("127.0.0.1", 0))
+            s.setblocking(False)
+            self.agents.append((s, mavlink.MAVLink(None, 245, 191), u.mavlink.api.sock.getsockname()))
+        self.received = [[] for _ in range(N)]
+        self.steps = 0
+        self.parsers = [mavlink.MAVLink(None) for _ in range(N)]
+
+    def send(self, k: int, data: bytes) -> None:
+        s, _, to = self.agents[k]
+        s.sendto(data, to)
+
+    def setpoint(self, k: int, thrust_factor: float = 1.2) -> bytes:
+        v = self.units[k].vehicle
+        _, mav, _ = self.agents[k]
+        t = v.t
+        phi, theta, psi = 0.05 * math.sin(4 * t + k), 0.04 * math.cos(3 * t), 0.3 + 0.8 * t
+        q = frames.quat_enu_flu_to_ned_frd(frames.quat_from_euler(phi, theta, psi))
+        thrust = thrust_factor * v.hover_thrust_n / v.config.thrust.max_thrust_n
+        return mav.set_attitude_target_encode(round(t * 1000), v.sysid, 1, 7, q, 0.0, 0.0, 0.0, thrust).pack(mav)
+
+    def command(self, k: int, command: int, *params) -> bytes:
+        _, mav, _ = self.agents[k]
+        p = list(params) + [0.0] * (7 - len(params))
+        return mav.command_long_encode(self.units[k].vehicle.sysid, 1, command, 0, *p).pack(mav)
+
+    def step(self) -> None:
+        readable = set(select.select(self.fds, [], [], 0.0)[0])
+        self.loop._step(self.loop.dt, readable)
+        self.steps += 1                     # what arrived is stamped with the step it came in
+        for k, (s, _, _) in enumerate(self.agents):
+            while True:
+                try:
+                    data = s.recv(65536)
+                except BlockingIOError:
+                    break
+                for m in self.parsers[k].parse_buffer(data) or []:
+                    wall = m.get_type() in WALL_CLOCK        # the host's time: differs run to run
+                    self.received[k].append((self.steps, m.get_type(), m.get_seq(),
+                                             None if wall else bytes(m.get_payload())))
+
+    def close(self) -> None:
+        for u in self.units:
+            u.mavlink.close()
+        for s, _, _ in self.agents:
+            s.close()
+
+
+def observed(u: Unit):
+    v, ep = u.vehicle, u.mavlink
+    api = ep.schedulers[ep.api]
+    return (v.t, v.plant_state, v.reference, v.battery, v.commander.mode, v.thrust_sp_n, v.last_offboard_s,
+            v.counters["setpoints_accepted"], ep.api.mav.seq, ep.api.counters["tx_messages"],
+            ep.api.counters["tx_errors"], ep.gcs.mav.seq, dict(api.next_due), api.earliest, ep.api_frame_ms)
+
+
+def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports):
+    """GIVEN three vehicles in a batched loop and three twins in the same loop without the batch,
+    each with an agent that claims its API link WHEN they arm, take offboard setpoints at 100 Hz
+    between telemetry ticks, one gets HIGHRES_IMU set to 50 Hz, one a parameter burst and a refused
+    setpoint, one is sent to Hold over MAVLink, one loses its setpoints (Hold) THEN every agent
+    receives the same messages on the same steps with the same sequence numbers and payloads, and
+    the vehicles' states, schedulers, seq and tx counters agree whenever read; the batch stepped
+    and the C reader read most of it."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    fleets = [Fleet(ports.instance(0), ports.gcs_port, True), Fleet(ports.instance(N), ports.gcs_port + 1, False)]
+    try:
+        for step in range(STEPS):
+            for f in fleets:
+                for k, u in enumerate(f.units):
+                    v = u.vehicle
+                    if step == 1:                    # what an agent asks for (fleet/live/agent/mavlink_io.py)
+                        for msg_id in (mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU):
+                            f.send(k, f.command(k, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 10000.0))
+                        for msg_id in UNUSED_STREAMS:
+                            f.send(k, f.command(k, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1.0))
+                    if step == 25:                   # after its first setpoints
+                        v.arm(True, force=True)
+                        v.set_mode(Mode.OFFBOARD)
+                    if (step + 3 + k) % 10 == 0 and not (k == 2 and step > 1537):   # between telemetry ticks
+                        f.send(k, f.setpoint(k))
+                    if k == 1 and step == 1200:
+                        f.send(k, f.command(k, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                            mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 20000.0))
+                    if k == 0 and step == 1703:            # refused (thrust over 1): a STATUSTEXT goes out
+                        f.send(k, f.setpoint(k, thrust_factor=10.0))
+                    if k == 1 and step == 2203:            # to Hold over MAVLink: off the fast path
+                        f.send(k, f.command(k, mavlink.MAV_CMD_DO_SET_MODE, 1.0, 4.0, 3.0))
+                    if k == 0 and step == 1500:
+                        _, mav, _ = f.agents[k]
+                        f.send(k, mav.param_request_list_encode(v.sysid, 1).pack(mav))
+                f.step()
+            if step % 97 == 0 or step in (1201, 1501, 1704, 2204, STEPS - 1):
+                for a, b in zip(*(f.units for f in fleets)):
+                    assert observed(a) == observed(b), step
+        for k in range(N):
+            assert fleets[0].received[k] == fleets[1].received[k], k
+        fleets[0].loop.batch.flush()
+        for a, b in zip(*(f.units for f in fleets)):
+            assert a.vehicle.counters == b.vehicle.counters and a.mavlink.api.counters["tx_messages"] == \
+                b.mavlink.api.counters["tx_messages"]
+        batched = fleets[0].units
+        assert batched[0].vehicle.counters["fast_steps"] > 0.8 * STEPS
+        assert batched[2].vehicle.commander.mode is Mode.HOLD and batched[1].vehicle.commander.mode is Mode.HOLD
+        assert any(t == "STATUSTEXT" for _, t, _, _ in fleets[0].received[0])
+        assert any(t == "PARAM_VALUE" for _, t, _, _ in fleets[0].received[0])
+        odometry = sum(t == "ODOMETRY" for _, t, _, _ in fleets[0].received[0])
+        assert odometry > 0.09 * STEPS
+        taken = batched[0].mavlink.api.counters["rx_setpoint_datagrams_in_c"]
+        assert taken > 0.8 * STEPS / 10, taken                      # most setpoints read in C
+    finally:
+        for f in fleets:
+            f.close()
