@@ -10,6 +10,7 @@ import struct
 from flightlink.fastpack import wire_layout
 
 MAX_FIELDS = 16                      # frame_reader.h's
+UDP_MAX_DATAGRAMS = 64               # udp_batch.h's: the datagrams one recvmmsg reads
 TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}     # float32, uint64, uint8, uint32
 
 

@@ -14,11 +14,11 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl import native_build
+from sitl.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
 from sitl.frame_kind import FrameKind, fill_kind, sender
 from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
 
 SOURCE = Path(__file__).resolve().parent.parent / "native" / "link_reader.c"
-MAX_DATAGRAMS = 64                  # link_reader.c's
 # the fields link_reader.c reads, in its order (F_TIME_BOOT_MS ...)
 FIELDS = ("time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "type_mask",
           "target_system", "target_component")
@@ -45,7 +45,7 @@ class LinkReader:
 
     def __init__(self):
         lib = native_build.load(SOURCE)
-        self._read, self._buffer = lib.link_read, lib.link_buffer
+        self._read, self._buffer = lib.link_read, lib.udp_buffer
         self._read.restype = ctypes.c_int
         self._buffer.restype = ctypes.c_void_p
         self._buffer.argtypes = [ctypes.c_int]

@@ -41,11 +41,6 @@ typedef struct {
     int32_t port[MAX_DATAGRAMS];
 } LinkRead;
 
-/* where datagram i's bytes are (Python copies the ones handed back) */
-const uint8_t *link_buffer(int i) {
-    return udp_buffers[i];
-}
-
 /* Whether every frame of a datagram (rows) is a setpoint the Python path would hand to the fit. */
 static int for_the_fit(const double *rows, int n, int sysid) {
     for (int j = 0; j < n; j++) {

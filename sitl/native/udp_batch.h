@@ -16,6 +16,11 @@
 
 static uint8_t udp_buffers[UDP_MAX_DATAGRAMS][UDP_DATAGRAM_BYTES];
 
+/* where datagram i's bytes are (every library including this exports it; Python copies what it parses) */
+const uint8_t *udp_buffer(int i) {
+    return udp_buffers[i];
+}
+
 /* Up to vlen datagrams into udp_buffers: their count (each one's length and sender, host order),
  * 0 when none waits, -1 on another error (its errno in *error; Python's readers stop there too). */
 static int udp_receive(int fd, int vlen, int32_t *len, uint32_t *ip, int32_t *port, int32_t *error) {

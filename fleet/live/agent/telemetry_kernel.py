@@ -16,12 +16,12 @@ import struct
 from pathlib import Path
 
 from sitl import native_build
+from sitl.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
 from sitl.frame_kind import FrameKind, fill_kind, sender
 from sitl.native_build import KernelUnavailable
 
 SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
 MAX_FRAMES = 8
-MAX_DATAGRAMS = 64                  # udp_batch.h's UDP_MAX_DATAGRAMS: one recvmmsg
 _OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
 
 
@@ -53,7 +53,7 @@ class TelemetryReader:
         self._rows = [struct.Struct(f"={n * self.stride}d") for n in range(MAX_FRAMES + 1)]
         self._fn, self._table, self._n = fn, table, len(kinds)
         self._out_ref, self._table_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self._out, table))
-        self._receive, buffer = lib.agent_receive, lib.agent_buffer
+        self._receive, buffer = lib.agent_receive, lib.udp_buffer
         self._receive.restype = ctypes.c_int
         buffer.restype, buffer.argtypes = ctypes.c_void_p, [ctypes.c_int]
         self._buffers = [buffer(i) for i in range(MAX_DATAGRAMS)]
@@ -74,7 +74,7 @@ class TelemetryReader:
         c = self._recv
         c.fd = fd
         n = self._receive(self._recv_ref, self._table_ref, self._recv_rows_ref)
-        out, names, stride, at = [], self.names, self.stride, 0
+        out, stride, at = [], self.stride, 0
         for i in range(max(n, 0)):
             data = ctypes.string_at(self._buffers[i], c.len[i])
             addr = sender(c.ip[i], c.port[i])
@@ -82,11 +82,15 @@ class TelemetryReader:
             if k < 0:
                 out.append((data, addr, None))
                 continue
-            rows = self._rows[k].unpack_from(self._recv_rows, at * 8)
+            out.append((data, addr, self._frames(self._rows[k].unpack_from(self._recv_rows, at * 8), k)))
             at += k * stride
-            out.append((data, addr, [(names[int(rows[j])], int(rows[j + 1]), int(rows[j + 2]), int(rows[j + 3]),
-                                      int(rows[j + 4]), rows[j + 5:j + stride]) for j in range(0, k * stride, stride)]))
         return out
+
+    def _frames(self, rows: tuple, n: int) -> list:
+        """n rows of read_frames' output as (name, sysid, compid, start, end, values)."""
+        names, stride = self.names, self.stride
+        return [(names[int(rows[at])], int(rows[at + 1]), int(rows[at + 2]), int(rows[at + 3]), int(rows[at + 4]),
+                 rows[at + 5:at + stride]) for at in range(0, n * stride, stride)]
 
     def own_state(self, pos_ned, q_ned_frd, vel_frd, rates_frd, specific_force_frd, gravity: float):
         """estimate.from_telemetry's (chi, acc, rates_flu), bit for bit, in C (own_state)."""
@@ -101,7 +105,4 @@ class TelemetryReader:
         n = self._fn(data, len(data), self._table_ref, self._n, self._out_ref, MAX_FRAMES, self.stride)
         if n < 0:
             return None
-        names, stride = self.names, self.stride
-        rows = self._rows[n].unpack_from(self._out)
-        return [(names[int(rows[at])], int(rows[at + 1]), int(rows[at + 2]), int(rows[at + 3]), int(rows[at + 4]),
-                 rows[at + 5:at + stride]) for at in range(0, n * stride, stride)]
+        return self._frames(self._rows[n].unpack_from(self._out), n)

@@ -25,7 +25,7 @@ int read_frames(const uint8_t *data, int len, const Kind *kinds, int n_kinds, do
 
 /* Every datagram waiting on the agent's socket (udp_batch.h), each read as read_frames reads one:
  * frames[i] rows of datagram i follow those of datagram i - 1 in rows (max_frames each at most),
- * or -1: the Python path parses it (its bytes at agent_buffer(i)). Returns the datagram count, 0
+ * or -1: the Python path parses it (its bytes at udp_buffer(i)). Returns the datagram count, 0
  * when none waited, -1 on an error (errno in error). */
 typedef struct {
     int32_t fd, max_datagrams, n_kinds, max_frames, stride, error;
@@ -43,10 +43,6 @@ int agent_receive(AgentRead *c, const Kind *kinds, double *rows) {
         if (c->frames[i] > 0) at += (long)c->frames[i] * c->stride;
     }
     return n;
-}
-
-const uint8_t *agent_buffer(int i) {
-    return udp_buffers[i];
 }
 
 /* estimate.from_telemetry: in [0..2] position NED, [3..6] q NED<-FRD, [7..9] velocity FRD,
