@@ -1,6 +1,7 @@
-"""An agent's telemetry received in C (one recvmmsg, each datagram read by frames_kernel.c,
-TelemetryReader.receive) against the Python loop (recvfrom, VehicleLink._poll_python), over real
-loopback UDP: the same datagrams, the same estimates and link state."""
+"""An agent's telemetry handled whole in C (one recvmmsg, every tick's estimate made by frames_kernel.c
+agent_poll, TelemetryReader.poll), received in C (TelemetryReader.receive, the frames handled in
+Python), and read by the Python loop (recvfrom, VehicleLink._poll_python, telemetry_clock.py's
+TelemetryClock), over real loopback UDP: the same datagrams, the same estimates and link state."""
 import math
 import random
 import select
@@ -11,21 +12,33 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent import mavlink_io
 from fleet.live.agent.mavlink_io import VehicleLink
+from fleet.live.agent.telemetry_clock import TelemetryClock
 from flightlink import signing
 
 pytestmark = pytest.mark.unit
 KINDS = ["tick"] * 10 + ["imu first", "odometry alone", "other system", "heartbeat", "ack", "garbage", "bad crc",
-                         "mavlink 1", "text", "burst", "mixed burst", "unsigned tick", "nothing"]
+                         "mavlink 1", "text", "burst", "mixed burst", "unsigned tick", "nothing", "imu alone",
+                         "ticks", "late tick", "imu repeated", "two senders"]
+RESTART_EVERY = 150               # rounds between vehicle restarts: the 1 s window fills in between
+SIM_AHEAD_US = 6_000_000          # the vehicles' clock 6 s into their flight; "restarted" sends from 0
 KEY = bytes(range(32))
 
 
 class Side:
-    def __init__(self, instance: int, port_base: int, python: bool, signed: bool):
+    def __init__(self, instance: int, port_base: int, mode: str, signed: bool, sim_clock: bool):
         self.link = VehicleLink(instance, 100.0, 9.81, port_base=port_base, signing_key=KEY if signed else None)
-        self.link.sim_clock = True                    # stamps from sim time: the two sides comparable
-        self.python = python
+        self.mode = mode
+        if mode != "c poll":
+            self.link._poll_in_c = False
+        if mode == "python":
+            self.link.telemetry_clock = TelemetryClock(9.81)
+        self.link.sim_clock = sim_clock
+        self.now = 0.0
+        self.link.wall_clock = lambda: self.now       # every side reads a round's datagrams at the same instant
         self.tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.tx.bind(("127.0.0.1", 0))
+        self.tx2 = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)    # the first of "two senders"
+        self.tx2.bind(("127.0.0.1", 0))
         self.to = self.link.sock.getsockname()
         self.mav = mavlink.MAVLink(None, self.link.sysid, 1)
         self.plain = mavlink.MAVLink(None, self.link.sysid, 1)
@@ -36,7 +49,7 @@ class Side:
         self.v1.WIRE_PROTOCOL_VERSION = "1.0"
 
     def frames(self, kind: str, k: int, rnd) -> list[bytes]:
-        t_us = 1000 * (10 * k + 7)
+        t_us = 1000 * (10 * k + 7) + (0 if kind == "restarted" else SIM_AHEAD_US) - (25_000 if kind == "late tick" else 0)
         a = 0.3 * math.sin(k / 7.0)
         q = [math.cos(a / 2), 0.0, 0.1 * math.sin(a / 2), math.sin(a / 2)]
 
@@ -64,11 +77,17 @@ class Side:
                             odo(m) + imu(m, 2000)],
             "unsigned tick": [odo(self.plain) + imu(self.plain)],
             "nothing": [],
+            "restarted": [odo(m) + imu(m)],
+            "imu alone": [imu(m, 3000)],
+            "ticks": [imu(m, -4000), odo(m) + imu(m, 1000), odo(m)],
+            "late tick": [odo(m) + imu(m)],
+            "imu repeated": [imu(m) + imu(m) + odo(m)],
+            "two senders": [odo(m) + imu(m), odo(m) + imu(m, 500)],
         }[kind]
 
     def poll(self, monkeypatch):
         select.select([self.link.sock], [], [], 0.05)
-        if self.python:
+        if self.mode == "python":
             monkeypatch.setattr(mavlink_io.TELEMETRY_READER, "receive", lambda fd: None)
         try:
             return self.link.poll()
@@ -78,36 +97,52 @@ class Side:
     def state(self):
         ln = self.link
         hb = ln.heartbeat.to_dict() if ln.heartbeat is not None else None
-        return (ln.counters, hb, ln.acks, ln.texts, ln.imu_prev, ln.imu_last, ln.peer == self.tx.getsockname(),
-                ln.interval_acks)
+        return (ln.counters, hb, ln.acks, ln.texts, ln.imu_prev, ln.imu_last, ln.clock_offset_s,
+                ln.peer == self.tx.getsockname(), ln.interval_acks)
 
 
+@pytest.mark.parametrize("sim_clock", [False, True], ids=["wall clock", "lockstep clock"])
 @pytest.mark.parametrize("signed", [False, True], ids=["unsigned", "signed"])
-def test_received_in_c_the_agent_sees_what_the_python_loop_sees(monkeypatch, ports, signed):
-    """GIVEN two agents' links, one reading in C, one with recvfrom, fed the same datagrams
-    (telemetry ticks in either order, another system's, HEARTBEAT, COMMAND_ACK, STATUSTEXT, MAVLink
-    1, garbage, a bad CRC, a burst of 70 queued datagrams, a mixed burst; on signed links, unsigned
-    ticks too) WHEN each is polled THEN both give the same estimates and end with the same counters,
-    heartbeat, acks, texts, IMU samples and peer."""
+def test_received_in_c_the_agent_sees_what_the_python_loop_sees(monkeypatch, ports, signed, sim_clock):
+    """GIVEN three agents' links, one handling its ticks whole in C (unsigned only: a signed link
+    checks signatures in pymavlink), one receiving in C and handling the frames in Python, one with
+    recvfrom and the Python clock, fed the same datagrams (telemetry ticks in either order, alone,
+    late, from a restarted vehicle, another system's, HEARTBEAT, COMMAND_ACK, STATUSTEXT, MAVLink 1,
+    garbage, a bad CRC, a burst of 70 queued datagrams, mixed bursts; on signed links, unsigned
+    ticks too), read at jittered instants 10 ms apart WHEN each is polled THEN all give the same
+    estimates (their wall stamps too) and end with the same counters, heartbeat, acks, texts, IMU
+    samples, clock offset and peer."""
     if not mavlink_io.TELEMETRY_READER.available:
         pytest.skip("no C compiler here")
     rnd = random.Random(5)
     base = ports.agent_port_base
-    sides = [Side(0, base, False, signed), Side(1, base, True, signed)]
+    modes = ["c receive", "python"] if signed else ["c poll", "c receive", "python"]
+    sides = [Side(i, base, mode, signed, sim_clock) for i, mode in enumerate(modes)]
+    offsets, kinds = set(), set()
     try:
-        for k in range(300):
-            kind = KINDS[rnd.randrange(len(KINDS))]
+        for k in range(400):
+            kind = KINDS[rnd.randrange(len(KINDS))] if k % RESTART_EVERY != RESTART_EVERY - 1 else "restarted"
+            kinds.add(kind)
+            now = 1000.0 + 0.01 * k + rnd.uniform(0.0, 0.004)
             got = []
             for s in sides:
-                for data in s.frames(kind, k, random.Random(k)):
-                    s.tx.sendto(data, s.to)
+                s.now = now
+                for j, data in enumerate(s.frames(kind, k, random.Random(k))):
+                    (s.tx2 if kind == "two senders" and j == 0 else s.tx).sendto(data, s.to)
                 got.append(s.poll(monkeypatch))
-            assert got[0] == got[1], (k, kind)
-            assert sides[0].state() == sides[1].state(), (k, kind)
+            for s, g in zip(sides[1:], got[1:]):
+                assert g == got[0], (k, kind, s.mode)
+                assert s.state() == sides[0].state(), (k, kind, s.mode)
+            offsets.add(sides[0].link.clock_offset_s)
         c = sides[0].link.counters
         assert c["rx"] > 300 and c["bad"] > 5 and sides[0].link.heartbeat is not None and sides[0].link.acks
         assert (c["refused"] > 5) == signed
+        assert kinds == set(KINDS) | {"restarted"}
+        # on the wall clock the offset was learnt, re-learnt after each restart and moved with the
+        # jitter as the window slid; on the lockstep clock samples carry their sim time
+        assert offsets == {None} if sim_clock else len(offsets - {None}) > 10
     finally:
         for s in sides:
             s.link.close()
             s.tx.close()
+            s.tx2.close()

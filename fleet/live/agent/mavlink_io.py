@@ -15,11 +15,9 @@ from __future__ import annotations
 import socket
 import struct
 import time
-from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fleet.live.agent.estimate import OwnEstimate, from_telemetry
 from fleet.live.agent.telemetry_kernel import MAX_DATAGRAMS as RECEIVE_BATCH
 from fleet.live.agent.telemetry_kernel import TelemetryReader
 from flightlink import signing
@@ -31,7 +29,6 @@ from flightlink.px4modes import decode_custom_mode
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
 NAN = float("nan")
 MAX_DATAGRAMS = 256
-CLOCK_WINDOW_S = 1.0
 # every stream a vehicle sends that the agent does not read (HOME_POSITION stays: it backs up the
 # REQUEST_MESSAGE for the home altitude on a lossy link)
 UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -82,8 +79,6 @@ class VehicleLink:
         self.peer = (bind_host, API_LOCAL_BASE + instance) if calls else None
         self.heartbeat = None
         self._mode_of = (None, "UNKNOWN")             # (heartbeat, its mode name)
-        self.imu_prev: tuple | None = None          # (t, specific force) of the two newest IMU samples
-        self.imu_last: tuple | None = None
         self.acks: dict[int, int] = {}
         self.params: dict[str, float] = {}
         self.home_alt_m: float | None = None
@@ -93,9 +88,12 @@ class VehicleLink:
         self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0}
         self.tlog = open(tlog_path, "wb") if tlog_path else None
         self._next_heartbeat = 0.0
-        self.sim_clock = False                        # lockstep: samples are stamped and read at their sim time
-        self.clock_offset_s: float | None = None     # wall - sim (see stamp())
-        self._offsets: deque = deque()                # (arrival, offset), increasing offsets: a min-queue
+        # the samples' wall stamps and the IMU samples (telemetry_clock.py), in C where it builds
+        self.telemetry_clock = TELEMETRY_READER.clock(self.sysid, gravity)
+        # a tick's telemetry handled whole in C (TelemetryReader.poll): not with a tlog, which
+        # writes each frame, nor signed, where pymavlink checks every signature
+        self._poll_in_c = TELEMETRY_READER.available and not self.signed and self.tlog is None
+        self.wall_clock = time.time                   # when a datagram is read (a test's own clock)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -107,18 +105,65 @@ class VehicleLink:
 
     # -- receive --------------------------------------------------------------------------------
 
+    # -- the telemetry clock, kept by telemetry_clock.py's TelemetryClock or its C twin ------------
+
+    @property
+    def sim_clock(self) -> bool:
+        """Lockstep: samples are stamped and read at their sim time."""
+        return self.telemetry_clock.sim_clock
+
+    @sim_clock.setter
+    def sim_clock(self, on: bool) -> None:
+        self.telemetry_clock.sim_clock = on
+
+    @property
+    def imu_prev(self) -> tuple | None:
+        return self.telemetry_clock.imu_prev
+
+    @property
+    def imu_last(self) -> tuple | None:
+        return self.telemetry_clock.imu_last
+
+    @property
+    def clock_offset_s(self) -> float | None:
+        return self.telemetry_clock.clock_offset_s
+
+    def reset_clock(self) -> None:
+        self.telemetry_clock.reset()
+
+    # -- receive --------------------------------------------------------------------------------
+
     def poll(self) -> list:
         """Read what is waiting; returns the own-state estimates (one per ODOMETRY), oldest first."""
+        if self._poll_in_c:
+            return self._poll_c()
         estimates, received = [], 0
         while received < MAX_DATAGRAMS:
             batch = TELEMETRY_READER.receive(self.sock.fileno())     # one recvmmsg, each datagram read in C
             if batch is None:                                         # no C reader here
                 return self._poll_python(estimates)
-            now = time.time()
+            now = self.wall_clock()
             for data, addr, frames in batch:
                 self._datagram(data, addr, None if self.signed else frames, now, estimates)
             received += len(batch)
             if len(batch) < RECEIVE_BATCH:
+                break
+        return estimates
+
+    def _poll_c(self) -> list:
+        """poll, the ticks' telemetry handled whole in C (TelemetryReader.poll), the rest here in order."""
+        estimates, received, fd = [], 0, self.sock.fileno()
+        while received < MAX_DATAGRAMS:
+            now = self.wall_clock()
+            n, got, rx, peer, rest = TELEMETRY_READER.poll(fd, self.telemetry_clock, now)
+            estimates += got
+            if peer is not None:
+                self.peer = peer
+                self.counters["rx"] += rx
+            for data, addr, frames in rest:
+                self._datagram(data, addr, frames, now, estimates)
+            received += n
+            if n < RECEIVE_BATCH:
                 break
         return estimates
 
@@ -130,7 +175,8 @@ class VehicleLink:
                 break
             except OSError:
                 break
-            self._datagram(data, addr, None if self.signed else TELEMETRY_READER.read(data), time.time(), estimates)
+            self._datagram(data, addr, None if self.signed else TELEMETRY_READER.read(data), self.wall_clock(),
+                           estimates)
         return estimates
 
     def _datagram(self, data: bytes, addr, frames, now: float, estimates: list) -> None:
@@ -172,49 +218,11 @@ class VehicleLink:
         if frame is not None:
             self.tlog.write(struct.pack(">Q", int(now * 1e6)) + frame)
 
-    def imu_at(self, t: float) -> tuple:
-        """The specific force at time t, interpolated (or extrapolated up to 20 ms) from the two
-        newest HIGHRES_IMU samples: ODOMETRY and HIGHRES_IMU need not share a tick."""
-        if self.imu_last is None:
-            return (0.0, 0.0, -self.gravity)
-        t1, f1 = self.imu_last
-        if self.imu_prev is None or t1 <= self.imu_prev[0]:
-            return f1
-        t0, f0 = self.imu_prev
-        w = max(-1.0, min((t - t1) / (t1 - t0), 0.02 / (t1 - t0)))
-        return (f1[0] + w * (f1[0] - f0[0]), f1[1] + w * (f1[1] - f0[1]), f1[2] + w * (f1[2] - f0[2]))
-
-    def stamp(self, sim_time_s: float, arrival_wall_s: float) -> float:
-        """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset of the
-        least-delayed sample of the last second. Samples that arrive in a burst after a stall get
-        their true, older stamps; a vehicle clock that jumped (a long stall) is re-learnt in 1 s."""
-        offset = arrival_wall_s - sim_time_s
-        q = self._offsets
-        if q and offset > q[-1][1] + 5.0:        # the vehicle's clock went back: it restarted
-            q.clear()
-        while q and q[-1][1] >= offset:
-            q.pop()
-        q.append((arrival_wall_s, offset))
-        while arrival_wall_s - q[0][0] > CLOCK_WINDOW_S:
-            q.popleft()
-        self.clock_offset_s = q[0][1]
-        return sim_time_s + self.clock_offset_s
-
-    def reset_clock(self) -> None:
-        self._offsets.clear()
-        self.clock_offset_s = None
-        self.imu_prev = self.imu_last = None
-
     def _odometry(self, time_usec, pos_ned, q, vel_frd, rates_frd, now: float):
-        sim = time_usec * 1e-6
-        stamp, rx = (sim, sim) if self.sim_clock else (self.stamp(sim, now), now)   # lockstep: the vehicles' clock
-        if TELEMETRY_READER.available:      # from_telemetry's arithmetic in C, the same floats
-            chi, acc, rates = TELEMETRY_READER.own_state(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity)
-            return OwnEstimate(stamp, sim, chi, acc, rates, rx)
-        return from_telemetry(pos_ned, q, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim, stamp, rx)
+        return self.telemetry_clock.odometry(time_usec, pos_ned, q, vel_frd, rates_frd, now)
 
     def _imu(self, time_usec, specific_force_frd) -> None:
-        self.imu_prev, self.imu_last = self.imu_last, (time_usec * 1e-6, specific_force_frd)
+        self.telemetry_clock.imu(time_usec, specific_force_frd)
 
     def _handle(self, m, now: float):
         t = m.get_type()

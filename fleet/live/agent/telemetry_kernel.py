@@ -8,13 +8,20 @@ for anything that is not wholly good unsigned frames of those kinds (the caller 
 FastFrames' or pymavlink's path, which drops and counts what is bad), and None everywhere when
 no C compiler is there (`available` says which). `own_state` is estimate.from_telemetry's
 arithmetic in C (7.7 -> 3.0 us an ODOMETRY, its OwnEstimate included).
+
+`NativeClock` is telemetry_clock.py's TelemetryClock in C (the same floats), and `poll` a whole
+VehicleLink.poll for the datagrams that are a tick's telemetry: the estimates of every waiting
+datagram in one call, the rest left to the caller in order.
 """
 from __future__ import annotations
 
 import ctypes
+import math
 import struct
 from pathlib import Path
 
+from fleet.live.agent.estimate import OwnEstimate
+from fleet.live.agent.telemetry_clock import CLOCK_WINDOW_S, IMU_EXTRAPOLATION_S, TelemetryClock
 from sitl import native_build
 from sitl.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
 from sitl.frame_kind import FrameKind, fill_kind, sender
@@ -23,6 +30,10 @@ from sitl.native_build import KernelUnavailable
 SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
 MAX_FRAMES = 8
 _OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
+CLOCK_RING = 2048                    # frames_kernel.c's
+ESTIMATE_SIZE = 21                   # an estimate's doubles: stamp, sim, chi[12], acc[3], rates[3], rx
+_ESTIMATE = struct.Struct(f"={ESTIMATE_SIZE}d")
+_IMU_ROW, _ODOMETRY_ROW = struct.Struct("=4d"), struct.Struct("=14d")
 
 
 class _AgentRead(ctypes.Structure):     # frames_kernel.c's
@@ -30,6 +41,70 @@ class _AgentRead(ctypes.Structure):     # frames_kernel.c's
                 ("max_frames", ctypes.c_int32), ("stride", ctypes.c_int32), ("error", ctypes.c_int32),
                 ("frames", ctypes.c_int32 * MAX_DATAGRAMS), ("len", ctypes.c_int32 * MAX_DATAGRAMS),
                 ("ip", ctypes.c_uint32 * MAX_DATAGRAMS), ("port", ctypes.c_int32 * MAX_DATAGRAMS)]
+
+
+class _AgentClock(ctypes.Structure):    # frames_kernel.c's
+    _fields_ = [("sysid", ctypes.c_int32), ("sim_clock", ctypes.c_int32), ("odometry_kind", ctypes.c_int32),
+                ("imu_kind", ctypes.c_int32), ("gravity", ctypes.c_double), ("window_s", ctypes.c_double),
+                ("extrapolation_s", ctypes.c_double), ("has_prev", ctypes.c_int32), ("has_last", ctypes.c_int32),
+                ("prev_t", ctypes.c_double), ("prev_f", ctypes.c_double * 3), ("last_t", ctypes.c_double),
+                ("last_f", ctypes.c_double * 3), ("head", ctypes.c_int32), ("count", ctypes.c_int32),
+                ("clock_offset", ctypes.c_double), ("handled", ctypes.c_int32), ("estimates", ctypes.c_int32),
+                ("rx", ctypes.c_int32), ("accepted", ctypes.c_int32), ("peer_ip", ctypes.c_uint32),
+                ("peer_port", ctypes.c_int32), ("arrival", ctypes.c_double * CLOCK_RING),
+                ("offset", ctypes.c_double * CLOCK_RING)]
+
+
+class NativeClock:
+    """telemetry_clock.py's TelemetryClock for one link, kept in C (frames_kernel.c AgentClock):
+    the same interface and the same floats; estimates come as OwnEstimate."""
+
+    def __init__(self, reader: "TelemetryReader", sysid: int, gravity: float):
+        self.reader, self.gravity = reader, gravity
+        self.c = _AgentClock(sysid=sysid, odometry_kind=reader.names.index("ODOMETRY"),
+                             imu_kind=reader.names.index("HIGHRES_IMU"), gravity=gravity, window_s=CLOCK_WINDOW_S,
+                             extrapolation_s=IMU_EXTRAPOLATION_S, clock_offset=math.nan)
+        self.ref = ctypes.c_void_p(ctypes.addressof(self.c))
+        self._row = (ctypes.c_double * 14)()
+        self._est = (ctypes.c_double * ESTIMATE_SIZE)()
+
+    @property
+    def sim_clock(self) -> bool:
+        return bool(self.c.sim_clock)
+
+    @sim_clock.setter
+    def sim_clock(self, on: bool) -> None:
+        self.c.sim_clock = int(bool(on))
+
+    @property
+    def imu_prev(self) -> tuple | None:
+        return (self.c.prev_t, tuple(self.c.prev_f)) if self.c.has_prev else None
+
+    @property
+    def imu_last(self) -> tuple | None:
+        return (self.c.last_t, tuple(self.c.last_f)) if self.c.has_last else None
+
+    @property
+    def clock_offset_s(self) -> float | None:
+        return None if math.isnan(self.c.clock_offset) else self.c.clock_offset
+
+    def reset(self) -> None:
+        self.c.count = self.c.has_prev = self.c.has_last = 0
+        self.c.clock_offset = math.nan
+
+    def imu(self, time_usec, specific_force_frd) -> None:
+        _IMU_ROW.pack_into(self._row, 0, time_usec, *specific_force_frd)
+        self.reader._clock_imu(self.ref, self._row)
+
+    def odometry(self, time_usec, pos_ned, q_ned_frd, vel_frd, rates_frd, now: float) -> OwnEstimate:
+        _ODOMETRY_ROW.pack_into(self._row, 0, time_usec, *pos_ned, *q_ned_frd, *vel_frd, *rates_frd)
+        self.reader._clock_odometry(self.ref, self._row, ctypes.c_double(now), self._est)
+        return estimate(_ESTIMATE.unpack_from(self._est))
+
+
+def estimate(e: tuple) -> OwnEstimate:
+    """An OwnEstimate from its ESTIMATE_SIZE doubles."""
+    return OwnEstimate(e[0], e[1], e[2:14], e[14:17], e[17:20], e[20])
 
 
 class TelemetryReader:
@@ -64,6 +139,35 @@ class TelemetryReader:
         self._own = lib.own_state
         self._own.restype = None
         self._own_in, self._own_out = (ctypes.c_double * 17)(), (ctypes.c_double * 18)()
+        self._poll = lib.agent_poll
+        self._poll.restype = ctypes.c_int
+        self._clock_imu, self._clock_odometry = lib.clock_imu, lib.clock_odometry
+        self._clock_imu.restype = self._clock_odometry.restype = None
+        self._est = (ctypes.c_double * (ESTIMATE_SIZE * MAX_FRAMES * MAX_DATAGRAMS))()
+        self._ests = [struct.Struct(f"={n * ESTIMATE_SIZE}d") for n in range(MAX_FRAMES * MAX_DATAGRAMS + 1)]
+
+    def clock(self, sysid: int, gravity: float) -> "NativeClock | TelemetryClock":
+        """A link's telemetry clock: in C where this reader is, else telemetry_clock.py's."""
+        return NativeClock(self, sysid, gravity) if self.available else TelemetryClock(gravity)
+
+    def poll(self, fd: int, clock: NativeClock, now: float):
+        """Every datagram waiting on fd (one recvmmsg), the leading ones that are wholly telemetry
+        frames handled in C by `clock` at wall time now: (the datagram count, their estimates
+        [OwnEstimate], the frames accepted, the sender of the last accepted or None, and the
+        datagrams left to the caller, in order, as `receive` gives them)."""
+        c, k = self._recv, clock.c
+        c.fd = fd
+        n = self._poll(self._recv_ref, self._table_ref, self._recv_rows_ref, clock.ref, ctypes.c_double(now),
+                       self._est)
+        e = k.estimates
+        if e:
+            flat, size = self._ests[e].unpack_from(self._est), ESTIMATE_SIZE
+            estimates = [estimate(flat[at:at + size]) for at in range(0, e * size, size)]
+        else:
+            estimates = []
+        peer = sender(k.peer_ip, k.peer_port) if k.accepted else None
+        rest = self._datagrams(k.handled, n) if k.handled < n else ()
+        return n, estimates, k.rx, peer, rest
 
     def receive(self, fd: int) -> list | None:
         """Every datagram waiting on socket fd (at most MAX_DATAGRAMS, one recvmmsg): [(its bytes,
@@ -74,16 +178,20 @@ class TelemetryReader:
         c = self._recv
         c.fd = fd
         n = self._receive(self._recv_ref, self._table_ref, self._recv_rows_ref)
-        out, stride, at = [], self.stride, 0
+        return self._datagrams(0, n)
+
+    def _datagrams(self, first: int, n: int) -> list:
+        """Datagrams first..n-1 of the last receive or poll, as `receive` gives them."""
+        c, out, stride, at = self._recv, [], self.stride, 0
         for i in range(max(n, 0)):
-            data = ctypes.string_at(self._buffers[i], c.len[i])
-            addr = sender(c.ip[i], c.port[i])
             k = c.frames[i]
-            if k < 0:
-                out.append((data, addr, None))
-                continue
-            out.append((data, addr, self._frames(self._rows[k].unpack_from(self._recv_rows, at * 8), k)))
-            at += k * stride
+            if i >= first:
+                data = ctypes.string_at(self._buffers[i], c.len[i])
+                addr = sender(c.ip[i], c.port[i])
+                out.append((data, addr, None if k < 0 else
+                            self._frames(self._rows[k].unpack_from(self._recv_rows, at * 8), k)))
+            if k > 0:
+                at += k * stride
         return out
 
     def _frames(self, rows: tuple, n: int) -> list:

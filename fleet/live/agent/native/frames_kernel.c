@@ -7,6 +7,10 @@
  *
  * own_state is fleet/live/agent/estimate.py's from_telemetry on the values read: the agent's
  * own state from ODOMETRY and the specific force, bit for bit (tests/unit/test_telemetry_frames.py).
+ *
+ * AgentClock is fleet/live/agent/telemetry_clock.py's TelemetryClock (the samples' wall stamps and
+ * the two newest IMU samples), and agent_poll a whole VehicleLink.poll for the datagrams that are
+ * a tick's telemetry: one call from the socket to the estimates (tests/unit/test_agent_receive.py).
  */
 #define _GNU_SOURCE
 #include <math.h>
@@ -72,4 +76,96 @@ void own_state(const double *in, double *out) {
         out[12 + i] = acc[i];
     }
     out[15] = p; out[16] = q; out[17] = w;
+}
+
+/* telemetry_clock.py TelemetryClock: its stamp() min-queue is a ring of CLOCK_RING (arrival,
+ * offset) pairs, which holds a second of samples at up to 2 kHz (the agent asks for 100 Hz; a full
+ * ring forgets its oldest pair). Python's min(a, b) and max(a, b) keep a unless b < a (b > a),
+ * which decides where a NaN goes; the expressions below are written that way. */
+#define CLOCK_RING 2048
+typedef struct {
+    int32_t sysid, sim_clock, odometry_kind, imu_kind;
+    double gravity, window_s, extrapolation_s;
+    int32_t has_prev, has_last;
+    double prev_t, prev_f[3], last_t, last_f[3];
+    int32_t head, count;
+    double clock_offset;                        /* NaN until the first stamp */
+    /* agent_poll's results: datagrams handled here, estimates written, frames accepted and whether
+     * any was (then peer_ip, peer_port: the sender of the last one, host order) */
+    int32_t handled, estimates, rx, accepted;
+    uint32_t peer_ip;
+    int32_t peer_port;
+    double arrival[CLOCK_RING], offset[CLOCK_RING];
+} AgentClock;
+
+#define RING_AT(k, i) (((k)->head + (i)) % CLOCK_RING)
+
+static double clock_stamp(AgentClock *k, double sim, double arrival) {
+    double offset = arrival - sim;
+    if (k->count && offset > k->offset[RING_AT(k, k->count - 1)] + 5.0) k->count = 0;   /* it restarted */
+    while (k->count && k->offset[RING_AT(k, k->count - 1)] >= offset) k->count--;
+    if (k->count == CLOCK_RING) { k->head = RING_AT(k, 1); k->count--; }
+    k->arrival[RING_AT(k, k->count)] = arrival;
+    k->offset[RING_AT(k, k->count)] = offset;
+    k->count++;
+    while (k->count > 1 && arrival - k->arrival[k->head] > k->window_s) { k->head = RING_AT(k, 1); k->count--; }
+    k->clock_offset = k->offset[k->head];
+    return sim + k->clock_offset;
+}
+
+static void clock_imu_at(const AgentClock *k, double t, double *f) {
+    if (!k->has_last) { f[0] = 0.0; f[1] = 0.0; f[2] = -k->gravity; return; }
+    if (!k->has_prev || k->last_t <= k->prev_t) { memcpy(f, k->last_f, sizeof k->last_f); return; }
+    double span = k->last_t - k->prev_t;
+    double a = (t - k->last_t) / span, b = k->extrapolation_s / span;
+    double m = b < a ? b : a;                   /* min(a, b) */
+    double w = m > -1.0 ? m : -1.0;             /* max(-1.0, m) */
+    for (int i = 0; i < 3; i++) f[i] = k->last_f[i] + w * (k->last_f[i] - k->prev_f[i]);
+}
+
+/* TelemetryClock.imu: v is a HIGHRES_IMU row's values (time_usec, xacc, yacc, zacc) */
+void clock_imu(AgentClock *k, const double *v) {
+    k->has_prev = k->has_last;
+    k->prev_t = k->last_t;
+    memcpy(k->prev_f, k->last_f, sizeof k->last_f);
+    k->has_last = 1;
+    k->last_t = v[0] * 1e-6;
+    memcpy(k->last_f, v + 1, sizeof k->last_f);
+}
+
+/* TelemetryClock.odometry: v is an ODOMETRY row's values (time_usec, x, y, z, q[4], vx, vy, vz,
+ * rollspeed, pitchspeed, yawspeed); est the OwnEstimate: stamp, sim, chi[12], acc[3], rates[3], rx */
+void clock_odometry(AgentClock *k, const double *v, double now, double *est) {
+    double sim = v[0] * 1e-6, in[17];
+    est[0] = k->sim_clock ? sim : clock_stamp(k, sim, now);
+    est[1] = sim;
+    memcpy(in, v + 1, 13 * sizeof(double));
+    clock_imu_at(k, sim, in + 13);
+    in[16] = k->gravity;
+    own_state(in, est + 2);
+    est[20] = k->sim_clock ? sim : now;
+}
+
+#define ESTIMATE_SIZE 21
+
+/* VehicleLink.poll for the datagrams read_frames reads (each frame of another system skipped, as
+ * there): every datagram waiting, read, and the leading ones that are wholly frames of the kinds
+ * asked handled here at wall time now: estimates into est (ESTIMATE_SIZE each). The datagram at
+ * k->handled (if below the count returned) and all after it are left to Python, in order. */
+int agent_poll(AgentRead *c, const Kind *kinds, double *rows, AgentClock *k, double now, double *est) {
+    int n = agent_receive(c, kinds, rows);
+    k->handled = k->estimates = k->rx = k->accepted = 0;
+    const double *at = rows;
+    for (int i = 0; i < n && c->frames[i] >= 0; i++, k->handled++) {
+        for (int j = 0; j < c->frames[i]; j++, at += c->stride) {
+            if ((int)at[1] != k->sysid) continue;
+            k->rx++;
+            k->accepted = 1;
+            k->peer_ip = c->ip[i];
+            k->peer_port = c->port[i];
+            if ((int)at[0] == k->odometry_kind) clock_odometry(k, at + 5, now, est + ESTIMATE_SIZE * k->estimates++);
+            else if ((int)at[0] == k->imu_kind) clock_imu(k, at + 5);
+        }
+    }
+    return n;
 }

@@ -1,0 +1,66 @@
+"""What an agent keeps between telemetry frames: the wall time its vehicle's samples were taken
+(the clock offset of the least-delayed sample of the last second) and the two newest IMU samples,
+from which each ODOMETRY gets its specific force; the estimate of an ODOMETRY follows from them
+(estimate.from_telemetry). Pure Python, no I/O: the reference for the C one
+(telemetry_kernel.py NativeClock, the same floats), and the one that runs without a compiler.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+from fleet.live.agent.estimate import from_telemetry
+
+CLOCK_WINDOW_S = 1.0
+IMU_EXTRAPOLATION_S = 0.02
+
+
+class TelemetryClock:
+    def __init__(self, gravity: float):
+        self.gravity = gravity
+        self.sim_clock = False                        # lockstep: samples are stamped and read at their sim time
+        self.imu_prev: tuple | None = None            # (t, specific force FRD) of the two newest IMU samples
+        self.imu_last: tuple | None = None
+        self.clock_offset_s: float | None = None     # wall - sim (see stamp())
+        self._offsets: deque = deque()                # (arrival, offset), increasing offsets: a min-queue
+
+    def reset(self) -> None:
+        self._offsets.clear()
+        self.clock_offset_s = None
+        self.imu_prev = self.imu_last = None
+
+    def imu(self, time_usec, specific_force_frd) -> None:
+        self.imu_prev, self.imu_last = self.imu_last, (time_usec * 1e-6, tuple(specific_force_frd))
+
+    def odometry(self, time_usec, pos_ned, q_ned_frd, vel_frd, rates_frd, now: float):
+        """An ODOMETRY read at wall time now: its OwnEstimate."""
+        sim = time_usec * 1e-6
+        stamp, rx = (sim, sim) if self.sim_clock else (self.stamp(sim, now), now)   # lockstep: the vehicles' clock
+        return from_telemetry(pos_ned, q_ned_frd, vel_frd, rates_frd, self.imu_at(sim), self.gravity, sim, stamp, rx)
+
+    def imu_at(self, t: float) -> tuple:
+        """The specific force at time t, interpolated (or extrapolated up to 20 ms) from the two
+        newest HIGHRES_IMU samples: ODOMETRY and HIGHRES_IMU need not share a tick."""
+        if self.imu_last is None:
+            return (0.0, 0.0, -self.gravity)
+        t1, f1 = self.imu_last
+        if self.imu_prev is None or t1 <= self.imu_prev[0]:
+            return f1
+        t0, f0 = self.imu_prev
+        w = max(-1.0, min((t - t1) / (t1 - t0), IMU_EXTRAPOLATION_S / (t1 - t0)))
+        return (f1[0] + w * (f1[0] - f0[0]), f1[1] + w * (f1[1] - f0[1]), f1[2] + w * (f1[2] - f0[2]))
+
+    def stamp(self, sim_time_s: float, arrival_wall_s: float) -> float:
+        """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset of the
+        least-delayed sample of the last second. Samples that arrive in a burst after a stall get
+        their true, older stamps; a vehicle clock that jumped (a long stall) is re-learnt in 1 s."""
+        offset = arrival_wall_s - sim_time_s
+        q = self._offsets
+        if q and offset > q[-1][1] + 5.0:        # the vehicle's clock went back: it restarted
+            q.clear()
+        while q and q[-1][1] >= offset:
+            q.pop()
+        q.append((arrival_wall_s, offset))
+        while arrival_wall_s - q[0][0] > CLOCK_WINDOW_S:
+            q.popleft()
+        self.clock_offset_s = q[0][1]
+        return sim_time_s + self.clock_offset_s
