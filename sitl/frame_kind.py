@@ -38,3 +38,12 @@ def fill_kind(kind: FrameKind, cls, fields) -> int:
 def sender(ip: int, port: int) -> tuple[str, int]:
     """A datagram's sender as recvfrom gives it, from udp_batch.h's host-order address."""
     return socket.inet_ntoa(ip.to_bytes(4, "big")), port
+
+
+def address(host: str, port: int) -> tuple[int, int]:
+    """sender's inverse: (host, port) as udp_batch.h's host-order address, or (0, -1), which no
+    datagram comes from, for a host that is not a dotted IPv4 address."""
+    try:
+        return int.from_bytes(socket.inet_aton(host), "big"), int(port)
+    except OSError:
+        return 0, -1

@@ -8,14 +8,13 @@ compiler, UdpLink.poll serves (the same results: tests/unit/test_fast_link.py).
 from __future__ import annotations
 
 import ctypes
-import socket
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl import native_build
 from sitl.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
-from sitl.frame_kind import FrameKind, fill_kind, sender
+from sitl.frame_kind import FrameKind, address, fill_kind, sender
 from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
 
 SOURCE = Path(__file__).resolve().parent.parent / "native" / "link_reader.c"
@@ -83,11 +82,7 @@ class LinkReader:
     def _partner(self, remote) -> tuple[int, int]:
         p = self._partners.get(remote)
         if p is None:
-            try:
-                p = (int.from_bytes(socket.inet_aton(remote[0]), "big"), int(remote[1]))
-            except OSError:                # not a dotted IPv4 address: no datagram matches it
-                p = (0, -1)
-            self._partners[remote] = p
+            p = self._partners[remote] = address(*remote)
         return p
 
 
