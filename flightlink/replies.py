@@ -43,7 +43,8 @@ class AgentMetricsReply(AgentReply, total=False):
     now_s: float                  # its clock when it answered (wall time; lockstep: the frame it answered last)
     setpoints: int
     latency_count: int            # latencies logged so far
-    latencies_ms: list            # those after Metrics.latencies_since
+    latencies_ms: list            # those after Metrics.latencies_since, at most a page (runner.LATENCY_PAGE)
+    latencies_next: int           # the count after the last one given: the next page's latencies_since
     cost_ns: dict                 # its CPU parts, perf-counter ns (runner.AGENT_COST_KEYS)
     leader_decode_ns: int         # its process's leader-state decoding (LeaderFeeds), ns
 

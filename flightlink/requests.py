@@ -250,7 +250,7 @@ class ChangeTrajectory:
 class Metrics:
     """A benchmark's look at an agent (`fleet bench live`): its counters and CPU parts, and the
     leader-to-setpoint latencies it logged after the first `latencies_since` (a count it answered
-    before; None: none of them)."""
+    before; None: none of them), a page at a time (the reply's latencies_next is the next page's)."""
     OP: ClassVar[str] = "metrics"
     latencies_since: int | None = None
 

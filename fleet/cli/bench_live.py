@@ -43,9 +43,20 @@ def rss_mb(pid: int) -> float:
 
 def agent_metrics(m, latencies_since: dict | None = None) -> dict:
     """Every agent's Metrics (flightlink/requests.py), asked at once over Zenoh wherever it runs:
-    {vid: AgentMetricsReply}, with the latencies after latencies_since[vid]."""
+    {vid: AgentMetricsReply}, with every latency logged after latencies_since[vid] up to its
+    latency_count (fetched a page at a time: a reply holds at most runner.LATENCY_PAGE)."""
     since = latencies_since or {}
-    return m.call_each({v: rq.Metrics(since.get(v)) for v in m.vids}, timeout=10.0)
+    out = m.call_each({v: rq.Metrics(since.get(v)) for v in m.vids}, timeout=10.0)
+    at = {v: r["latencies_next"] for v, r in out.items() if since.get(v) is not None}
+    while True:
+        more = {v: n for v, n in at.items() if n < out[v]["latency_count"]}
+        if not more:
+            return out
+        for v, r in m.call_each({v: rq.Metrics(n) for v, n in more.items()}, timeout=10.0).items():
+            end = out[v]["latency_count"]           # the window closes at the first reply's count
+            page, after = r["latencies_ms"], r["latencies_next"]
+            out[v]["latencies_ms"] += page[:max(0, end - (after - len(page)))]
+            at[v] = after if after > more[v] else end      # nothing new: done
 
 
 def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live-circle", router: str | None = None,

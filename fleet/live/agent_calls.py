@@ -15,12 +15,15 @@ def call_each(session, reqs: dict, timeout: float = 5.0) -> dict:
                for vid, req in reqs.items()}
     out = {}
     for vid, replies in pending.items():
+        refused = None
         for r in replies:
             if r.ok is not None and vid not in out:
                 try:
                     out[vid] = decode_json_object(r.ok.payload.to_bytes())
-                except WireError:
-                    pass
+                except WireError as exc:
+                    refused = exc
         if vid not in out:
+            if refused is not None:
+                raise FleetError(f"{vid}: the agent's answer to {reqs[vid].OP!r} could not be read: {refused}")
             raise FleetError(f"{vid}: the agent did not answer {reqs[vid].OP!r} within {timeout:.0f} s")
     return out

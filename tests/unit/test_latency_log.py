@@ -27,3 +27,23 @@ def test_a_window_longer_than_kept_returns_what_is_kept():
         log.append(float(k))
     got = log.since(0)
     assert 10 <= len(got) < 20 and got[-1] == 49.0 and got == sorted(got)
+
+
+def test_pages_after_a_count_join_up_to_the_window_and_say_where_the_next_starts():
+    # GIVEN a log of 250 samples, 100 kept
+    log = LatencyLog(keep=100)
+    for k in range(250):
+        log.append(float(k))
+    kept_from = log.count - len(log._a)
+    # WHEN the samples after count 230 are read 7 at a time
+    got, at = [], 230
+    while at < log.count:
+        page, nxt = log.page(at, 7)
+        assert len(page) <= 7 and nxt == at + len(page)
+        got, at = got + page, nxt
+    # THEN they are since()'s, in order; past the end a page is empty and stays put
+    assert got == log.since(230) == [float(k) for k in range(230, 250)]
+    assert log.page(log.count, 7) == ([], log.count)
+    # and a count older than what is kept starts at the oldest kept
+    page, nxt = log.page(0, 5)
+    assert page == [float(k) for k in range(kept_from, kept_from + 5)] and nxt == kept_from + 5

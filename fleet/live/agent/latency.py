@@ -21,3 +21,11 @@ class LatencyLog:
     def since(self, count: int) -> list:
         n = min(self.count - count, len(self._a))
         return self._a[len(self._a) - n:].tolist() if n > 0 else []
+
+    def page(self, count: int, limit: int) -> tuple[list, int]:
+        """At most `limit` of the samples after the first `count` (from the oldest kept, if those
+        went), oldest first, and the count after the last one given: where the next page starts."""
+        first = max(count, self.count - len(self._a))
+        n = max(0, min(limit, self.count - first))
+        at = first - (self.count - len(self._a))
+        return self._a[at:at + n].tolist(), first + n

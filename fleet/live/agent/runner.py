@@ -35,6 +35,7 @@ from flightlink.requests import RequestError, decode_agent_request
 from flightlink.wire import WireError, decode_json_object, encode_json, encode_state
 
 ACK_TIMEOUT_S = 2.0
+LATENCY_PAGE = 2000                 # latencies per Metrics reply: ~45 KB of JSON at most
 AGENT_COST_KEYS = ("law", "mavlink_in", "mavlink_out", "zenoh_out")    # Agent.cost_ns (perf counter ns)
 
 
@@ -345,9 +346,17 @@ class Agent:
         feeds = self.bus.feeds               # its process's leader subscriptions (decoded once for all)
         return {"ok": True, "vehicle": self.vid, "role": self.core.role, "pid": os.getpid(), "now_s": self.now(),
                 "setpoints": self.link.counters["setpoints"], "latency_count": self.latencies_ms.count,
-                "latencies_ms": [] if latencies_since is None else self.latencies_ms.since(latencies_since),
+                **self._latency_page(latencies_since),
                 "cost_ns": dict(zip(AGENT_COST_KEYS, self.cost_ns)),
                 "leader_decode_ns": feeds.decode_ns if feeds is not None else 0}
+
+    def _latency_page(self, since: int | None) -> dict:
+        """The latencies after `since`, at most LATENCY_PAGE of them: a reply stays within
+        flightlink/wire.py MAX_PAYLOAD (a 45 s window of 4,500 was refused there whole)."""
+        if since is None:
+            return {"latencies_ms": [], "latencies_next": self.latencies_ms.count}
+        page, after = self.latencies_ms.page(since, LATENCY_PAGE)
+        return {"latencies_ms": page, "latencies_next": after}
 
     def status(self) -> AgentStatusReply:
         core, est = self.core, self.core.own
