@@ -19,7 +19,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.telemetry_kernel import MAX_DATAGRAMS as RECEIVE_BATCH
-from fleet.live.agent.telemetry_kernel import TelemetryReader
+from fleet.live.agent.telemetry_kernel import REFUSED, SENT, TelemetryReader
 from flightlink import signing
 from flightlink.fastframe import FastFrames
 from flightlink.fastpack import FastMav
@@ -94,6 +94,9 @@ class VehicleLink:
         # writes each frame, nor signed, where pymavlink checks every signature
         self._poll_in_c = TELEMETRY_READER.available and not self.signed and self.tlog is None
         self.wall_clock = time.time                   # when a datagram is read (a test's own clock)
+        # the 100 Hz setpoints framed and sent in C (fastpack.py's bytes), unsigned links only
+        self._setpoints = None if self.signed else TELEMETRY_READER.setpoint_sender(
+            self.sock.fileno(), AGENT_SYSID, AGENT_COMPID, self.sysid, 1)
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -314,6 +317,15 @@ class VehicleLink:
         self.send(self.mav.command_long_encode(self.sysid, 1, command, 0, *p))
 
     def attitude_target(self, target, time_boot_ms: int) -> None:
+        fast = self._setpoints
+        if fast is not None and self.peer is not None:
+            sent = fast.send(self.peer, time_boot_ms, self.mav.seq, target.type_mask, target.q_ned_frd,
+                             target.body_rates_frd, target.thrust)
+            if sent != REFUSED:                      # sent, or sendto failed as send() would have
+                if sent == SENT:
+                    self.mav.seq = (self.mav.seq + 1) % 256
+                self.counters["setpoints"] += 1
+                return
         self.send(self.tx.set_attitude_target_encode(time_boot_ms, self.sysid, 1, target.type_mask,
                                                       list(target.q_ned_frd), *target.body_rates_frd,
                                                       target.thrust))

@@ -11,7 +11,8 @@ arithmetic in C (7.7 -> 3.0 us an ODOMETRY, its OwnEstimate included).
 
 `NativeClock` is telemetry_clock.py's TelemetryClock in C (the same floats), and `poll` a whole
 VehicleLink.poll for the datagrams that are a tick's telemetry: the estimates of every waiting
-datagram in one call, the rest left to the caller in order.
+datagram in one call, the rest left to the caller in order. `SetpointSender` frames and sends an
+unsigned SET_ATTITUDE_TARGET in one call (fastpack.py's bytes).
 """
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from fleet.live.agent.estimate import OwnEstimate
 from fleet.live.agent.telemetry_clock import CLOCK_WINDOW_S, IMU_EXTRAPOLATION_S, TelemetryClock
 from sitl import native_build
 from sitl.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
-from sitl.frame_kind import FrameKind, fill_kind, sender
+from sitl.frame_kind import FrameKind, address, fill_kind, sender
 from sitl.native_build import KernelUnavailable
 
 SOURCE = Path(__file__).resolve().parent / "native" / "frames_kernel.c"
@@ -34,6 +35,8 @@ CLOCK_RING = 2048                    # frames_kernel.c's
 ESTIMATE_SIZE = 21                   # an estimate's doubles: stamp, sim, chi[12], acc[3], rates[3], rx
 _ESTIMATE = struct.Struct(f"={ESTIMATE_SIZE}d")
 _IMU_ROW, _ODOMETRY_ROW = struct.Struct("=4d"), struct.Struct("=14d")
+_SETPOINT = struct.Struct("=11d")     # send_attitude_target's v
+SENT, REFUSED, SEND_FAILED = 0, -1, -2     # SetpointSender.send: what became of a setpoint
 
 
 class _AgentRead(ctypes.Structure):     # frames_kernel.c's
@@ -102,6 +105,35 @@ class NativeClock:
         return estimate(_ESTIMATE.unpack_from(self._est))
 
 
+class _SetpointLink(ctypes.Structure):   # frames_kernel.c's
+    _fields_ = [(name, ctypes.c_int32) for name in ("fd", "sysid", "compid", "target_system", "target_component",
+                                                     "msgid", "crc_extra", "peer_port")] + \
+               [("peer_ip", ctypes.c_uint32)]
+
+
+class SetpointSender:
+    """A link's SET_ATTITUDE_TARGETs framed and sent in C (frames_kernel.c send_attitude_target):
+    fastpack.py's unsigned frame of the same arguments, to the link's peer."""
+
+    def __init__(self, fn, fd: int, sysid: int, compid: int, target_system: int, target_component: int):
+        from pymavlink.dialects.v20.common import MAVLink_set_attitude_target_message as cls
+        self.c = _SetpointLink(fd, sysid, compid, target_system, target_component, cls.id, cls.crc_extra)
+        self.ref = ctypes.c_void_p(ctypes.addressof(self.c))
+        self._fn, self._v, self._peer = fn, (ctypes.c_double * 11)(), None
+
+    def send(self, peer: tuple, time_boot_ms: int, seq: int, type_mask: int, q, rates, thrust: float) -> int:
+        """SENT, REFUSED (a value struct.pack refuses, or a peer that is not IPv4: nothing was sent)
+        or SEND_FAILED (sendto's OSError)."""
+        if peer != self._peer:
+            ip, port = address(*peer)
+            if port < 0:
+                return REFUSED
+            self.c.peer_ip, self.c.peer_port, self._peer = ip, port, peer
+        _SETPOINT.pack_into(self._v, 0, time_boot_ms, seq, type_mask, *q, *rates, thrust)
+        n = self._fn(self.ref, self._v)
+        return SENT if n > 0 else n
+
+
 def estimate(e: tuple) -> OwnEstimate:
     """An OwnEstimate from its ESTIMATE_SIZE doubles."""
     return OwnEstimate(e[0], e[1], e[2:14], e[14:17], e[17:20], e[20])
@@ -145,6 +177,15 @@ class TelemetryReader:
         self._clock_imu.restype = self._clock_odometry.restype = None
         self._est = (ctypes.c_double * (ESTIMATE_SIZE * MAX_FRAMES * MAX_DATAGRAMS))()
         self._ests = [struct.Struct(f"={n * ESTIMATE_SIZE}d") for n in range(MAX_FRAMES * MAX_DATAGRAMS + 1)]
+        self._send_setpoint = lib.send_attitude_target
+        self._send_setpoint.restype = ctypes.c_int
+
+    def setpoint_sender(self, fd: int, sysid: int, compid: int, target_system: int,
+                        target_component: int) -> "SetpointSender | None":
+        """A SetpointSender for socket fd, None without the C reader or for ids outside a byte."""
+        if not self.available or not all(0 <= x <= 255 for x in (sysid, compid, target_system, target_component)):
+            return None
+        return SetpointSender(self._send_setpoint, fd, sysid, compid, target_system, target_component)
 
     def clock(self, sysid: int, gravity: float) -> "NativeClock | TelemetryClock":
         """A link's telemetry clock: in C where this reader is, else telemetry_clock.py's."""

@@ -169,3 +169,44 @@ int agent_poll(AgentRead *c, const Kind *kinds, double *rows, AgentClock *k, dou
     }
     return n;
 }
+
+/* VehicleLink.attitude_target's SET_ATTITUDE_TARGET, framed as flightlink/fastpack.py frames it
+ * (unsigned) and sent to the link's peer in one call. v: time_boot_ms, seq, type_mask, q[4] (NED
+ * <- FRD), body rates FRD[3], thrust. Returns the bytes sent; -1 when struct.pack would refuse a
+ * value (time_boot_ms or type_mask out of its type, a float beyond float32's range), and Python's
+ * path handles it (and raises as before); -2 when sendto failed (Python's send returns there too). */
+typedef struct {
+    int32_t fd, sysid, compid, target_system, target_component, msgid, crc_extra, peer_port;
+    uint32_t peer_ip;
+} SetpointLink;
+
+#define SET_ATTITUDE_TARGET_LEN 39
+
+static int pack_float(uint8_t *at, double d) {
+    float f = (float)d;
+    if (isinf(f) && !isinf(d)) return -1;       /* PyFloat_Pack4's OverflowError */
+    memcpy(at, &f, 4);                          /* little-endian, as '<f' */
+    return 0;
+}
+
+int send_attitude_target(const SetpointLink *s, const double *v) {
+    double ms = v[0], mask = v[2];
+    if (!(ms >= 0.0 && ms <= 4294967295.0) || !(mask >= 0.0 && mask <= 255.0)) return -1;
+    uint8_t payload[SET_ATTITUDE_TARGET_LEN], frame[MAVLINK_HEADER_LEN + SET_ATTITUDE_TARGET_LEN + 2];
+    uint32_t t = (uint32_t)ms;
+    memcpy(payload, &t, 4);
+    for (int i = 0; i < 8; i++)                 /* q[4], the three body rates, thrust */
+        if (pack_float(payload + 4 + 4 * i, v[3 + i]) < 0) return -1;
+    payload[36] = (uint8_t)s->target_system;
+    payload[37] = (uint8_t)s->target_component;
+    payload[38] = (uint8_t)mask;
+    int n = mavlink2_frame(frame, payload, SET_ATTITUDE_TARGET_LEN, (int)v[1], s->sysid, s->compid, s->msgid,
+                           s->crc_extra);
+    struct sockaddr_in to;
+    memset(&to, 0, sizeof to);
+    to.sin_family = AF_INET;
+    to.sin_addr.s_addr = htonl(s->peer_ip);
+    to.sin_port = htons((uint16_t)s->peer_port);
+    if (sendto(s->fd, frame, (size_t)n, 0, (const struct sockaddr *)&to, sizeof to) < 0) return -2;
+    return n;
+}
