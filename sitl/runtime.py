@@ -1,6 +1,6 @@
 """The real-time loop of a sitl process: physics at a fixed rate paced to wall clock x speed.
 
-Each wake-up: read what arrived on the sockets (a select() that does not wait, then bounded reads
+Each wake-up: read what arrived on the sockets (a poll that does not wait, then bounded reads
 per link), then for every physics step that is due step and send the telemetry due at that step's
 time; then sleep until the next step is due. Nothing blocks on I/O. The loop does not wake for a
 packet: the vehicle only moves at its steps, so a setpoint read at the next step flies exactly as
@@ -15,7 +15,6 @@ sees one of them only when something came for it, its telemetry is due or its fa
 from __future__ import annotations
 
 import math
-import select
 import threading
 import time
 from collections import deque
@@ -23,6 +22,7 @@ from dataclasses import dataclass, field
 
 from sitl.fast_batch import make_batch
 from sitl.pacing import Pacer
+from sitl.ready_sockets import ReadySockets
 from sitl.vehicle import BATTERY_PERIOD_S
 
 RTF_WINDOW_S = 2.0
@@ -116,7 +116,13 @@ class RealTimeLoop:
         return [fd for u in self.units for fd in u.mavlink.fileno_list()]
 
     def run(self) -> None:
-        fds = self.prepare()
+        ready = ReadySockets(self.prepare())
+        try:
+            self._run(ready)
+        finally:
+            ready.close()
+
+    def _run(self, ready: ReadySockets) -> None:
         dt = self.dt
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
         next_status = pacer.origin
@@ -128,11 +134,8 @@ class RealTimeLoop:
             if late > 0.005:
                 self.late_over_5ms += 1
             n = pacer.due(now)
-            if n:
-                try:                         # what arrived since the last step (see the module docstring)
-                    readable = set(select.select(fds, [], [], 0.0)[0])
-                except InterruptedError:
-                    readable = set(fds)
+            if n:                            # what arrived since the last step (see the module docstring)
+                readable = ready.now()
             for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
                 self._step(dt, readable)
                 pacer.took(1)

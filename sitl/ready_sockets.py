@@ -1,0 +1,32 @@
+"""Which of a fixed set of sockets have something to read, now, without waiting: what a sitl
+process asks before its steps (sitl/runtime.py), up to a thousand times a second.
+
+epoll on Linux, registered once: select() rebuilds and scans its whole fd list at every call, 11.2
+µs for the 60 sockets of 30 vehicles against 2.3 µs (a microbenchmark, 2026-12-22). Elsewhere
+select(). Either way a socket with an error pending counts as readable (its read returns the error).
+"""
+from __future__ import annotations
+
+import select
+
+
+class ReadySockets:
+    def __init__(self, fds):
+        self.fds = list(dict.fromkeys(fds))          # each once, in order
+        self._epoll = select.epoll() if hasattr(select, "epoll") else None
+        if self._epoll is not None:
+            for fd in self.fds:
+                self._epoll.register(fd, select.EPOLLIN)
+
+    def now(self) -> set:
+        """The fds readable now; every fd when a signal interrupted the call (the reads then find out)."""
+        try:
+            if self._epoll is not None:
+                return {fd for fd, _ in self._epoll.poll(0)}
+            return set(select.select(self.fds, [], [], 0.0)[0])
+        except InterruptedError:
+            return set(self.fds)
+
+    def close(self) -> None:
+        if self._epoll is not None:
+            self._epoll.close()
