@@ -135,7 +135,8 @@ KNEE_RTF, KNEE_RATE_HZ = 0.98, 95.0
 
 
 def run_live_sweep(args) -> int:
-    """--sweep: each N in a fresh `fleet bench live --json`, the probe beside it, then the table."""
+    """--sweep: each N in a fresh `fleet bench live --json` (which measures the probe before its
+    fleet), then the table."""
     import subprocess
     import sys
     try:
@@ -148,7 +149,6 @@ def run_live_sweep(args) -> int:
         check_instances(args.first_instance, n)
     rows = []
     for n in sizes:
-        probe = batch_probe()
         argv = [sys.executable, "-m", "fleet.cli", "bench", "live", "--drones", str(n), "--seconds", str(args.seconds),
                 "--first-instance", str(args.first_instance), "--gcs-port", str(args.gcs_port), "--json"]
         argv += (["--router", args.router] if args.router else []) + (["--lockstep", "--speed", args.speed]
@@ -157,8 +157,8 @@ def run_live_sweep(args) -> int:
         r = subprocess.run(argv, capture_output=True, text=True)
         if r.returncode != 0:
             raise UserError(f"bench live N = {n} failed: {(r.stderr.strip().splitlines() or ['?'])[-1]}")
-        doc = json.loads(r.stdout)
-        doc["probe_drone_steps_per_s"] = probe
+        doc = json.loads(r.stdout)              # the probe measured in the child, just before its fleet
+        probe = doc["probe_drone_steps_per_s"]
         rows.append(doc)
         if not args.json:
             c = doc["cost_us_per_drone_per_sim_s"]
@@ -188,18 +188,17 @@ def run_live(args) -> int:
     check_port("--gcs-port", args.gcs_port)
     from fleet.cli.clock import parse_speed
     speed = parse_speed(args.speed) if args.lockstep else 0.0
-    probe = None if args.json else batch_probe()
+    probe = batch_probe()
     try:
         doc = measure(args.drones, args.seconds, router=args.router, vehicles_per_sitl=args.vehicles_per_sitl,
                       first_instance=args.first_instance, gcs_port=args.gcs_port, lockstep=args.lockstep,
                       speed=speed, agent_processes=agent_processes(args.agent_processes, args.drones))
     except RuntimeError as exc:
         raise UserError(str(exc)) from None
-    if probe is not None:
-        print(f"host probe (fleet bench batch --drones 1000): {probe / 1e6:.2f} M drone-steps/s")
-    if args.json:
-        print(json.dumps(doc))
+    if args.json:                        # the probe beside the figures there too
+        print(json.dumps({**doc, "probe_drone_steps_per_s": probe}))
     else:
+        print(f"host probe (fleet bench batch --drones 1000): {probe / 1e6:.2f} M drone-steps/s")
         agents = f"{doc['agent_processes']} agent processes" if doc["agent_processes"] else "agents in the manager"
         print(f"N = {doc['drones']} live vehicles in {doc['sitl_processes']} sitl processes, {agents}, "
               f"{doc['seconds']} s:")

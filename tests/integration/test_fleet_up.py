@@ -203,7 +203,8 @@ def test_bench_live_prints_its_figures(cli_env, ports):
     assert r.leftovers == [], r.leftovers
     doc = json.loads(r.stdout)
     assert doc["drones"] == 3 and doc["sitl_processes"] == 3, doc
-    for key in ("seconds", "rtf_min", "rtf_median", "setpoint_rate_hz_min", "latency_ms_p50", "latency_ms_p99"):
+    for key in ("seconds", "rtf_min", "rtf_median", "setpoint_rate_hz_min", "latency_ms_p50", "latency_ms_p99",
+                "probe_drone_steps_per_s"):
         assert finite_positive(doc[key]), f"{key}: {doc[key]!r}"
     assert doc["rtf_min"] <= doc["rtf_median"] and doc["latency_ms_p50"] <= doc["latency_ms_p99"], doc
     assert isinstance(doc["sitl_stalls_max"], int) and doc["sitl_stalls_max"] >= 0, doc
