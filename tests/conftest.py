@@ -3,8 +3,9 @@
 A test suite may run beside a developer's own fleet (`fleet up --drones 3` on instances 0..2,
 UDP 14540-14582, 14550, 18570-18572, Zenoh 7447) and beside a second suite. So:
 
-* every pytest session claims a *slot* (an flock on a file in the run directory, held until the
-  session ends; at most SLOTS suites at once) and every test a fresh block of BLOCK instance
+* every pytest process that runs tests claims a *slot* (an flock on a file in the run directory,
+  held until it ends; at most SLOTS at once: each pytest-xdist worker is one, so two suites of
+  `-n 2` fit) and every test a fresh block of BLOCK instance
   numbers, a Zenoh port and a GCS port inside its slot's ranges (`ports` fixture, `TestPorts`);
 * a test stops only what it started: processes it spawned (`spawn`, `Proc`), and the processes of
   a fleet it brought up, found by their ids in that fleet's run file and `fleet status`
@@ -68,8 +69,17 @@ def _claim_slot() -> tuple[int, object]:
     raise RuntimeError(f"every one of the {SLOTS} test slots in {d} is taken: {SLOTS} suites already run here")
 
 
-SLOT, _SLOT_LOCK = _claim_slot()
+_claimed: list = []                   # (slot, its lock), claimed with the first test's ports
 _counter = itertools.count()
+
+
+def _slot() -> int:
+    """This pytest process's slot, claimed when its first test asks for ports: with pytest-xdist
+    (`-n 2`, pyproject.toml) each worker is a pytest process of its own and claims one, and the
+    controller, which runs no test, none."""
+    if not _claimed:
+        _claimed.append(_claim_slot())
+    return _claimed[0][0]
 
 
 @dataclass(frozen=True)
@@ -103,12 +113,12 @@ class TestPorts:
 
 
 def allocate_ports() -> TestPorts:
-    n = next(_counter)
+    n, slot = next(_counter), _slot()
     block = n % BLOCKS_PER_SLOT           # blocks are reused in turn: the test before has stopped its processes
-    first = FIRST_TEST_INSTANCE + WINDOW * block + BLOCK * SLOT
+    first = FIRST_TEST_INSTANCE + WINDOW * block + BLOCK * slot
     serial = n % 1000
-    return TestPorts(first, ZENOH_BASE + 1000 * SLOT + serial, GCS_BASE + 1000 * SLOT + serial,
-                     AGENT_BASE + 1000 * SLOT)
+    return TestPorts(first, ZENOH_BASE + 1000 * slot + serial, GCS_BASE + 1000 * slot + serial,
+                     AGENT_BASE + 1000 * slot)
 
 
 @pytest.fixture
