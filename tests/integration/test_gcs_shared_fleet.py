@@ -164,10 +164,13 @@ def test_offset_set_moves_the_follower_smoothly(fleet):
     """GIVEN follower 1 settled at d = (1, 1, 0.2)
     WHEN the operator sets d = (1.5, 1.5, 0.2) over 2 s
     THEN the manager answers with the offset and the duration, the follower's d(t) moves there
-         without a jump (never faster than the README's 1 m/s peak) in 2 s of vehicle time, and with
-         d' and d'' fed forward the follower stays in formation (error under the manager's 5 cm) all
-         along, every setpoint counted (the agent's CSV log, in sim time). (Measured: 2-21 mm; a
-         jump would be the whole 0.71 m.)"""
+         without a jump (never faster than the README's 1 m/s peak) in 2 s, and with d' and d''
+         fed forward the follower stays in formation (error under the manager's 5 cm) all along,
+         every setpoint counted (the agent's CSV log). (Measured: 2-21 mm; a jump would be the
+         whole 0.71 m.) d(t) runs on the agents' wall clock (fleet/live/agent/core.py: offsets and
+         staleness on the wall clock), so its duration and speed are read in wall_s, the instant
+         each row's d was sampled at: in sim time they depend on the host keeping the vehicles at
+         rtf 1 (a clean-clone CI run under load read 1.733 s of vehicle time for the 2 s)."""
     f1 = fleet.followers[0]
     old, new = SCENARIO_OFFSETS[0], [1.5, 1.5, 0.2]
     got = ok_json(fleet.gcs("offset", "get", f1, "--json"))
@@ -191,15 +194,16 @@ def test_offset_set_moves_the_follower_smoothly(fleet):
         time.sleep(0.5)
     first = max(i for i in range(last) if at(rows[i], old)) + 1
     assert all(not at(r, old) and not at(r, new) for r in rows[first:last]), "d(t) went back and forth"
+    w0, w1 = rows[first - 1]["wall_s"], rows[last]["wall_s"]
+    assert 1.9 <= w1 - w0 <= 2.1, f"the 2 s transition took {w1 - w0:.3f} s of the agent's clock"
     t0, t1 = rows[first - 1]["sim_s"], rows[last]["sim_s"]
-    assert 1.9 <= t1 - t0 <= 2.1, f"the 2 s transition took {t1 - t0:.3f} s of vehicle time"
     window = [r for r in rows if t0 - 0.5 <= r["sim_s"] <= t1 + 2.0]
     worst = max(math.sqrt(r["ex"] ** 2 + r["ey"] ** 2 + r["ez"] ** 2) for r in window)
     assert worst < IN_FORMATION_M, f"formation error reached {worst * 1000:.1f} mm during the offset change"
     # no jump: over every 5 setpoints (50 ms) d(t) moves at most at the README's 1 m/s peak (this
     # 0.71 m in 2 s peaks at 0.66 m/s), and always towards `new`
     path = rows[first - 1:last + 1]
-    speeds = [math.dist(d_of(b), d_of(a)) / (b["sim_s"] - a["sim_s"]) for a, b in zip(path, path[5:])]
+    speeds = [math.dist(d_of(b), d_of(a)) / (b["wall_s"] - a["wall_s"]) for a, b in zip(path, path[5:])]
     assert len(path) > 150 and max(speeds) <= 1.0, f"d(t) moved at up to {max(speeds):.2f} m/s ({len(path)} rows)"
     remaining = [math.dist(d_of(r), new) for r in path]
     assert all(b <= a + 1e-5 for a, b in zip(remaining, remaining[1:])), "d(t) turned back on its way"
