@@ -106,8 +106,6 @@ class VehicleLink:
         if self.tlog:
             self.tlog.close()
 
-    # -- receive --------------------------------------------------------------------------------
-
     # -- the telemetry clock, kept by telemetry_clock.py's TelemetryClock or its C twin ------------
 
     @property
