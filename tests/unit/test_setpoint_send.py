@@ -7,6 +7,7 @@ import socket
 import struct
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent import mavlink_io
 from fleet.live.agent.mavlink_io import VehicleLink
@@ -58,7 +59,8 @@ def test_framed_in_c_a_setpoint_is_the_bytes_python_frames(ports):
         for ln in links:
             ln.sysid = 7                                  # the same target system: comparable bytes
             ln.mav.seq = 250
-        links[0]._setpoints = mavlink_io.TELEMETRY_READER.setpoint_sender(links[0].sock.fileno(), 245, 191, 7, 1)
+        links[0]._setpoints = mavlink_io.TELEMETRY_READER.setpoint_sender(
+            links[0].sock.fileno(), mavlink.MAVLink_set_attitude_target_message, 245, 191, 7, 1)
         peer = rx.getsockname()
         sent = refused = 0
         for k in range(3000):

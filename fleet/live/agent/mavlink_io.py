@@ -96,7 +96,7 @@ class VehicleLink:
         self.wall_clock = time.time                   # when a datagram is read (a test's own clock)
         # the 100 Hz setpoints framed and sent in C (fastpack.py's bytes), unsigned links only
         self._setpoints = None if self.signed else TELEMETRY_READER.setpoint_sender(
-            self.sock.fileno(), AGENT_SYSID, AGENT_COMPID, self.sysid, 1)
+            self.sock.fileno(), mavlink.MAVLink_set_attitude_target_message, AGENT_SYSID, AGENT_COMPID, self.sysid, 1)
 
     def fileno(self) -> int:
         return self.sock.fileno()

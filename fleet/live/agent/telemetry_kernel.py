@@ -115,8 +115,7 @@ class SetpointSender:
     """A link's SET_ATTITUDE_TARGETs framed and sent in C (frames_kernel.c send_attitude_target):
     fastpack.py's unsigned frame of the same arguments, to the link's peer."""
 
-    def __init__(self, fn, fd: int, sysid: int, compid: int, target_system: int, target_component: int):
-        from pymavlink.dialects.v20.common import MAVLink_set_attitude_target_message as cls
+    def __init__(self, fn, fd: int, cls, sysid: int, compid: int, target_system: int, target_component: int):
         self.c = _SetpointLink(fd, sysid, compid, target_system, target_component, cls.id, cls.crc_extra)
         self.ref = ctypes.c_void_p(ctypes.addressof(self.c))
         self._fn, self._v, self._peer = fn, (ctypes.c_double * 11)(), None
@@ -180,12 +179,13 @@ class TelemetryReader:
         self._send_setpoint = lib.send_attitude_target
         self._send_setpoint.restype = ctypes.c_int
 
-    def setpoint_sender(self, fd: int, sysid: int, compid: int, target_system: int,
+    def setpoint_sender(self, fd: int, cls, sysid: int, compid: int, target_system: int,
                         target_component: int) -> "SetpointSender | None":
-        """A SetpointSender for socket fd, None without the C reader or for ids outside a byte."""
+        """A SetpointSender for socket fd; cls: pymavlink's SET_ATTITUDE_TARGET class (its msgid and
+        CRC_EXTRA, as the kinds above give theirs). None without the C reader or for ids outside a byte."""
         if not self.available or not all(0 <= x <= 255 for x in (sysid, compid, target_system, target_component)):
             return None
-        return SetpointSender(self._send_setpoint, fd, sysid, compid, target_system, target_component)
+        return SetpointSender(self._send_setpoint, fd, cls, sysid, compid, target_system, target_component)
 
     def clock(self, sysid: int, gravity: float) -> "NativeClock | TelemetryClock":
         """A link's telemetry clock: in C where this reader is, else telemetry_clock.py's."""
