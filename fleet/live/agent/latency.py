@@ -19,8 +19,8 @@ class LatencyLog:
             del self._a[:self.keep]
 
     def since(self, count: int) -> list:
-        n = min(self.count - count, len(self._a))
-        return self._a[len(self._a) - n:].tolist() if n > 0 else []
+        """Every sample after the first `count` still kept: one page without a limit."""
+        return self.page(count, self.count)[0]
 
     def page(self, count: int, limit: int) -> tuple[list, int]:
         """At most `limit` of the samples after the first `count` (from the oldest kept, if those
