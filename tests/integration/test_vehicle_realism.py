@@ -96,11 +96,17 @@ def test_px4_sih_imu_noise_and_an_estimate_that_is_not_the_truth(vehicle, tmp_pa
     assert 0.01 < rms < 0.3                      # ...which is not the truth: GNSS 0.2 m through the EKF
 
 
-def _ground_stream(vehicle, tmp_path, seed: int, n: int = 40) -> dict:
+GROUND_UNTIL_S = 4.0     # vehicle time each seeded run streams to
+
+
+def _ground_stream(vehicle, tmp_path, seed: int) -> dict:
+    """Every HIGHRES_IMU and LOCAL_POSITION_NED value received up to vehicle time GROUND_UNTIL_S, by
+    its stamp. The stream starts at whatever vehicle time the client's first HEARTBEAT reached the
+    vehicle (0.6 s, or over 1 s on a loaded host), so two runs share the samples from the later start."""
     cfg = tmp_path / f"seed{seed}.toml"
     cfg.write_text(f'[sensors]\nprofile = "px4-sih"\nseed = {seed}\n')
     inst, proc, c = vehicle("--config", cfg)
-    c.wait_vehicle_time(2.0, timeout=60)
+    c.wait_vehicle_time(GROUND_UNTIL_S, timeout=60)
     proc.stop()
     out = {}
     for _, m in c.log:
@@ -109,18 +115,22 @@ def _ground_stream(vehicle, tmp_path, seed: int, n: int = 40) -> dict:
             out[("imu", m.time_usec)] = (m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro, m.abs_pressure)
         elif t == "LOCAL_POSITION_NED":
             out[("lpos", m.time_boot_ms)] = (m.x, m.y, m.z, m.vx, m.vy, m.vz)
-    keys = sorted(out)[:n] + sorted(k for k in out if k[0] == "lpos")[:n]
-    return {k: out[k] for k in keys}
+    return out
+
+
+def _first_stamps_s(stream: dict) -> tuple[float, float]:
+    return (min(k[1] for k in stream if k[0] == "imu") * 1e-6, min(k[1] for k in stream if k[0] == "lpos") * 1e-3)
 
 
 def test_the_same_seed_gives_the_same_telemetry(vehicle, tmp_path):
     """GIVEN the same vehicle started twice with [sensors] seed 7, and once with seed 8, on the ground
-    THEN the first HIGHRES_IMU and LOCAL_POSITION_NED values (by vehicle time) are equal for seed 7, not for 8"""
+    THEN the HIGHRES_IMU and LOCAL_POSITION_NED values of the same vehicle time are equal for seed 7,
+    and the IMU's differ for seed 8"""
     a = _ground_stream(vehicle, tmp_path, 7)
     b = _ground_stream(vehicle, tmp_path, 7)
     other = _ground_stream(vehicle, tmp_path, 8)
     common = sorted(set(a) & set(b))
-    assert len(common) >= 60, (len(a), len(b))
+    assert len(common) >= 60, ("first IMU and LOCAL_POSITION stamps (s)", _first_stamps_s(a), _first_stamps_s(b))
     assert all(a[k] == b[k] for k in common), [k for k in common if a[k] != b[k]][:5]
     shared = set(a) & set(other)
     assert sum(a[k] != other[k] for k in shared if k[0] == "imu") > 0.9 * sum(k[0] == "imu" for k in shared)
