@@ -13,6 +13,9 @@ tests/unit/test_fast_batch.py), and hands back only the vehicles with something 
 - touched down or landed: out of the batch (its step is done);
 - its battery is due (100 Hz), or its telemetry is due (`next_due`, the endpoint's earliest).
 
+Given the vehicles' endpoints, a member's 100 Hz API telemetry is sent from the step itself when it
+alone is due (sitl/batch_telemetry.py); `pull` takes it back before Python looks at the member.
+
 After Python touched a member, `check` says whether it may stay (Vehicle.fast_entry) and syncs
 what Python may have changed; a vehicle whose fast path ended leaves. The process loop
 (sitl/runtime.py) does the rest.
@@ -20,9 +23,12 @@ what Python may have changed; a vehicle whose fast path ended leaves. The proces
 from __future__ import annotations
 
 import ctypes
+import functools
+import math
 import time
 
 from sitl import native_build
+from sitl.batch_telemetry import BatchTelemetry, MemberTelemetry
 from sitl.tick import SOURCE, NativeTick
 
 EV_STALE, EV_GROUND, EV_BATTERY, EV_DUE = 1, 2, 4, 8    # vehicle_fast_batch's events
@@ -33,7 +39,8 @@ class _Slot(ctypes.Structure):
     _fields_ = [("io", ctypes.c_void_p), ("p", ctypes.c_void_p), ("fit", ctypes.c_void_p)] + [
         (name, ctypes.c_double) for name in ("t", "last_offboard_s", "timeout_s", "battery_dt", "battery_period",
                                               "next_due", "battery_due_dt", "touchdown")] + [
-        ("steps", ctypes.c_int64), ("active", ctypes.c_int32), ("event", ctypes.c_int32)]
+        ("steps", ctypes.c_int64), ("active", ctypes.c_int32), ("event", ctypes.c_int32),
+        ("telemetry", MemberTelemetry)]
 
 
 class _Control(ctypes.Structure):
@@ -42,9 +49,12 @@ class _Control(ctypes.Structure):
 
 class FastBatch:
     """The fast-path steps of `vehicles` (a sitl process's, in its order; index i is vehicle i).
-    costs: per vehicle, the list whose [0] takes its share of the batch's physics time (ns), or None."""
+    costs: per vehicle, the list whose [0] takes its share of the batch's physics time (ns), or None;
+    endpoints: per vehicle, its VehicleMavlink: the batch then computes next_due itself and sends the
+    API telemetry it can (next_due arguments are for a batch without them)."""
 
-    def __init__(self, vehicles: list, battery_period_s: float, costs: list | None = None):
+    def __init__(self, vehicles: list, battery_period_s: float, costs: list | None = None,
+                 endpoints: list | None = None):
         lib = native_build.load(SOURCE)
         self._fn = lib.vehicle_fast_batch
         self._fn.restype = ctypes.c_int
@@ -59,10 +69,13 @@ class FastBatch:
         self.members: list = []          # the vehicles inside (their time goes on in Python too)
         self.outside = list(range(n))    # the indices the process loop steps itself
         self._ns = self._slot_steps = 0  # the batch's time and slot-steps, for each vehicle's share
+        self.telemetry = BatchTelemetry(endpoints) if endpoints is not None else None
+        self.leaves = 0                  # how many times a member left (its fast path ended, or went stale)
+        self._pullers = [functools.partial(self.pull, i) for i in range(n)]
 
     # -- membership ---------------------------------------------------------------------------------
 
-    def enter(self, i: int, next_due: float) -> bool:
+    def enter(self, i: int, next_due: float = math.inf) -> bool:
         """Vehicle i into the batch if it is on the fast path (after its own step)."""
         v = self.vehicles[i]
         fast = v.fast_entry()
@@ -72,30 +85,50 @@ class FastBatch:
         s = self._slots[i]
         s.io, s.p, s.fit = tick.buffer_addresses()
         s.battery_dt, s.battery_period, s.steps = v.join_batch(tick), self.battery_period_s, 0
-        self._sync(s, v, fast, next_due)
+        self._sync(i, s, v, fast, next_due)
         s.active = 1
         self.inside[i] = True
         self._members_changed()
         return True
 
-    def check(self, i: int, next_due: float) -> bool:
-        """After Python touched member i: still on the fast path (synced), or out of the batch."""
+    def check(self, i: int, next_due: float = math.inf, hand_over: bool = True) -> bool:
+        """After Python touched member i: still on the fast path (synced), or out of the batch.
+        hand_over=False: Python looks at it again after the next step (BatchTelemetry.push)."""
         v = self.vehicles[i]
         fast = v.fast_entry()
         if fast is None or fast[3] is not self._ticks[i]:
             self.leave(i)
             return False
-        self._sync(self._slots[i], v, fast, next_due)
+        self._sync(i, self._slots[i], v, fast, next_due, hand_over)
         return True
 
-    def set_due(self, i: int, next_due: float) -> None:
-        self._slots[i].next_due = next_due
+    def set_due(self, i: int, next_due: float = math.inf) -> None:
+        """After Python sent member i's telemetry: when it is next due (and the hand-over again)."""
+        s = self._slots[i]
+        s.next_due = next_due if self.telemetry is None else self.telemetry.push(i, s.telemetry)
+
+    def fed(self, i: int) -> None:
+        """Member i's link took only setpoints, in C (sitl/mav/fast_link.py): its offboard stream's
+        instant into the slot; nothing else Python sees changed, so no check and no hand-over."""
+        self._slots[i].last_offboard_s = self.vehicles[i].last_offboard_s
+
+    def puller(self, i: int):
+        """pull(i) as a callable without arguments (VehicleMavlink.poll's before_handlers)."""
+        return self._pullers[i]
+
+    def pull(self, i: int) -> None:
+        """Before Python looks at member i's endpoint: what the step sent for it (BatchTelemetry.pull)."""
+        if self.telemetry is not None and self.inside[i]:
+            s = self._slots[i]
+            self.telemetry.pull(i, s.telemetry, s)
 
     def leave(self, i: int) -> None:
         if not self.inside[i]:
             return
         s, v = self._slots[i], self.vehicles[i]
         s.active = 0
+        self.leaves += 1
+        self.pull(i)
         self._flush(i, s, v)
         v.leave_batch(s.battery_dt)
         self.inside[i] = False
@@ -103,9 +136,11 @@ class FastBatch:
         self._members_changed()
 
     def flush(self) -> None:
-        """The members' fast steps into their counters and their share of the time into costs."""
+        """The members' fast steps into their counters and their share of the time into costs, and
+        what the step sent into their endpoints (pull: check or set_due hands it over again)."""
         for i, inside in enumerate(self.inside):
             if inside:
+                self.pull(i)
                 self._flush(i, self._slots[i], self.vehicles[i])
 
     # -- the step -----------------------------------------------------------------------------------
@@ -148,9 +183,9 @@ class FastBatch:
 
     # -- internals ----------------------------------------------------------------------------------
 
-    @staticmethod
-    def _sync(s, v, fast, next_due: float) -> None:
-        s.t, s.last_offboard_s, s.timeout_s, s.next_due = v.t, v.last_offboard_s, fast[4], next_due
+    def _sync(self, i: int, s, v, fast, next_due: float, hand_over: bool = True) -> None:
+        s.t, s.last_offboard_s, s.timeout_s = v.t, v.last_offboard_s, fast[4]
+        s.next_due = next_due if self.telemetry is None else self.telemetry.push(i, s.telemetry, hand_over)
 
     def _flush(self, i: int, s, v) -> None:
         v.counters["fast_steps"] += s.steps
@@ -163,13 +198,14 @@ class FastBatch:
         self.outside = [i for i, inside in enumerate(self.inside) if not inside]
 
 
-def make_batch(vehicles: list, battery_period_s: float, costs: list | None = None) -> FastBatch | None:
+def make_batch(vehicles: list, battery_period_s: float, costs: list | None = None,
+               endpoints: list | None = None) -> FastBatch | None:
     """A FastBatch, or None where no vehicle runs the C tick or the kernel cannot be built (each
     vehicle then steps itself)."""
     if not any(isinstance(v.tick, NativeTick) for v in vehicles):
         return None                      # --engine python: nothing compiled
     try:
-        return FastBatch(vehicles, battery_period_s, costs)
+        return FastBatch(vehicles, battery_period_s, costs, endpoints)
     except (native_build.KernelUnavailable, OSError):
         return None
 

@@ -14,7 +14,6 @@ sees one of them only when something came for it, its telemetry is due or its fa
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections import deque
@@ -89,7 +88,8 @@ class RealTimeLoop:
         self.late_over_5ms = 0         # wake-ups more than 5 ms late
         self.stop = threading.Event()
         # the fast-path vehicles step in one C call (None without a compiler: each steps itself)
-        self.batch = make_batch([u.vehicle for u in units], BATTERY_PERIOD_S, [u.cost_ns for u in units])
+        self.batch = make_batch([u.vehicle for u in units], BATTERY_PERIOD_S, [u.cost_ns for u in units],
+                                [u.mavlink for u in units])
 
     @property
     def steps(self) -> int:
@@ -169,12 +169,22 @@ class RealTimeLoop:
             for i, u, own in self._unit_fds:
                 if not own.isdisjoint(readable):     # only the vehicles something came for
                     t0 = pc()
-                    u.mavlink.poll(readable)
+                    if batch is not None and batch.inside[i]:
+                        # what the batch sent for it comes back before a handler runs (batch_telemetry.py);
+                        # only setpoints, taken in C (the 100 Hz case): nothing else to look at
+                        if u.mavlink.poll(readable, batch.puller(i)):
+                            touched.append(i)
+                        else:
+                            batch.fed(i)
+                    else:
+                        u.mavlink.poll(readable)
+                        touched.append(i)
                     u.cost_ns[1] += pc() - t0
-                    touched.append(i)
         for i, u in self._zenoh:
             if u.zenoh.inbox:                         # most steps: nothing came
                 t0 = pc()
+                if batch is not None:
+                    batch.pull(i)
                 u.zenoh.apply_commands(u.vehicle)
                 u.cost_ns[3] += pc() - t0
                 touched.append(i)
@@ -183,7 +193,7 @@ class RealTimeLoop:
                 self._step_unit(u, dt)
             return
         if touched:
-            self._check_members(touched)
+            self._check_members(touched, hand_over=False)   # they send what is due after the step
         outside = batch.outside
         stale, due = batch.step(dt)
         for i in outside:
@@ -193,15 +203,16 @@ class RealTimeLoop:
         for group in (outside, stale):
             for i in group:
                 if units[i].vehicle.fast_entry() is not None:      # its step put it on the fast path
-                    batch.enter(i, next_send_s(units[i].mavlink))
+                    batch.enter(i)
         if touched or due:
             for i in set(touched).union(due).difference(outside, stale):
                 u = units[i]
                 t0 = pc()
+                batch.pull(i)
                 u.mavlink.send_due()
                 u.cost_ns[2] += pc() - t0
                 if batch.inside[i]:
-                    batch.set_due(i, next_send_s(u.mavlink))
+                    batch.set_due(i)
 
     def _step_unit(self, u: Unit, dt: float) -> None:
         pc = time.perf_counter_ns
@@ -215,17 +226,9 @@ class RealTimeLoop:
         c[0] += t3 - t2
         c[2] += pc() - t3
 
-    def _check_members(self, indices) -> None:
+    def _check_members(self, indices, hand_over: bool = True) -> None:
         batch = self.batch
         if batch is not None:
             for i in indices:
                 if batch.inside[i]:
-                    batch.check(i, next_send_s(self.units[i].mavlink))
-
-
-def next_send_s(endpoint) -> float:
-    """The sim time at which the endpoint next has something to send (its send_due's first test):
-    at once while STATUSTEXT or a parameter burst waits, else its earliest stream."""
-    if endpoint.vehicle.texts or endpoint.params.queue:
-        return -math.inf
-    return endpoint.earliest_due()
+                    batch.check(i, hand_over=hand_over)

@@ -101,12 +101,18 @@ class VehicleMavlink:
 
     # -- inbound --------------------------------------------------------------------------------
 
-    def poll(self, readable=None) -> None:
-        """Handle what arrived on the links (those whose fd is in `readable`, or all)."""
+    def poll(self, readable=None, before_handlers=None) -> int:
+        """Handle what arrived on the links (those whose fd is in `readable`, or all); how many messages
+        came to Python (not the setpoints C took), calling before_handlers() before the first of them."""
+        handled = 0
         for link in self.links:
             if readable is not None and link.fileno() not in readable:
                 continue
-            for msg, addr in fast_link.read(self, link):
+            msgs = fast_link.read(self, link)
+            if msgs and not handled and before_handlers is not None:
+                before_handlers()
+            handled += len(msgs)
+            for msg, addr in msgs:
                 if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
                     continue          # our own messages echoed back by a forwarder
                 handler = self.handlers.get(msg.get_type())
@@ -117,6 +123,7 @@ class VehicleMavlink:
                     handler(Reply(link, addr), msg)
                 except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
                     self.counters["ignored"] += 1       # a malformed field: drop it, keep flying
+        return handled
 
     def _for_us(self, msg, allow_broadcast: bool) -> bool:
         ts = getattr(msg, "target_system", 0)

@@ -75,7 +75,7 @@ class UdpLink:
         self.peer_heard = 0.0           # when the partner last sent anything (monotonic)
         self.counters = {"rx_packets": 0, "rx_messages": 0, "rx_bad": 0, "rx_mavlink1": 0,
                          "rx_unsigned_refused": 0, "rx_badsig_refused": 0, "tx_messages": 0, "tx_errors": 0,
-                         "rx_setpoint_datagrams_in_c": 0}
+                         "rx_setpoint_datagrams_in_c": 0, "tx_telemetry_datagrams_in_c": 0}
 
     def fileno(self) -> int:
         return self.sock.fileno()

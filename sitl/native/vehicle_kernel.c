@@ -19,6 +19,7 @@
 
 #include "frames.h"
 #include "pyfloat.h"
+#include "batch_telemetry.h"
 #include "setpoint_fit.h"
 #include "telemetry_frames.h"
 #include "telemetry_values.h"
@@ -184,7 +185,9 @@ int vehicle_telemetry_frames(const double *io, const double *tp, const FrameKind
  *   battery_dt += dt; >= battery_period: EV_BATTERY, its value in battery_due_dt, battery_dt = 0
  *   t += dt
  *   touched down or landed: EV_GROUND (touchdown: the speed, or -2), the slot leaves
- *   t >= next_due (the endpoint's earliest telemetry instant): EV_DUE
+ *   t >= next_due (the endpoint's earliest telemetry instant): EV_DUE; with its API streams handed
+ *   over (batch_telemetry.h), next_due is the instant anything else is due, and those streams are
+ *   sent here when they alone are due (EV_DUE when they cannot be, or on a step that touched down)
  * A slot with any event is listed in events; returns how many. */
 typedef struct {
     double *io;
@@ -193,6 +196,7 @@ typedef struct {
     double t, last_offboard_s, timeout_s, battery_dt, battery_period, next_due, battery_due_dt, touchdown;
     int64_t steps;
     int32_t active, event;
+    MemberTelemetry telemetry;
 } FastSlot;
 
 typedef struct {
@@ -231,7 +235,12 @@ int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events
             s->active = 0;
             ev |= EV_GROUND;
         }
-        if (s->t >= s->next_due) ev |= EV_DUE;
+        MemberTelemetry *m = &s->telemetry;
+        if (m->on && s->t >= (double)m->k / m->hz) {       /* Scheduler: now >= next_due = k / hz */
+            if (s->t >= s->next_due || (ev & EV_GROUND) || !member_telemetry(m, s->io, s->t)) ev |= EV_DUE;
+        } else if (s->t >= s->next_due) {
+            ev |= EV_DUE;
+        }
         s->event = ev;
         if (ev) events[k++] = i;
     }

@@ -27,14 +27,14 @@ WALL_CLOCK = {"SYSTEM_TIME"}
 class Fleet:
     """N vehicles in one loop (batched or not), each with an agent socket that claims its API link."""
 
-    def __init__(self, first: int, gcs_port: int, batched: bool):
+    def __init__(self, first: int, gcs_port: int, batched: bool, rate_hz: float = 1000.0):
         cfg = load_vehicle_config(None)
         self.units = []
         for k in range(N):
             v = Vehicle(first + k, cfg, (2.0 * k, 0.0, 0.0), 0.2 * k, engine="c")
             ep = VehicleMavlink(v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, gcs_mode="minimal")
             self.units.append(Unit(v, ep))
-        self.loop = RealTimeLoop(self.units)
+        self.loop = RealTimeLoop(self.units, rate_hz)
         if not batched:
             self.loop.batch = None
         self.fds = self.loop.prepare()
@@ -81,6 +81,16 @@ class Fleet:
                     self.received[k].append((self.steps, m.get_type(), m.get_seq(),
                                              None if wall else bytes(m.get_payload())))
 
+    def retarget(self, k: int, remote) -> None:
+        """The API link's partner address changed between steps, as a touch of the loop changes it
+        (link.py _heard): the batch takes back what it sent first and hands over the new one after."""
+        batch = self.loop.batch
+        if batch is not None:
+            batch.pull(k)
+        self.units[k].mavlink.api.remote = remote
+        if batch is not None and batch.inside[k]:
+            batch.check(k)
+
     def close(self) -> None:
         for u in self.units:
             u.mavlink.close()
@@ -96,7 +106,8 @@ def observed(u: Unit):
             ep.api.counters["tx_errors"], ep.gcs.mav.seq, dict(api.next_due), api.earliest, ep.api_frame_ms)
 
 
-def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports):
+@pytest.mark.parametrize("rate_hz", [1000.0, 75.0], ids=["1 kHz", "75 Hz: each 100 Hz tick late"])
+def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz):
     """GIVEN three vehicles in a batched loop and three twins in the same loop without the batch,
     each with an agent that claims its API link WHEN they arm, take offboard setpoints at 100 Hz
     between telemetry ticks, one gets HIGHRES_IMU set to 50 Hz, one a parameter burst and a refused
@@ -106,7 +117,8 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports):
     and the C reader read most of it."""
     if not native_build.available(SOURCE):
         pytest.skip("no C compiler here")
-    fleets = [Fleet(ports.instance(0), ports.gcs_port, True), Fleet(ports.instance(N), ports.gcs_port + 1, False)]
+    fleets = [Fleet(ports.instance(0), ports.gcs_port, True, rate_hz),
+              Fleet(ports.instance(N), ports.gcs_port + 1, False, rate_hz)]
     try:
         for step in range(STEPS):
             for f in fleets:
@@ -129,11 +141,18 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports):
                         f.send(k, f.setpoint(k, thrust_factor=10.0))
                     if k == 1 and step == 2203:            # to Hold over MAVLink: off the fast path
                         f.send(k, f.command(k, mavlink.MAV_CMD_DO_SET_MODE, 1.0, 4.0, 3.0))
+                    if k == 2 and step in (800, 1000):      # sends that fail (EACCES), then the agent again
+                        remote = ("255.255.255.255", 14540) if step == 800 else f.agents[k][0].getsockname()
+                        f.retarget(k, remote)
+                    if k == 0 and step in (1800, 2000):     # HIGHRES_IMU off, then on again at 100 Hz
+                        f.send(k, f.command(k, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                            mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, -1.0 if step == 1800 else 10000.0))
                     if k == 0 and step == 1500:
                         _, mav, _ = f.agents[k]
                         f.send(k, mav.param_request_list_encode(v.sysid, 1).pack(mav))
                 f.step()
             if step % 97 == 0 or step in (1201, 1501, 1704, 2204, STEPS - 1):
+                fleets[0].loop.batch.flush()         # what the batch sent, into the endpoints (as a status read)
                 for a, b in zip(*(f.units for f in fleets)):
                     assert observed(a) == observed(b), step
         for k in range(N):
@@ -144,13 +163,23 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports):
                 b.mavlink.api.counters["tx_messages"]
         batched = fleets[0].units
         assert batched[0].vehicle.counters["fast_steps"] > 0.8 * STEPS
-        assert batched[2].vehicle.commander.mode is Mode.HOLD and batched[1].vehicle.commander.mode is Mode.HOLD
+        assert batched[1].vehicle.commander.mode is Mode.HOLD
+        # the lost stream's failsafe: Hold, and 40 s of vehicle time at 75 Hz reach its Land
+        assert batched[2].vehicle.commander.mode is (Mode.HOLD if rate_hz == 1000.0 else Mode.LAND)
         assert any(t == "STATUSTEXT" for _, t, _, _ in fleets[0].received[0])
         assert any(t == "PARAM_VALUE" for _, t, _, _ in fleets[0].received[0])
         odometry = sum(t == "ODOMETRY" for _, t, _, _ in fleets[0].received[0])
         assert odometry > 0.09 * STEPS
         taken = batched[0].mavlink.api.counters["rx_setpoint_datagrams_in_c"]
         assert taken > 0.8 * STEPS / 10, taken                      # most setpoints read in C
+        # only for Hold (k = 1) and the lost stream (k = 2): the setpoints C took keep the others fresh
+        assert fleets[0].loop.batch.leaves == 2, fleets[0].loop.batch.leaves
+        sent = [u.mavlink.api.counters["tx_telemetry_datagrams_in_c"] for u in batched]
+        print("telemetry datagrams sent from the batch step", sent, "of", odometry, "ODOMETRY")
+        assert sent[0] > 0.7 * odometry, sent                       # most telemetry sent from the step
+        ticks = 200 * min(1.0, 100.0 / rate_hz)      # 100 Hz telemetry ticks in the 200 steps of a refused remote
+        errors = batched[2].mavlink.api.counters["tx_errors"]
+        assert 2 * 0.9 * ticks <= errors <= 2 * ticks + 10, errors   # two frames a tick, a few other messages
     finally:
         for f in fleets:
             f.close()
