@@ -4,17 +4,18 @@ sitl/native/vehicle_kernel.c) instead of one Vehicle.step each.
 A vehicle on the fast path (sitl/fast_path.py) changes only in C between the moments Python
 touches it (a message handled, a Zenoh command, telemetry sent, a status read). So the batch keeps,
 per vehicle, what Vehicle.step reads on that path (its time, when the offboard stream was last
-fed and its timeout, the battery's accumulated time) in a C slot, steps every active slot with
-the same double arithmetic as Vehicle.step (the same states, battery and time bit for bit:
-tests/unit/test_fast_batch.py), and hands back only the vehicles with something to do in Python:
+fed and its timeout, the battery: its charge, integrated at 100 Hz as Vehicle._battery does, and
+its accumulated time) in a C slot, steps every active slot with the same double arithmetic as
+Vehicle.step (the same states, battery and time bit for bit: tests/unit/test_fast_batch.py; the
+vehicle's `battery` reads the slot's), and hands back only the vehicles with something to do in Python:
 
 - its offboard stream went stale: not stepped; its Python step runs now (the slow step, as
   Vehicle.step would take it);
 - touched down or landed: out of the batch (its step is done);
-- its battery is due (100 Hz), or its telemetry is due (`next_due`, the endpoint's earliest).
+- its telemetry is due (`next_due`, the endpoint's earliest).
 
 Given the vehicles' endpoints, a member's 100 Hz API telemetry is sent from the step itself when it
-alone is due (sitl/batch_telemetry.py); `pull` takes it back before Python looks at the member.
+alone is due (sitl/batch_links.py); `pull` takes it back before Python looks at the member.
 
 After Python touched a member, `check` says whether it may stay (Vehicle.fast_entry) and syncs
 what Python may have changed; a vehicle whose fast path ended leaves. The process loop
@@ -28,19 +29,26 @@ import math
 import time
 
 from sitl import native_build
-from sitl.batch_telemetry import BatchTelemetry, MemberTelemetry
+from sitl.batch_links import BatchLinks, MemberTelemetry
+from sitl.frame_kind import UDP_MAX_DATAGRAMS
+from sitl.mav.fast_link import LinkRead, rest_messages, setpoint_kind
+from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
 from sitl.tick import SOURCE, NativeTick
 
-EV_STALE, EV_GROUND, EV_BATTERY, EV_DUE = 1, 2, 4, 8    # vehicle_fast_batch's events
+EV_STALE, EV_GROUND, EV_DUE = 1, 2, 8    # vehicle_fast_batch's events
 NO_EVENTS = ()
 
 
 class _Slot(ctypes.Structure):
     _fields_ = [("io", ctypes.c_void_p), ("p", ctypes.c_void_p), ("fit", ctypes.c_void_p)] + [
         (name, ctypes.c_double) for name in ("t", "last_offboard_s", "timeout_s", "battery_dt", "battery_period",
-                                              "next_due", "battery_due_dt", "touchdown")] + [
-        ("steps", ctypes.c_int64), ("active", ctypes.c_int32), ("event", ctypes.c_int32),
-        ("telemetry", MemberTelemetry)]
+                                              "next_due", "touchdown", "consumed_mah", "current_a", "idle_current_a",
+                                              "hover_current_a", "hover_thrust_n")] + [
+        ("steps", ctypes.c_int64)] + [(name, ctypes.c_int32) for name in ("active", "event", "charged", "pad")] + [
+        ("telemetry", MemberTelemetry)] + [
+        (name, ctypes.c_int32) for name in ("read", "read_ok", "read_fd", "read_sysid", "read_port")] + [
+        ("read_ip", ctypes.c_uint32), ("fed_datagrams", ctypes.c_int64), ("fed_frames", ctypes.c_int64),
+        ("fed_last_ms", ctypes.c_double), ("fed_heard_s", ctypes.c_double)]
 
 
 class _Control(ctypes.Structure):
@@ -69,8 +77,23 @@ class FastBatch:
         self.members: list = []          # the vehicles inside (their time goes on in Python too)
         self.outside = list(range(n))    # the indices the process loop steps itself
         self._ns = self._slot_steps = 0  # the batch's time and slot-steps, for each vehicle's share
-        self.telemetry = BatchTelemetry(endpoints) if endpoints is not None else None
+        self.links = BatchLinks(endpoints) if endpoints is not None else None
+        if self.links is not None:      # the members' API links read in C (vehicle_batch_read)
+            self._read = lib.vehicle_batch_read
+            self._read.restype = ctypes.c_int
+            buffer = lib.udp_buffer
+            buffer.restype, buffer.argtypes = ctypes.c_void_p, [ctypes.c_int]
+            self._buffers = [buffer(k) for k in range(UDP_MAX_DATAGRAMS)]
+            self._scratch, self._kind = LinkRead(), setpoint_kind()
+            self._scratch.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, UDP_MAX_DATAGRAMS)
+            self._read_refs = (ctypes.c_void_p(ctypes.addressof(self._scratch)),
+                               ctypes.c_void_p(ctypes.addressof(self._kind)))
+            self._api_fd = [ep.api.fileno() for ep in endpoints]
+            self._gcs_fd = [ep.gcs.fileno() for ep in endpoints]
+        for s in self._slots:
+            s.fed_last_ms = -1.0
         self.leaves = 0                  # how many times a member left (its fast path ended, or went stale)
+        self.reads = 0                   # members' API links read by vehicle_batch_read
         self._pullers = [functools.partial(self.pull, i) for i in range(n)]
 
     # -- membership ---------------------------------------------------------------------------------
@@ -84,7 +107,7 @@ class FastBatch:
         tick = self._ticks[i] = fast[3]
         s = self._slots[i]
         s.io, s.p, s.fit = tick.buffer_addresses()
-        s.battery_dt, s.battery_period, s.steps = v.join_batch(tick), self.battery_period_s, 0
+        s.battery_dt, s.battery_period, s.steps = v.join_batch(tick, s), self.battery_period_s, 0
         self._sync(i, s, v, fast, next_due)
         s.active = 1
         self.inside[i] = True
@@ -93,7 +116,8 @@ class FastBatch:
 
     def check(self, i: int, next_due: float = math.inf, hand_over: bool = True) -> bool:
         """After Python touched member i: still on the fast path (synced), or out of the batch.
-        hand_over=False: Python looks at it again after the next step (BatchTelemetry.push)."""
+        hand_over=False: Python looks at it again after the next step (BatchLinks.push)."""
+        self.pull(i)
         v = self.vehicles[i]
         fast = v.fast_entry()
         if fast is None or fast[3] is not self._ticks[i]:
@@ -105,7 +129,7 @@ class FastBatch:
     def set_due(self, i: int, next_due: float = math.inf) -> None:
         """After Python sent member i's telemetry: when it is next due (and the hand-over again)."""
         s = self._slots[i]
-        s.next_due = next_due if self.telemetry is None else self.telemetry.push(i, s.telemetry)
+        s.next_due = next_due if self.links is None else self.links.push(i, s.telemetry)
 
     def fed(self, i: int) -> None:
         """Member i's link took only setpoints, in C (sitl/mav/fast_link.py): its offboard stream's
@@ -117,10 +141,32 @@ class FastBatch:
         return self._pullers[i]
 
     def pull(self, i: int) -> None:
-        """Before Python looks at member i's endpoint: what the step sent for it (BatchTelemetry.pull)."""
-        if self.telemetry is not None and self.inside[i]:
+        """Before Python looks at member i's endpoint: what the step sent and the reads took for it
+        (BatchLinks.pull)."""
+        if self.links is not None and self.inside[i]:
             s = self._slots[i]
-            self.telemetry.pull(i, s.telemetry, s)
+            self.links.pull(i, s.telemetry, s, self._ticks[i])
+
+    def reads_in_c(self, i: int, readable) -> bool:
+        """Member i's sockets in `readable` are its API link alone, and C may read it."""
+        return self.links is not None and self._slots[i].read_ok and self._gcs_fd[i] not in readable
+
+    def read(self, indices) -> list:
+        """The API links of members `indices` (reads_in_c) read in one C call, setpoints into their
+        fits (vehicle_batch_read); the members with messages for Python, as (i, messages) in order,
+        each pulled (their handlers run next)."""
+        slots = self._slots
+        for i in indices:
+            slots[i].read = 1
+        self.reads += len(indices)
+        out, start = [], 0
+        while True:
+            i = self._read(self._refs[0], self._refs[1], start, *self._read_refs)
+            if i < 0:
+                return out
+            self.pull(i)
+            out.append((i, rest_messages(self._scratch, self._buffers, self.links.endpoints[i].api)))
+            start = i + 1
 
     def leave(self, i: int) -> None:
         if not self.inside[i]:
@@ -171,11 +217,8 @@ class FastBatch:
                 ev = s.event
                 if ev & EV_STALE:
                     continue
-                v = self.vehicles[i]
-                if ev & EV_BATTERY:          # Vehicle._battery, at the realised thrust of this step
-                    v.batch_charge(s.battery_due_dt, self._ticks[i].realised_u1())
                 if ev & EV_GROUND:           # sitl/fast_path.py _fast_step: the slow step takes over
-                    v.batch_grounded(s.touchdown)
+                    self.vehicles[i].batch_grounded(s.touchdown)
                     self.leave(i)
                 if ev & EV_DUE:
                     due.append(i)
@@ -185,7 +228,11 @@ class FastBatch:
 
     def _sync(self, i: int, s, v, fast, next_due: float, hand_over: bool = True) -> None:
         s.t, s.last_offboard_s, s.timeout_s = v.t, v.last_offboard_s, fast[4]
-        s.next_due = next_due if self.telemetry is None else self.telemetry.push(i, s.telemetry, hand_over)
+        if self.links is None:
+            s.next_due = next_due
+            return
+        s.next_due = self.links.push(i, s.telemetry, hand_over)
+        self.links.read_setup(i, s, v, fast[3])
 
     def _flush(self, i: int, s, v) -> None:
         v.counters["fast_steps"] += s.steps

@@ -11,6 +11,7 @@ from flightcore.control.refderiv import MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S, Est
 from flightcore.dynamics.plant import PlantState
 from flightlink.px4modes import Mode
 from sitl import commander as cm
+from sitl.sensors import BatteryState
 from sitl.tick import NativeTick
 
 
@@ -66,6 +67,22 @@ class FastPath:
         self._reference_lazy = None
         self._reference = value
 
+    @property
+    def battery(self) -> BatteryState:
+        """The battery; in a batch, charged in C by its step (vehicle_fast_batch) and read back here."""
+        s = self._battery_slot
+        if s is not None and s.charged:
+            s.charged = 0
+            self._battery_state = BatteryState(s.consumed_mah, s.current_a)
+        return self._battery_state
+
+    @battery.setter
+    def battery(self, value: BatteryState) -> None:
+        self._battery_state = value
+        s = self._battery_slot
+        if s is not None:
+            s.consumed_mah, s.current_a, s.charged = value.consumed_mah, value.current_a, 0
+
     def fast_entry(self) -> tuple | None:
         """What the fast path was entered with, if the next step may take it (the offboard stream's
         freshness aside): the commander, the setpoint fit, the wind and the tick are those very
@@ -77,24 +94,26 @@ class FastPath:
         return None
 
     # -- stepped by a sitl process's FastBatch (sitl/fast_batch.py), which keeps t's twin, the
-    #    offboard deadline and the battery's accumulated time in C ---------------------------------
+    #    offboard deadline and the battery (its charge and accumulated time) in C ------------------
 
-    def join_batch(self, tick: NativeTick) -> float:
-        """From now on the batch steps the tick's buffer (state, reference flown); the battery's
-        accumulated time, which the batch keeps from here."""
+    def join_batch(self, tick: NativeTick, slot) -> float:
+        """From now on the batch steps the tick's buffer (state, reference flown) and charges the
+        battery in `slot` (its fields set here); the battery's accumulated time, which the batch keeps."""
         tick.set_flown_reference(self.reference)    # what was flown last, until the batch flies a step
         self.in_batch = True
         self._ahead = self._reference_lazy = tick
+        b, p = self.battery, self.config.battery
+        slot.idle_current_a, slot.hover_current_a, slot.hover_thrust_n = p.idle_current_a, p.hover_current_a, \
+            self.hover_thrust_n
+        self._battery_slot = slot
+        self.battery = b
         return self._battery_dt
 
     def leave_batch(self, battery_dt: float) -> None:
         self._battery_dt = battery_dt
+        self._battery_state = self.battery      # the last charge the batch made
+        self._battery_slot = None
         self.in_batch = False
-
-    def batch_charge(self, battery_dt: float, u1_realised_n: float) -> None:
-        """_battery's charge after a batch step that made battery_dt reach the period."""
-        self._battery_dt = battery_dt
-        self.charge(True, u1_realised_n)
 
     def batch_grounded(self, touchdown: float) -> None:
         """_fast_step's end after a batch step that touched down (the speed) or landed (-2)."""
@@ -107,6 +126,12 @@ class FastPath:
         (sitl/mav/fast_link.py): on the fast path with the fit already in the kernel, else None."""
         fast = self.fast_entry()
         return fast[3] if fast is not None and fast[1] is None else None
+
+    def batch_fed(self, n: int, tick: NativeTick, last_offboard_s: float) -> None:
+        """took_setpoints for n setpoints a batch's reads took into the tick's fit, the newest at
+        last_offboard_s."""
+        self.took_setpoints(n, tick)
+        self.last_offboard_s = last_offboard_s
 
     def took_setpoints(self, n: int, tick: NativeTick) -> None:
         """What take_attitude_target does after each of n setpoints C took into kernel_fit()'s fit."""

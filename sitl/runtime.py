@@ -166,20 +166,27 @@ class RealTimeLoop:
         units, batch = self.units, self.batch
         touched = []
         if readable:
+            reads = []
             for i, u, own in self._unit_fds:
                 if not own.isdisjoint(readable):     # only the vehicles something came for
-                    t0 = pc()
                     if batch is not None and batch.inside[i]:
-                        # what the batch sent for it comes back before a handler runs (batch_telemetry.py);
+                        if batch.reads_in_c(i, readable):
+                            reads.append(i)          # in one C call below
+                            continue
+                        t0 = pc()
+                        # what the batch sent for it comes back before a handler runs (batch_links.py);
                         # only setpoints, taken in C (the 100 Hz case): nothing else to look at
                         if u.mavlink.poll(readable, batch.puller(i)):
                             touched.append(i)
                         else:
                             batch.fed(i)
                     else:
+                        t0 = pc()
                         u.mavlink.poll(readable)
                         touched.append(i)
                     u.cost_ns[1] += pc() - t0
+            if reads:
+                self._read_in_c(reads, touched)
         for i, u in self._zenoh:
             if u.zenoh.inbox:                         # most steps: nothing came
                 t0 = pc()
@@ -213,6 +220,17 @@ class RealTimeLoop:
                 u.cost_ns[2] += pc() - t0
                 if batch.inside[i]:
                     batch.set_due(i)
+
+    def _read_in_c(self, reads: list, touched: list) -> None:
+        """Members' API links read in one C call (FastBatch.read); the messages C left, handled."""
+        t0 = time.perf_counter_ns()
+        for i, msgs in self.batch.read(reads):
+            ep = self.units[i].mavlink
+            ep.handle(ep.api, msgs)
+            touched.append(i)
+        share = (time.perf_counter_ns() - t0) // len(reads)
+        for i in reads:
+            self.units[i].cost_ns[1] += share
 
     def _step_unit(self, u: Unit, dt: float) -> None:
         pc = time.perf_counter_ns

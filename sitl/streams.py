@@ -131,7 +131,7 @@ class Scheduler:
 
     def shared_phase(self, names) -> tuple | None:
         """(the active streams among `names`, in due()'s order; their rate; their k) when they are
-        due on the same ticks (one rate, one phase), else None: what sitl/batch_telemetry.py sends
+        due on the same ticks (one rate, one phase), else None: what sitl/batch_links.py sends
         from C, which reports back with take_phase."""
         cached = self._group
         if cached is not None and cached[0] is self._active and cached[1] is names:

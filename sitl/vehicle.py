@@ -66,6 +66,7 @@ class Vehicle(FastPath):
         self._reference_lazy = None  # the NativeTick whose last fast step flew the reference, not yet read
         self._estimator_in = None    # the NativeTick whose buffer holds the setpoint fit (take_attitude_target)
         self.in_batch = False        # stepped by a sitl process's FastBatch (sitl/fast_batch.py)
+        self._battery_slot = None    # that batch's slot, which charges the battery meanwhile
         self.sysid = instance + 1
         self.t = 0.0
         self.configure(config)

@@ -26,6 +26,7 @@ from sitl.mav import fast_link, fast_telemetry, telemetry
 from sitl.mav.deferral import Deferral
 from sitl.mav.link import UdpLink
 from sitl.mav.params import ParamServer, ftp_nak
+from sitl.mav.statustext import MAX_STATUSTEXT, chunks
 from sitl.streams import DEFAULT_MODES, Scheduler, mode_rates
 
 CMD = mavlink
@@ -45,8 +46,9 @@ class Reply:
 
     def send(self, msg) -> None:
         self.link.send(msg, self.addr)
+
+
 RETRY_WINDOW_S = 3.0            # an accepted command repeated within this window is answered, not re-run
-MAX_STATUSTEXT = 50
 
 
 class VehicleMavlink:
@@ -112,18 +114,22 @@ class VehicleMavlink:
             if msgs and not handled and before_handlers is not None:
                 before_handlers()
             handled += len(msgs)
-            for msg, addr in msgs:
-                if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
-                    continue          # our own messages echoed back by a forwarder
-                handler = self.handlers.get(msg.get_type())
-                if handler is None:
-                    self.counters["ignored"] += 1
-                    continue
-                try:
-                    handler(Reply(link, addr), msg)
-                except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
-                    self.counters["ignored"] += 1       # a malformed field: drop it, keep flying
+            self.handle(link, msgs)
         return handled
+
+    def handle(self, link, msgs) -> None:
+        """(message, sender) pairs received on `link`, each to its handler, in order."""
+        for msg, addr in msgs:
+            if msg.get_srcSystem() == self.vehicle.sysid and msg.get_srcComponent() == 1:
+                continue          # our own messages echoed back by a forwarder
+            handler = self.handlers.get(msg.get_type())
+            if handler is None:
+                self.counters["ignored"] += 1
+                continue
+            try:
+                handler(Reply(link, addr), msg)
+            except (ValueError, TypeError, OverflowError, AttributeError, IndexError, KeyError):
+                self.counters["ignored"] += 1       # a malformed field: drop it, keep flying
 
     def _for_us(self, msg, allow_broadcast: bool) -> bool:
         ts = getattr(msg, "target_system", 0)
@@ -374,22 +380,12 @@ class VehicleMavlink:
                     self.api_frame_ms = s.time_boot_ms      # a frame the agent answers (lockstep)
         texts, self.vehicle.texts = self.vehicle.texts, []
         for severity, text in texts:
-            for text_id, seq, chunk in _chunks(text, self._text_ids):
+            for text_id, seq, chunk in chunks(text, self._text_ids):
                 for link in self.links:
                     link.send(link.mav.statustext_encode(severity, chunk, text_id, seq))
         if _announced(self.vehicle.commander) != self._announced:
             self.send_heartbeat_now()     # a mode change the vehicle made itself (failsafe, landed): the why, then this
         self.params.pump()
-
-
-def _chunks(text: str, ids) -> list[tuple[int, int, bytes]]:
-    """STATUSTEXT pieces (id, chunk_seq, bytes): a text over 50 bytes goes in chunks sharing a
-    non-zero id, as PX4 sends long messages (MAVLink 2 STATUSTEXT id / chunk_seq); id 0 otherwise."""
-    data = text.encode()[:MAX_STATUSTEXT * 4]
-    if len(data) <= MAX_STATUSTEXT:
-        return [(0, 0, data)]
-    text_id = next(ids) % 65535 + 1
-    return [(text_id, k, data[i:i + MAX_STATUSTEXT]) for k, i in enumerate(range(0, len(data), MAX_STATUSTEXT))]
 
 
 def _announced(commander) -> tuple:

@@ -23,7 +23,7 @@ FIELDS = ("time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_ra
           "target_system", "target_component")
 
 
-class _LinkRead(ctypes.Structure):   # link_reader.c's LinkRead
+class LinkRead(ctypes.Structure):    # link_read.h's LinkRead
     _fields_ = [("fd", ctypes.c_int32), ("sysid", ctypes.c_int32), ("max_datagrams", ctypes.c_int32),
                 ("take", ctypes.c_int32), ("partner_ip", ctypes.c_uint32), ("partner_port", ctypes.c_int32),
                 ("t_now", ctypes.c_double), ("datagrams", ctypes.c_int32), ("taken_datagrams", ctypes.c_int32),
@@ -33,7 +33,7 @@ class _LinkRead(ctypes.Structure):   # link_reader.c's LinkRead
                 ("port", ctypes.c_int32 * MAX_DATAGRAMS)]
 
 
-def _setpoint_kind() -> FrameKind:
+def setpoint_kind() -> FrameKind:
     kind = FrameKind()
     fill_kind(kind, mavlink.MAVLink_set_attitude_target_message, FIELDS)
     return kind
@@ -48,8 +48,8 @@ class LinkReader:
         self._read.restype = ctypes.c_int
         self._buffer.restype = ctypes.c_void_p
         self._buffer.argtypes = [ctypes.c_int]
-        self._kind = _setpoint_kind()
-        self.c = _LinkRead()
+        self._kind = setpoint_kind()
+        self.c = LinkRead()
         self.c.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, MAX_DATAGRAMS)
         self._c_ref, self._kind_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self.c, self._kind))
         self._buffers = [self._buffer(i) for i in range(MAX_DATAGRAMS)]
@@ -67,23 +67,28 @@ class LinkReader:
             c.partner_ip, c.partner_port = self._partner(link.remote)
         if self._read(self._c_ref, self._kind_ref, tick.fit_ref if tick is not None else None) < 0:
             return []                     # e.g. ICMP port unreachable: UdpLink.poll stops there too
-        n = c.datagrams
         if c.taken_frames:
             link.heard_partner(c.taken_datagrams, c.taken_frames)
             endpoint.last_setpoint_ms = max(endpoint.last_setpoint_ms, int(c.last_ms))
             vehicle.took_setpoints(c.taken_frames, tick)
-        out: list = []
-        for i in range(c.rest_from, n):
-            skip = c.rest_skip if i == c.rest_from else 0
-            data = ctypes.string_at(self._buffers[i] + skip, c.len[i] - skip)
-            link.datagram(data, sender(c.ip[i], c.port[i]), out)
-        return out
+        return rest_messages(c, self._buffers, link)
 
     def _partner(self, remote) -> tuple[int, int]:
         p = self._partners.get(remote)
         if p is None:
             p = self._partners[remote] = address(*remote)
         return p
+
+
+def rest_messages(c: LinkRead, buffers: list, link) -> list:
+    """The datagrams of a read that C left for Python (rest_from on, in its library's `buffers`),
+    through UdpLink.datagram: their (message, addr) pairs for the handlers, in order."""
+    out: list = []
+    for i in range(c.rest_from, c.datagrams):
+        skip = c.rest_skip if i == c.rest_from else 0
+        data = ctypes.string_at(buffers[i] + skip, c.len[i] - skip)
+        link.datagram(data, sender(c.ip[i], c.port[i]), out)
+    return out
 
 
 def make_reader() -> LinkReader | None:

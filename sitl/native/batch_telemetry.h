@@ -1,5 +1,5 @@
 /* A batch member's 100 Hz telemetry to its agent (ODOMETRY and HIGHRES_IMU on the API link) framed
- * and sent from the batch step itself (vehicle_fast_batch), for sitl/batch_telemetry.py: what
+ * and sent from the batch step itself (vehicle_fast_batch), for sitl/batch_links.py: what
  * VehicleMavlink.send_due does on a tick when only those streams are due, without a Python call.
  *
  * The Python side hands a member's API streams over (push) when both have the same rate and phase

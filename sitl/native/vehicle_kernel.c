@@ -15,11 +15,14 @@
  *                    [32..34] world acceleration, [35] touchdown speed (m/s, -1 when none)
  * vehicle_fast_step (below) fills [12..21], [23..25] and [27] itself and ticks.
  */
+#define _GNU_SOURCE                  /* recvmmsg (link_read.h) */
 #include <math.h>
+#include <time.h>
 
-#include "frames.h"
-#include "pyfloat.h"
 #include "batch_telemetry.h"
+#include "frames.h"
+#include "link_read.h"
+#include "pyfloat.h"
 #include "setpoint_fit.h"
 #include "telemetry_frames.h"
 #include "telemetry_values.h"
@@ -182,7 +185,8 @@ int vehicle_telemetry_frames(const double *io, const double *tp, const FrameKind
  *   the offboard stream still fresh:  t - last_offboard_s <= timeout_s, else EV_STALE, not stepped
  *                                     (the Python step then runs the slow step, as Vehicle.step would)
  *   vehicle_fast_step at t; steps += 1
- *   battery_dt += dt; >= battery_period: EV_BATTERY, its value in battery_due_dt, battery_dt = 0
+ *   battery_dt += dt; >= battery_period: the charge over battery_dt at the realised thrust
+ *                                     (sitl/sensors.py battery_step, armed), charged = 1, battery_dt = 0
  *   t += dt
  *   touched down or landed: EV_GROUND (touchdown: the speed, or -2), the slot leaves
  *   t >= next_due (the endpoint's earliest telemetry instant): EV_DUE; with its API streams handed
@@ -193,10 +197,17 @@ typedef struct {
     double *io;
     const VehicleParams *p;
     double *fit;
-    double t, last_offboard_s, timeout_s, battery_dt, battery_period, next_due, battery_due_dt, touchdown;
+    double t, last_offboard_s, timeout_s, battery_dt, battery_period, next_due, touchdown;
+    double consumed_mah, current_a, idle_current_a, hover_current_a, hover_thrust_n;   /* the battery */
     int64_t steps;
-    int32_t active, event;
+    int32_t active, event, charged, pad;
     MemberTelemetry telemetry;
+    /* vehicle_batch_read: read (set by Python for this call), what link_reader needs, and what it
+     * took since Python's pull: datagrams, frames, the newest time_boot_ms, when (CLOCK_MONOTONIC) */
+    int32_t read, read_ok, read_fd, read_sysid, read_port;
+    uint32_t read_ip;
+    int64_t fed_datagrams, fed_frames;
+    double fed_last_ms, fed_heard_s;
 } FastSlot;
 
 typedef struct {
@@ -204,7 +215,16 @@ typedef struct {
     double dt;
 } BatchControl;
 
-enum { EV_STALE = 1, EV_GROUND = 2, EV_BATTERY = 4, EV_DUE = 8 };
+enum { EV_STALE = 1, EV_GROUND = 2, EV_DUE = 8 };
+
+/* sitl/sensors.py battery_step for an armed vehicle: current ~ (thrust / hover)^1.5 x hover current */
+static void battery_charge(FastSlot *s, double thrust_n, double dt) {
+    double current = thrust_n > 0.0 ? s->idle_current_a + s->hover_current_a * pow(thrust_n / s->hover_thrust_n, 1.5)
+                                    : s->idle_current_a;
+    s->consumed_mah = s->consumed_mah + current * dt / 3.6;
+    s->current_a = current;
+    s->charged = 1;
+}
 
 int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events) {
     const double dt = ctl->dt;
@@ -224,10 +244,9 @@ int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events
         double r = vehicle_fast_step(s->io, s->p, s->fit);
         s->steps += 1;
         s->battery_dt += dt;
-        if (s->battery_dt >= s->battery_period) {
-            s->battery_due_dt = s->battery_dt;
+        if (s->battery_dt >= s->battery_period) {      /* Vehicle._battery, at this step's realised u1 */
+            battery_charge(s, s->io[28], s->battery_dt);
             s->battery_dt = 0.0;
-            ev |= EV_BATTERY;
         }
         s->t += dt;
         if (r != -1.0) {
@@ -245,4 +264,31 @@ int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events
         if (ev) events[k++] = i;
     }
     return k;
+}
+
+/* The API links of the slots Python marked (read = 1), from slot `from` on, read as
+ * sitl/mav/fast_link.py LinkReader.read reads one (link_read.h): the setpoints from the partner into
+ * the slot's fit at its time, the offboard instant refreshed, the counts kept for Python's pull.
+ * Returns the first slot whose link has datagrams for Python (in c's buffers, rest_from on: Python
+ * handles them, then calls again from the next slot), or -1 when every marked link is read. */
+int vehicle_batch_read(FastSlot *slots, const BatchControl *ctl, int32_t from, LinkRead *c, const Kind *kind) {
+    for (int i = from; i < ctl->n; i++) {
+        FastSlot *s = slots + i;
+        if (!s->read) continue;
+        s->read = 0;
+        c->fd = s->read_fd; c->sysid = s->read_sysid; c->take = 1;
+        c->partner_ip = s->read_ip; c->partner_port = s->read_port; c->t_now = s->t;
+        if (link_read_into(c, kind, s->fit) < 0) continue;       /* fast_link.py: nothing, as UdpLink.poll */
+        if (c->taken_frames) {                                    /* Vehicle.took_setpoints, link.heard_partner */
+            struct timespec now;
+            clock_gettime(CLOCK_MONOTONIC, &now);
+            s->fed_datagrams += c->taken_datagrams;
+            s->fed_frames += c->taken_frames;
+            if (c->last_ms > s->fed_last_ms) s->fed_last_ms = c->last_ms;
+            s->fed_heard_s = (double)now.tv_sec + 1e-9 * (double)now.tv_nsec;
+            s->last_offboard_s = s->t;
+        }
+        if (c->rest_from < c->datagrams) return i;
+    }
+    return -1;
 }

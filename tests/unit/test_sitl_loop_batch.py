@@ -45,6 +45,8 @@ class Fleet:
             s.setblocking(False)
             self.agents.append((s, mavlink.MAVLink(None, 245, 191), u.mavlink.api.sock.getsockname()))
         self.received = [[] for _ in range(N)]
+        self.gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)    # a ground station's requests
+        self.gcs.bind(("127.0.0.1", 0))
         self.steps = 0
         self.parsers = [mavlink.MAVLink(None) for _ in range(N)]
 
@@ -96,6 +98,7 @@ class Fleet:
             u.mavlink.close()
         for s, _, _ in self.agents:
             s.close()
+        self.gcs.close()
 
 
 def observed(u: Unit):
@@ -103,7 +106,8 @@ def observed(u: Unit):
     api = ep.schedulers[ep.api]
     return (v.t, v.plant_state, v.reference, v.battery, v.commander.mode, v.thrust_sp_n, v.last_offboard_s,
             v.counters["setpoints_accepted"], ep.api.mav.seq, ep.api.counters["tx_messages"],
-            ep.api.counters["tx_errors"], ep.gcs.mav.seq, dict(api.next_due), api.earliest, ep.api_frame_ms)
+            ep.api.counters["tx_errors"], ep.gcs.mav.seq, dict(api.next_due), api.earliest, ep.api_frame_ms,
+            ep.last_setpoint_ms, ep.api.counters["rx_packets"], ep.api.counters["rx_messages"])
 
 
 @pytest.mark.parametrize("rate_hz", [1000.0, 75.0], ids=["1 kHz", "75 Hz: each 100 Hz tick late"])
@@ -147,11 +151,15 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
                     if k == 0 and step in (1800, 2000):     # HIGHRES_IMU off, then on again at 100 Hz
                         f.send(k, f.command(k, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                                             mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, -1.0 if step == 1800 else 10000.0))
+                    if k == 0 and step == 2407:            # on the GCS link, on a step a setpoint comes too
+                        _, mav, _ = f.agents[k]
+                        f.gcs.sendto(mav.param_request_read_encode(v.sysid, 1, b"MPC_XY_VEL_MAX", -1).pack(mav),
+                                     u.mavlink.gcs.sock.getsockname())
                     if k == 0 and step == 1500:
                         _, mav, _ = f.agents[k]
                         f.send(k, mav.param_request_list_encode(v.sysid, 1).pack(mav))
                 f.step()
-            if step % 97 == 0 or step in (1201, 1501, 1704, 2204, STEPS - 1):
+            if step % 97 == 0 or step in (1201, 1501, 1704, 2204, 2407, STEPS - 1):
                 fleets[0].loop.batch.flush()         # what the batch sent, into the endpoints (as a status read)
                 for a, b in zip(*(f.units for f in fleets)):
                     assert observed(a) == observed(b), step
@@ -172,6 +180,9 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
         assert odometry > 0.09 * STEPS
         taken = batched[0].mavlink.api.counters["rx_setpoint_datagrams_in_c"]
         assert taken > 0.8 * STEPS / 10, taken                      # most setpoints read in C
+        reads = fleets[0].loop.batch.reads
+        print("API links read by the batch", reads)
+        assert reads > 0.7 * N * STEPS / 10, reads                 # most of them by the batch's reads
         # only for Hold (k = 1) and the lost stream (k = 2): the setpoints C took keep the others fresh
         assert fleets[0].loop.batch.leaves == 2, fleets[0].loop.batch.leaves
         sent = [u.mavlink.api.counters["tx_telemetry_datagrams_in_c"] for u in batched]

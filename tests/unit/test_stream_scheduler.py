@@ -1,4 +1,4 @@
-"""sitl/streams.py Scheduler's hand-over to the batch (sitl/batch_telemetry.py): which streams share a
+"""sitl/streams.py Scheduler's hand-over to the batch (sitl/batch_links.py): which streams share a
 phase, the earliest of the others, and a phase taken back as due() itself would have left it."""
 import math
 

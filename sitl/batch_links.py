@@ -1,14 +1,21 @@
-"""A batch member's 100 Hz telemetry to its agent sent from the batch step in C (batch_telemetry.h),
-with no Python call on the ticks when only those streams are due.
+"""A batch member's API link in the batch step's C: its 100 Hz telemetry sent (batch_telemetry.h)
+and its setpoints read (vehicle_kernel.c vehicle_batch_read), with no Python call per tick.
 
-On such a tick VehicleMavlink.send_due (sitl/mav/endpoint.py) would frame ODOMETRY and HIGHRES_IMU
-in C (sitl/mav/fast_telemetry.py) and send one datagram: about 12 us of Python around 4 us of C and
-the system call, 100 times a second per vehicle. Here the API link's streams that C frames are handed
-over to the member's slot while they share one rate and phase (push, after every Python touch); the
-slot's next_due becomes the instant anything else is due, so the batch raises EV_DUE only for that.
-Before Python looks at the member again (a datagram came, a command, its telemetry is due, a status,
-leaving), pull takes back the streams' phase, the link's seq, the counts and api_frame_ms, and the
-streams are Python's again until the next push. Without a handed-over stream a member is as before.
+Sending. On a tick when only ODOMETRY and HIGHRES_IMU are due, VehicleMavlink.send_due
+(sitl/mav/endpoint.py) would frame them in C (sitl/mav/fast_telemetry.py) and send one datagram:
+about 12 us of Python around 4 us of C and the system call, 100 times a second per vehicle. Here
+the API link's streams that C frames are handed over to the member's slot while they share one
+rate and phase (push, after every Python touch); the slot's next_due becomes the instant anything
+else is due, so the batch raises EV_DUE only for that.
+
+Reading. A member whose only readable socket is its API link is read in C (link_read.h, what
+sitl/mav/fast_link.py LinkReader.read does), the partner's setpoints straight into the fit; what
+Vehicle.took_setpoints and UdpLink.heard_partner would do after each read is counted in the slot.
+
+Before Python looks at the member again (a message for a handler, a command, its telemetry due, a
+status, leaving), pull takes it all back: the streams' phase, the link's seq, the counts,
+api_frame_ms, and the setpoints' effects on the vehicle, link and endpoint. The streams are
+Python's again until the next push. A member C cannot serve is as before.
 """
 from __future__ import annotations
 
@@ -37,8 +44,8 @@ def next_send_s(endpoint) -> float:
     return endpoint.earliest_due()
 
 
-class BatchTelemetry:
-    """The hand-over of each batch member's API streams (index i: endpoints[i], the vehicle's)."""
+class BatchLinks:
+    """The hand-over of each batch member's API link (index i: endpoints[i], the vehicle's)."""
 
     def __init__(self, endpoints: list):
         self.endpoints = list(endpoints)
@@ -85,9 +92,22 @@ class BatchTelemetry:
         self._held[i] = (key, ok, constants)      # the C array lives as long as the slot points at it
         return ok
 
-    def pull(self, i: int, m: MemberTelemetry, slot) -> None:
-        """Before Python looks at member i: what C sent since the push, into the endpoint; the streams
-        are Python's again (the slot's next_due includes theirs) until the next push."""
+    def read_setup(self, i: int, slot, vehicle, tick) -> None:
+        """Whether member i's API link may be read in C (LinkReader.read's test: a partner, unsigned,
+        not deferred, the fit in the kernel), and the slot's socket, system id and partner for it."""
+        ep = self.endpoints[i]
+        link = ep.api
+        ok = link.peer_seen and not link.signed and ep.deferred is None and vehicle.kernel_fit() is tick
+        ip, port = address(*link.remote) if ok else (0, -1)
+        slot.read_ok = ok and port >= 0
+        slot.read_fd, slot.read_sysid, slot.read_ip, slot.read_port = link.fileno(), vehicle.sysid, ip, port
+
+    def pull(self, i: int, m: MemberTelemetry, slot, tick) -> None:
+        """Before Python looks at member i: what C took and sent since the push, into the vehicle and
+        the endpoint; the streams are Python's again (the slot's next_due includes theirs) until
+        the next push."""
+        if slot.fed_frames:
+            self._fed(i, slot, tick)
         if not m.on:
             return
         m.on = 0
@@ -106,3 +126,14 @@ class BatchTelemetry:
         if "ODOMETRY" in names:
             ep.api_frame_ms = m.last_t_us // 1000
         m.sent_frames = m.failed_frames = m.datagrams = 0
+
+    def _fed(self, i: int, slot, tick) -> None:
+        """fast_link.py LinkReader.read's effects of the setpoints the batch's reads took."""
+        ep = self.endpoints[i]
+        frames = slot.fed_frames
+        ep.api.heard_partner(slot.fed_datagrams, frames)
+        ep.api.peer_heard = slot.fed_heard_s              # when they came, not now
+        ep.last_setpoint_ms = max(ep.last_setpoint_ms, int(slot.fed_last_ms))
+        ep.vehicle.batch_fed(frames, tick, slot.last_offboard_s)
+        slot.fed_datagrams = slot.fed_frames = 0
+        slot.fed_last_ms = -1.0
