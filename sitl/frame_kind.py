@@ -4,6 +4,7 @@ link reader (sitl/mav/fast_link.py) and the agents' (fleet/live/agent/telemetry_
 from __future__ import annotations
 
 import ctypes
+import functools
 import socket
 import struct
 
@@ -35,6 +36,7 @@ def fill_kind(kind: FrameKind, cls, fields) -> int:
     return n
 
 
+@functools.lru_cache(maxsize=4096)      # a few peers, each of them 100 times a second
 def sender(ip: int, port: int) -> tuple[str, int]:
     """A datagram's sender as recvfrom gives it, from udp_batch.h's host-order address."""
     return socket.inet_ntoa(ip.to_bytes(4, "big")), port

@@ -229,7 +229,7 @@ class AgentCore:
             self._rest_law()
             return None
         t_vehicle = self.own.stamp_at(now_wall)      # the vehicle's time now (behind the wall while it catches up)
-        tau = self.own.tau_at(now_wall)
+        tau = max(0.0, t_vehicle - self.own.stamp_unix_s)     # OwnEstimate.tau_at(now_wall)
         jerk = self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0)
         yaw = (self.yaw_rad, 0.0, 0.0)
         self.last_frd = None

@@ -175,7 +175,7 @@ class Agent:
         own = self.core.own
         if time_boot_ms is None:
             time_boot_ms = self.lockstep.apply_ms if self.lockstep is not None else \
-                int((own.sim_time_s + own.stamp_at(now) - own.stamp_unix_s) * 1000)
+                int((own.sim_time_s + self.core.law_t - own.stamp_unix_s) * 1000)   # law_t: stamp_at(now)
         t2 = time.perf_counter_ns()
         self.link.attitude_target(target, time_boot_ms)
         self.cost_ns[2] += time.perf_counter_ns() - t2
