@@ -36,14 +36,6 @@ class MemberTelemetry(ctypes.Structure):           # batch_telemetry.h's MemberT
         (name, ctypes.c_int64) for name in ("sent_frames", "failed_frames", "datagrams", "last_t_us")]
 
 
-def next_send_s(endpoint) -> float:
-    """The sim time at which the endpoint next has something to send (its send_due's first test):
-    at once while STATUSTEXT or a parameter burst waits, else its earliest stream."""
-    if endpoint.vehicle.texts or endpoint.params.queue:
-        return -math.inf
-    return endpoint.earliest_due()
-
-
 class BatchLinks:
     """The hand-over of each batch member's API link (index i: endpoints[i], the vehicle's)."""
 
@@ -57,7 +49,7 @@ class BatchLinks:
         next_due (when anything Python sends is due). hand_over=False: not this step (Python
         looks at the member after it and sends what is due then: once a step, as due() runs)."""
         ep = self.endpoints[i]
-        due = next_send_s(ep)
+        due = ep.next_send_s()
         link = ep.api
         plan = None
         if hand_over and due != -math.inf and not link.signed and ep.deferred is None and \

@@ -24,6 +24,7 @@ from sitl import setpoints
 from sitl import snapshot as snap
 from sitl.mav import fast_link, fast_telemetry, telemetry
 from sitl.mav.deferral import Deferral
+from sitl.mav.failure_injection import inject_failure
 from sitl.mav.link import UdpLink
 from sitl.mav.params import ParamServer, ftp_nak
 from sitl.mav.statustext import MAX_STATUSTEXT, chunks
@@ -236,21 +237,9 @@ class VehicleMavlink:
                       CMD.MAV_CMD_GET_HOME_POSITION: CMD.MAVLINK_MSG_ID_HOME_POSITION}.get(command, p[0])
             return self._send_once(link, msg_id)
         if command == CMD.MAV_CMD_INJECT_FAILURE:
-            return self._inject_failure(p)
+            return inject_failure(self.vehicle, p)
         self.counters["unsupported_commands"] += 1
         return cm.UNSUPPORTED
-
-    def _inject_failure(self, p: tuple) -> int:
-        """PX4's `failure gps off|wrong|garbage|ok`: only with SYS_FAILURE_EN = 1, as PX4."""
-        v = self.vehicle
-        if not v.config.commander.failure_injection:
-            v.texts.append((cm.SEV_CRITICAL, "Failure injection disabled (SYS_FAILURE_EN)"))
-            return cm.DENIED
-        kind = _GNSS_FAILURES.get(int(p[1])) if math.isfinite(p[0]) and math.isfinite(p[1]) else None
-        if kind is None or int(p[0]) != CMD.FAILURE_UNIT_SENSOR_GPS or not v.inject_gnss_failure(kind):
-            return cm.UNSUPPORTED
-        v.texts.append((cm.SEV_WARNING, f"Failure injected: GPS {kind}"))
-        return cm.ACCEPTED
 
     def _set_interval(self, link, msg_id: float, interval_us: float) -> int:
         if not (math.isfinite(msg_id) and math.isfinite(interval_us)):
@@ -351,13 +340,19 @@ class VehicleMavlink:
         for link in self.links:
             link.send(telemetry.heartbeat(link.mav, s))
 
+    def next_send_s(self) -> float:
+        """The sim time from which send_due has something to send (send_due's first test, with its
+        commander unchanged): at once while STATUSTEXT or a parameter burst waits, else its earliest stream."""
+        if self.vehicle.texts or self.params.queue:
+            return -math.inf
+        return self.earliest_due()
+
     def send_due(self, links=None) -> None:
         """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst (on `links`,
         default both)."""
         now = self.vehicle.t
         # Most physics steps have nothing to send: say so in one test (this runs at 1 kHz per vehicle).
-        if now < self.earliest_due() and not self.vehicle.texts and not self.params.queue and \
-                self.vehicle.commander is self._commander_seen:
+        if now < self.next_send_s() and self.vehicle.commander is self._commander_seen:
             return
         self._commander_seen = self.vehicle.commander
         s = None
@@ -393,7 +388,5 @@ def _announced(commander) -> tuple:
     return commander.mode, commander.armed, commander.failsafe
 
 
-_GNSS_FAILURES = {CMD.FAILURE_TYPE_OK: "ok", CMD.FAILURE_TYPE_OFF: "off", CMD.FAILURE_TYPE_WRONG: "wrong",
-                  CMD.FAILURE_TYPE_GARBAGE: "garbage"}
 _REPEATABLE = {CMD.MAV_CMD_REQUEST_MESSAGE, CMD.MAV_CMD_SET_MESSAGE_INTERVAL,
                CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, CMD.MAV_CMD_GET_HOME_POSITION}
