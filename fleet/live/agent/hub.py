@@ -1,14 +1,14 @@
 """One thread for every agent of a process (fleet/live/agent/runner.py's Agent): a single wait
-over their vehicle links and one wake pipe (epoll on Linux, else select())."""
+over their vehicle links and one wake pipe (sitl/ready_sockets.py: epoll on Linux, else select())."""
 from __future__ import annotations
 
 import os
-import select
 import threading
 import time
 from collections import deque
 
 from fleet.live.agent.zenoh_io import LeaderFeeds
+from sitl.ready_sockets import ReadySockets
 
 
 def name_os_thread(name: bytes) -> None:
@@ -42,9 +42,7 @@ class AgentHub:
         self._feeds: LeaderFeeds | None = None
         # epoll: select() rebuilt and scanned every fd at each of ~100 wake-ups per agent per second
         # (14 % of the manager's CPU at N = 30); epoll returns only the ready ones
-        self._epoll = select.epoll() if hasattr(select, "epoll") else None
-        if self._epoll is not None:
-            self._epoll.register(self.wake_r, select.EPOLLIN)
+        self._ready = ReadySockets([self.wake_r])
 
     def feeds_for(self, session) -> LeaderFeeds:
         """The process-wide leader subscriptions of `session` (created with the first agent)."""
@@ -56,8 +54,7 @@ class AgentHub:
         self.agents.append(agent)
         fd = agent.link.fileno()
         self.by_fd[fd] = agent
-        if self._epoll is not None:
-            self._epoll.register(fd, select.EPOLLIN)
+        self._ready.add(fd)
 
     def wake(self, agent) -> None:
         """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
@@ -75,12 +72,8 @@ class AgentHub:
         return self
 
     def iterate(self, timeout: float) -> None:
-        try:
-            if self._epoll is not None:
-                ready = [fd for fd, _ in self._epoll.poll(timeout)]
-            else:
-                ready = select.select(list(self.by_fd) + [self.wake_r], [], [], timeout)[0]
-        except (InterruptedError, ValueError, OSError):
+        ready = self._ready.wait(timeout)
+        if ready is None:                    # interrupted, or an fd closed meanwhile: the next round
             return
         now = time.time()
         if self.wake_r in ready:
@@ -144,7 +137,6 @@ class AgentHub:
         for agent in self.agents:
             agent.close()
         self.agents.clear()
-        if self._epoll is not None:
-            self._epoll.close()
+        self._ready.close()
         os.close(self.wake_r)
         os.close(self.wake_w)
