@@ -2,9 +2,10 @@
 datagrams (both ways) and delaying the rest 20 ms +- 5 ms. At every level the formation holds to
 LOSSY_LINK_BOUND_M on every setpoint and both vehicles stay in OFFBOARD throughout (no failsafe).
 
-README (measured, live-circle, 20 +- 5 ms): max formation error 4.8 mm at 10 % loss, 5.2 mm at 20 %,
-1.9 mm at 30 %, OFFBOARD throughout. The bound is 2 cm, four times the worst of those, on every
-setpoint the follower sent (not a 4 Hz sample of `gcs status`).
+README (measured, live-circle, 20 +- 5 ms, from 5 s into the flight): max formation error 5.7 mm
+with the delay alone, 6.3 mm at 10 % loss, 5.4 mm at 20 %, 3.9 mm at 30 %, OFFBOARD throughout. The
+bound is 2 cm, three times the worst of those, on every setpoint the follower sent (not a 4 Hz
+sample of `gcs status`).
 
 Hermetic: each proxy listens on an ephemeral port (PX4's 14540+I is another instance's API port
 from I = 40 on) and says hello to its vehicle from there, so the vehicle's API link answers the
@@ -20,11 +21,17 @@ from conftest import fleet_status
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
+from fleet.live.agent.core import START_RAMP_S
 from fleet.live.faultproxy import FaultProxy
 
 LOSSY_LINK_BOUND_M = 0.02
 LEVELS = (0.0, 0.1, 0.2, 0.3)       # 0 %: the delay alone, past the leader's start ramp: the baseline
 WINDOW_S = 6.0                       # wall seconds at each loss level; the first second is left out
+# The start is not what this test is about: the leader's ramp to speed (START_RAMP_S) seen through
+# 40 ms of round trip costs the follower 8-14 mm 2-3 s into the flight on an idle host, and it
+# reached 22.6 mm in a clean-clone CI run under load (2026-12-22); it is back to 5 mm by 4.5 s.
+# The levels start this long after the flight does, and rows earlier on the vehicle's clock are left out.
+SETTLE_S = START_RAMP_S + 3.0
 OFFBOARD = 6 << 16
 ARMED = 128
 
@@ -64,7 +71,8 @@ def fly_rows(path):
     for row in rows[1:]:
         if len(row) == len(head):
             d = dict(zip(head, row))
-            out.append((float(d["wall_s"]), d["phase"], math.sqrt(sum(float(d[k]) ** 2 for k in ("ex", "ey", "ez")))))
+            out.append((float(d["wall_s"]), d["phase"], math.sqrt(sum(float(d[k]) ** 2 for k in ("ex", "ey", "ez"))),
+                        float(d["sim_s"])))
     return out
 
 
@@ -89,6 +97,7 @@ def test_formation_through_lossy_delayed_links(cli_env, tmp_path, detached_fleet
     windows, drops = {}, {}
     try:
         ep = detached_fleet("--agent-port-base", ports.agent_port_base, drones=2)
+        time.sleep(SETTLE_S)               # `fleet up` returns as the flight starts
         for loss in LEVELS:
             c0 = [dict(p.counters) for p in proxies]
             for p in proxies:
@@ -108,10 +117,12 @@ def test_formation_through_lossy_delayed_links(cli_env, tmp_path, detached_fleet
         for p in proxies:
             p.close()
     follower = fly_rows(tmp_path / f"{ports.vid(1)}.csv")
+    flying = [row for row in follower if row[1] == "fly"]
+    settled_sim = flying[0][3] + SETTLE_S if flying else math.inf
     beats = {k: tlog(tmp_path / f"{ports.vid(k)}.tlog", ["HEARTBEAT", "STATUSTEXT"]) for k in range(2)}
     report, problems = {}, []
     for loss, (a, b) in windows.items():
-        errs = [e for t, phase, e in follower if a <= t <= b and phase == "fly"]
+        errs = [e for t, phase, e, sim in follower if a <= t <= b and phase == "fly" and sim >= settled_sim]
         modes = {(m.custom_mode, bool(m.base_mode & ARMED)) for k in beats for t, m in beats[k]
                  if a - 1.0 <= t <= b and m.get_type() == "HEARTBEAT"}
         texts = [m.text for k in beats for t, m in beats[k] if a - 1.0 <= t <= b and m.get_type() == "STATUSTEXT"]
