@@ -52,8 +52,7 @@ class BatchLinks:
         due = ep.next_send_s()
         link = ep.api
         plan = None
-        if hand_over and due != -math.inf and not link.signed and ep.deferred is None and \
-                ep.vehicle.commander is ep._commander_seen:
+        if hand_over and due != -math.inf and not link.signed and ep.deferred is None:
             plan = ep.schedulers[link].shared_phase(FRAMED_IN_C)
         if plan is None or not self._static(i, m, ep, plan[0]):
             m.on = 0

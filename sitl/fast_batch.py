@@ -88,7 +88,6 @@ class FastBatch:
             self._scratch.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, UDP_MAX_DATAGRAMS)
             self._read_refs = (ctypes.c_void_p(ctypes.addressof(self._scratch)),
                                ctypes.c_void_p(ctypes.addressof(self._kind)))
-            self._api_fd = [ep.api.fileno() for ep in endpoints]
             self._gcs_fd = [ep.gcs.fileno() for ep in endpoints]
         for s in self._slots:
             s.fed_last_ms = -1.0

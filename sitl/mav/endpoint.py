@@ -341,9 +341,9 @@ class VehicleMavlink:
             link.send(telemetry.heartbeat(link.mav, s))
 
     def next_send_s(self) -> float:
-        """The sim time from which send_due has something to send (send_due's first test, with its
-        commander unchanged): at once while STATUSTEXT or a parameter burst waits, else its earliest stream."""
-        if self.vehicle.texts or self.params.queue:
+        """The sim time from which send_due has something to send (its first test): at once while
+        STATUSTEXT or a parameter burst waits or the commander is new to it, else its earliest stream."""
+        if self.vehicle.texts or self.params.queue or self.vehicle.commander is not self._commander_seen:
             return -math.inf
         return self.earliest_due()
 
@@ -352,7 +352,7 @@ class VehicleMavlink:
         default both)."""
         now = self.vehicle.t
         # Most physics steps have nothing to send: say so in one test (this runs at 1 kHz per vehicle).
-        if now < self.next_send_s() and self.vehicle.commander is self._commander_seen:
+        if now < self.next_send_s():
             return
         self._commander_seen = self.vehicle.commander
         s = None
