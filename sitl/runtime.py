@@ -9,8 +9,10 @@ the wake-up of a sleeping process. When steps are due is sitl/pacing.py's (a fix
 and a bounded catch-up after the host froze). The loop measures its own real-time factor
 (simulated seconds per wall second) over a sliding window.
 
-The vehicles on the offboard fast path step together in one C call (sitl/fast_batch.py); Python
-sees one of them only when something came for it, its telemetry is due or its fast path ended.
+The vehicles on the offboard fast path step together in one C call (sitl/fast_batch.py), which also
+sends their 100 Hz telemetry, and their setpoints are read in one more (sitl/batch_links.py);
+Python sees one of them only when a message for a handler came, other telemetry is due, or its
+fast path ended.
 """
 from __future__ import annotations
 
