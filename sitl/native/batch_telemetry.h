@@ -13,15 +13,11 @@
  * (tests/unit/test_sitl_loop_batch.py). */
 #ifndef STT_BATCH_TELEMETRY_H
 #define STT_BATCH_TELEMETRY_H
-#include <arpa/inet.h>
-#include <errno.h>
 #include <math.h>
-#include <netinet/in.h>
 #include <stdint.h>
-#include <string.h>
-#include <sys/socket.h>
 
 #include "telemetry_frames.h"
+#include "udp_batch.h"
 
 #define BATCH_FRAMES_BYTES (8 * 267)
 
@@ -58,16 +54,7 @@ static int member_telemetry(MemberTelemetry *m, const double *io, double t) {
     m->k = next_phase(m->k, m->hz, t);
     m->seq = (m->seq + m->n_kinds) % 256;
     m->last_t_us = (int64_t)t_us;
-    struct sockaddr_in to;
-    memset(&to, 0, sizeof to);
-    to.sin_family = AF_INET;
-    to.sin_addr.s_addr = htonl(m->ip);
-    to.sin_port = htons((uint16_t)m->port);
-    ssize_t r;
-    do {
-        r = sendto(m->fd, out, (size_t)size, 0, (const struct sockaddr *)&to, sizeof to);
-    } while (r < 0 && errno == EINTR);              /* Python retries an interrupted call (PEP 475) */
-    if (r < 0) m->failed_frames += m->n_kinds;
+    if (udp_send(m->fd, out, (size_t)size, m->ip, m->port) < 0) m->failed_frames += m->n_kinds;
     else m->sent_frames += m->n_kinds;
     m->datagrams += 1;
     return 1;

@@ -4,6 +4,7 @@
  * the agent's telemetry reader (fleet/live/agent/native/frames_kernel.c). */
 #ifndef STT_MAVLINK_FRAME_H
 #define STT_MAVLINK_FRAME_H
+#include <math.h>
 #include <stdint.h>
 #include <string.h>
 
@@ -28,6 +29,15 @@ static uint16_t crc_x25(const uint8_t *p, int n, uint16_t crc) {
     }
     for (int i = 0; i < n; i++) crc = (uint16_t)((crc >> 8) ^ crc_table[(p[i] ^ crc) & 0xFF]);
     return crc;
+}
+
+/* A payload's float32 field at `at` (little-endian, as struct's '<f'): 0, or -1 for a finite double
+ * beyond float32's range, which struct.pack refuses (PyFloat_Pack4's OverflowError) */
+static int mavlink_pack_float(uint8_t *at, double d) {
+    float f = (float)d;                 /* round to nearest, as PyFloat_Pack4 */
+    if (isinf(f) && !isinf(d)) return -1;
+    memcpy(at, &f, 4);
+    return 0;
 }
 
 /* An unsigned MAVLink 2 frame of payload[0..size) into out; its length. The payload is cut after

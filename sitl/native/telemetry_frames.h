@@ -41,9 +41,7 @@ static int telemetry_frames(const double *x, const double *acc, const double *tp
         for (int f = 0; f < kind->n_fields; f++) {
             double d = v[kind->value[f]];
             if (kind->type[f] == 0) {
-                float y = (float)d;                 /* PyFloat_Pack4: round to nearest, and refuse */
-                if (isinf(y) && !isinf(d)) return -1;   /* what overflows (OverflowError in Python) */
-                memcpy(payload + kind->offset[f], &y, 4);
+                if (mavlink_pack_float(payload + kind->offset[f], d) < 0) return -1;
             } else {
                 uint64_t u = (uint64_t)d;
                 memcpy(payload + kind->offset[f], &u, 8);

@@ -1,5 +1,6 @@
 /* Every datagram waiting on a UDP socket in one recvmmsg(), for the vehicle's link reader
- * (link_reader.c) and the agents' telemetry reader (fleet/live/agent/native/frames_kernel.c):
+ * (link_reader.c) and the agents' telemetry reader (fleet/live/agent/native/frames_kernel.c), and
+ * one datagram sent (the vehicle's telemetry from the batch, the agents' setpoints):
  * Python's recvfrom loop makes one system call per datagram and one more, which raises, to learn
  * the socket is empty. Each reader's buffers are its own (a process reads one socket at a time).
  * Define _GNU_SOURCE before any include, for recvmmsg. */
@@ -50,6 +51,21 @@ static int udp_receive(int fd, int vlen, int32_t *len, uint32_t *ip, int32_t *po
         port[i] = ntohs(from[i].sin_port);
     }
     return n;
+}
+
+/* data[0..n) to ip:port (host order) from fd, as Python's sock.sendto: retried when a signal
+ * interrupted it (PEP 475); sendto's result (-1 with errno on failure). */
+static ssize_t udp_send(int fd, const uint8_t *data, size_t n, uint32_t ip, int port) {
+    struct sockaddr_in to;
+    memset(&to, 0, sizeof to);
+    to.sin_family = AF_INET;
+    to.sin_addr.s_addr = htonl(ip);
+    to.sin_port = htons((uint16_t)port);
+    ssize_t r;
+    do {
+        r = sendto(fd, data, n, 0, (const struct sockaddr *)&to, sizeof to);
+    } while (r < 0 && errno == EINTR);
+    return r;
 }
 
 #endif

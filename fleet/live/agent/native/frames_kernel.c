@@ -182,13 +182,6 @@ typedef struct {
 
 #define SET_ATTITUDE_TARGET_LEN 39
 
-static int pack_float(uint8_t *at, double d) {
-    float f = (float)d;
-    if (isinf(f) && !isinf(d)) return -1;       /* PyFloat_Pack4's OverflowError */
-    memcpy(at, &f, 4);                          /* little-endian, as '<f' */
-    return 0;
-}
-
 int send_attitude_target(const SetpointLink *s, const double *v) {
     double ms = v[0], mask = v[2];
     if (!(ms >= 0.0 && ms <= 4294967295.0) || !(mask >= 0.0 && mask <= 255.0)) return -1;
@@ -196,17 +189,12 @@ int send_attitude_target(const SetpointLink *s, const double *v) {
     uint32_t t = (uint32_t)ms;
     memcpy(payload, &t, 4);
     for (int i = 0; i < 8; i++)                 /* q[4], the three body rates, thrust */
-        if (pack_float(payload + 4 + 4 * i, v[3 + i]) < 0) return -1;
+        if (mavlink_pack_float(payload + 4 + 4 * i, v[3 + i]) < 0) return -1;
     payload[36] = (uint8_t)s->target_system;
     payload[37] = (uint8_t)s->target_component;
     payload[38] = (uint8_t)mask;
     int n = mavlink2_frame(frame, payload, SET_ATTITUDE_TARGET_LEN, (int)v[1], s->sysid, s->compid, s->msgid,
                            s->crc_extra);
-    struct sockaddr_in to;
-    memset(&to, 0, sizeof to);
-    to.sin_family = AF_INET;
-    to.sin_addr.s_addr = htonl(s->peer_ip);
-    to.sin_port = htons((uint16_t)s->peer_port);
-    if (sendto(s->fd, frame, (size_t)n, 0, (const struct sockaddr *)&to, sizeof to) < 0) return -2;
+    if (udp_send(s->fd, frame, (size_t)n, s->peer_ip, s->peer_port) < 0) return -2;
     return n;
 }
