@@ -42,6 +42,7 @@ def sender(ip: int, port: int) -> tuple[str, int]:
     return socket.inet_ntoa(ip.to_bytes(4, "big")), port
 
 
+@functools.lru_cache(maxsize=4096)      # a link's partner, asked at every hand-over and read
 def address(host: str, port: int) -> tuple[int, int]:
     """sender's inverse: (host, port) as udp_batch.h's host-order address, or (0, -1), which no
     datagram comes from, for a host that is not a dotted IPv4 address."""

@@ -156,6 +156,9 @@ class Scheduler:
         for name in names:
             self._k[name] = k
             self.next_due[name] = k / self.rates_hz[name]
+        self._refresh_earliest()
+
+    def _refresh_earliest(self) -> None:
         self.earliest = min(map(self.next_due.__getitem__, self._active)) if self._active else math.inf
 
     def due(self, now: float) -> list[str]:
@@ -174,5 +177,5 @@ class Scheduler:
                 self._k[name] = k
                 next_due[name] = k / hz
                 out.append(name)
-        self.earliest = min(map(next_due.__getitem__, self._active)) if self._active else math.inf
+        self._refresh_earliest()
         return out

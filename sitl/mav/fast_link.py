@@ -53,7 +53,6 @@ class LinkReader:
         self.c.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, MAX_DATAGRAMS)
         self._c_ref, self._kind_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self.c, self._kind))
         self._buffers = [self._buffer(i) for i in range(MAX_DATAGRAMS)]
-        self._partners: dict = {}       # (host, port) -> (ip as an int, port)
 
     def read(self, endpoint, link) -> list:
         """What arrived on `link` of `endpoint`: the (message, addr) pairs for the handlers, after
@@ -64,7 +63,7 @@ class LinkReader:
         tick = vehicle.kernel_fit() if (link.peer_seen and not link.signed and endpoint.deferred is None) else None
         c.take = tick is not None
         if tick is not None:
-            c.partner_ip, c.partner_port = self._partner(link.remote)
+            c.partner_ip, c.partner_port = address(*link.remote)
         if self._read(self._c_ref, self._kind_ref, tick.fit_ref if tick is not None else None) < 0:
             return []                     # e.g. ICMP port unreachable: UdpLink.poll stops there too
         if c.taken_frames:
@@ -72,12 +71,6 @@ class LinkReader:
             endpoint.last_setpoint_ms = max(endpoint.last_setpoint_ms, int(c.last_ms))
             vehicle.took_setpoints(c.taken_frames, tick)
         return rest_messages(c, self._buffers, link)
-
-    def _partner(self, remote) -> tuple[int, int]:
-        p = self._partners.get(remote)
-        if p is None:
-            p = self._partners[remote] = address(*remote)
-        return p
 
 
 def rest_messages(c: LinkRead, buffers: list, link) -> list:
