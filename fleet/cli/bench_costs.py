@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 
-from fleet.live.agent.runner import AGENT_COST_KEYS
+from fleet.live.agent.replies import AGENT_COST_KEYS
 from sitl.runtime import COST_KEYS
 
 CLK = os.sysconf("SC_CLK_TCK")

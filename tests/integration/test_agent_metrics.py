@@ -5,7 +5,8 @@ import pytest
 
 from fleet.cli.bench_live import agent_metrics
 from fleet.live.agent.hub import AgentHub
-from fleet.live.agent.runner import LATENCY_PAGE, Agent
+from fleet.live.agent.replies import LATENCY_PAGE
+from fleet.live.agent.runner import Agent
 from fleet.live.agent_calls import call_each
 from fleet.live.errors import FleetError
 from flightlink import keys

@@ -13,7 +13,9 @@ class Follower:
     def __init__(self, name, log):
         self.name, self.log = name, log
 
-    def on_leader(self, now):
+    fast = None                     # not a FastFollower (runner.Agent's fast)
+
+    def on_leader(self, now, batch=None):
         self.log.append(self.name)
 
 

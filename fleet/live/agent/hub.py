@@ -7,6 +7,8 @@ import threading
 import time
 from collections import deque
 
+from fleet.live.agent.fast_follower import FollowerBatch
+from fleet.live.agent.mavlink_io import TELEMETRY_READER
 from fleet.live.agent.zenoh_io import LeaderFeeds
 from sitl.ready_sockets import ReadySockets
 
@@ -43,6 +45,8 @@ class AgentHub:
         # epoll: select() rebuilt and scanned every fd at each of ~100 wake-ups per agent per second
         # (14 % of the manager's CPU at N = 30); epoll returns only the ready ones
         self._ready = ReadySockets([self.wake_r])
+        # the setpoints of the followers a leader sample moves that C serves, in one call
+        self._followers = FollowerBatch(TELEMETRY_READER) if TELEMETRY_READER.available else None
 
     def feeds_for(self, session) -> LeaderFeeds:
         """The process-wide leader subscriptions of `session` (created with the first agent)."""
@@ -103,11 +107,26 @@ class AgentHub:
             batch = []
             while self.pending:
                 batch.append(self.pending.popleft())
-            woken = set()
+            woken, in_c = set(), []
             for agent in batch:
                 if agent not in woken:
                     woken.add(agent)
-                    self._guard(agent, agent.on_leader, now)
+                    self._guard(agent, agent.on_leader, now, in_c)
+            if in_c:
+                self._serve_in_c(in_c, now)
+
+    def _serve_in_c(self, agents: list, now: float) -> None:
+        """The setpoints of `agents` (each in C, with a fresh leader sample) in one call; those C
+        leaves to Python (its own sample too old, ...) are sent the Python way."""
+        try:
+            left = self._followers.serve(agents, now)
+        except Exception:                    # the batch's Python side failed: each the Python way
+            left = agents
+            for agent in agents:
+                agent.fast.leave()
+        for agent in left:
+            self._guard(agent, agent.send_setpoint, now)
+            self._guard(agent, agent.fast.enter, now)
 
     def _guard(self, agent, fn, *args) -> None:
         """One agent's failure (a bug, a state no check foresaw) must not stop the others: it is
@@ -115,6 +134,11 @@ class AgentHub:
         try:
             fn(*args)
         except Exception as exc:
+            try:                             # the agent's objects current before it holds
+                if getattr(agent, "fast", None) is not None:
+                    agent.fast.leave()
+            except Exception:
+                pass
             agent.failures += 1
             agent.events.append(f"error: {type(exc).__name__}: {str(exc)[:80]}")
             try:

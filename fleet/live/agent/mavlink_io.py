@@ -279,7 +279,7 @@ class VehicleLink:
         """1 Hz companion HEARTBEAT; once connected, ask for the streams and parameters it needs.
         now: the agent's clock (lockstep: sim time), default the monotonic clock."""
         now = time.monotonic() if now is None else now
-        if self.peer is None or now < self._next_heartbeat:
+        if not self.heartbeat_due(now):
             return
         self._next_heartbeat = now + (1.0 if self.heartbeat is not None else 0.2)
         self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID,
@@ -295,6 +295,10 @@ class VehicleLink:
             for name in ("SIM_THR_MAX_N", "SIH_MASS", "SIM_GRAVITY"):
                 self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
             self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+
+    def heartbeat_due(self, now: float | None = None) -> bool:
+        """housekeeping(now) would send (the monotonic clock by default)."""
+        return self.peer is not None and (time.monotonic() if now is None else now) >= self._next_heartbeat
 
     @property
     def streams_set(self) -> bool:

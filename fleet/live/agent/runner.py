@@ -9,17 +9,18 @@ their own (`fleet agent --vehicle I,J,...`).
 from __future__ import annotations
 
 import math
-import os
 import time
 from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from fleet.live.agent import replies
 from fleet.live.agent.core import AgentCore
 from fleet.live.agent.estimate import own_now
+from fleet.live.agent.fast_follower import FastFollower
 from fleet.live.agent.hub import AgentHub
 from fleet.live.agent.latency import LatencyLog
-from fleet.live.agent.mavlink_io import NAN, VehicleLink
+from fleet.live.agent.mavlink_io import NAN, RECEIVE_BATCH, TELEMETRY_READER, VehicleLink
 from fleet.live.agent.setpoint import attitude_target
 from fleet.live.agent.ulog_log import AgentLog
 from fleet.live.agent.zenoh_io import LEADER_GONE, AgentBus
@@ -35,8 +36,6 @@ from flightlink.requests import RequestError, decode_agent_request
 from flightlink.wire import WireError, decode_json_object, encode_json, encode_state
 
 ACK_TIMEOUT_S = 2.0
-LATENCY_PAGE = 2000                 # latencies per Metrics reply: ~45 KB of JSON at most
-AGENT_COST_KEYS = ("law", "mavlink_in", "mavlink_out", "zenoh_out")    # Agent.cost_ns (perf counter ns)
 
 
 class Agent:
@@ -72,6 +71,10 @@ class Agent:
             from fleet.live.agent.lockstep import AgentLockstep
             self.link.sim_clock = True
             self.lockstep = AgentLockstep(self, session)
+        # a follower's steady cycle in C where it can run: unsigned, the C reader, no logs, not in lockstep
+        steady_in_c = self.core.native_follow is not None and self.link._poll_in_c and \
+            self.link._setpoints is not None and self.log is None and self.lockstep is None
+        self.fast = FastFollower(self, TELEMETRY_READER) if steady_in_c else None
         self.hub.add(self)
 
     def now(self) -> float:
@@ -90,15 +93,38 @@ class Agent:
 
     def serve_queries(self) -> None:
         query = self.bus.next_query()
-        while query is not None:
-            self._answer(query)
-            query = self.bus.next_query()
+        if query is None:
+            return
+        fast = self.fast
+        if fast is not None:                  # Python answers with the agent's objects current, and the
+            fast.leave()                      # hub turns while it waits for an ACK: not in C meanwhile
+            fast.holds += 1
+        try:
+            while query is not None:
+                self._answer(query)
+                query = self.bus.next_query()
+        finally:
+            if fast is not None:
+                fast.holds -= 1
+                fast.enter(self.now())
 
     def on_telemetry(self, now: float) -> None:
-        core = self.core
-        t0 = time.perf_counter_ns()
-        estimates = self.link.poll()
-        self.cost_ns[1] += time.perf_counter_ns() - t0
+        core, fast = self.core, self.fast
+        if fast is not None and fast.active and core.leader_fresh(now):
+            now_rx = self.link.wall_clock()
+            if fast.telemetry(now_rx):        # read, and the state published, in C
+                return
+            estimates = [core.own] if fast.c.new_own else []     # left: the rest is Python's (as _poll_c)
+            for data, addr, frames in fast.rest():
+                self.link._datagram(data, addr, frames, now_rx, estimates)
+            if fast.c.datagrams == RECEIVE_BATCH:            # a full batch: more may wait
+                estimates += self.link.poll()
+        else:
+            if fast is not None:
+                fast.leave()
+            t0 = time.perf_counter_ns()
+            estimates = self.link.poll()
+            self.cost_ns[1] += time.perf_counter_ns() - t0
         if self.lockstep is not None:
             if estimates:
                 self.lockstep.on_estimates(estimates)
@@ -112,9 +138,12 @@ class Agent:
                                                                  and not core.leader_fresh(now)):
                 self.send_setpoint(now)
             self.publish(core.own)
+        if fast is not None:
+            fast.enter(now)
 
-    def on_leader(self, now: float) -> None:
-        core = self.core
+    def on_leader(self, now: float, batch: list | None = None) -> None:
+        """batch: where a follower served in C goes for the hub's one call (FollowerBatch), else sent here."""
+        core, fast = self.core, self.fast
         if self.lockstep is not None:
             inbox, items = self.bus.leader_inbox, []
             while inbox:                     # popleft: a Zenoh thread may append meanwhile
@@ -131,7 +160,14 @@ class Agent:
             elif core.on_leader_state(item, now):
                 fresh = True
         if fresh and core.role == "follower" and core.phase in ("formup", "fly"):
+            if batch is not None and fast is not None and fast.active:
+                batch.append(self)
+                return
+            if fast is not None:
+                fast.leave()
             self.send_setpoint(now)          # at once, with the newest leader sample
+        if fast is not None:
+            fast.enter(now)
 
     def on_timer(self, now: float) -> None:
         if self.lockstep is not None:        # on the frames' clock once the clock runs (fleet/live/agent/lockstep.py)
@@ -140,8 +176,15 @@ class Agent:
             if self.bus.leader_inbox:        # never needed, never harmful: nothing waits in an inbox
                 self.on_leader(now)
             return
+        fast = self.fast
+        if fast is not None and fast.active:
+            if self.core.leader_fresh(now) and not self.link.heartbeat_due():
+                return                       # nothing to do: it stays in C
+            fast.leave()
         self.watch_leader(now)
         self.link.housekeeping()
+        if fast is not None:
+            fast.enter(now)
 
     def learn_vehicle(self) -> None:
         thr = self.link.params.get("SIM_THR_MAX_N")
@@ -196,6 +239,11 @@ class Agent:
                           + [f"{v:.7g}" for v in chi] + [f"{v:.7g}" for v in cmd.attitude.angles]
                           + [f"{cmd.u1:.6g}"] + [f"{v:.7g}" for v in core.last_reference_pos]
                           + [f"{v:.6g}" for v in cmd.e1] + [f"{v:.6g}" for v in d] + [f"{lat:.4f}"])
+
+    def publish_bytes(self, state: bytes) -> None:
+        t0 = time.perf_counter_ns()
+        self.bus.publish(state)
+        self.cost_ns[3] += time.perf_counter_ns() - t0
 
     def publish(self, est) -> None:
         core = self.core
@@ -343,33 +391,7 @@ class Agent:
                 f"{self.vid}: offboard refused ({r}); telemetry age {age * 1000:.0f} ms, phase {core.phase}"}
 
     def metrics(self, latencies_since: int | None) -> AgentMetricsReply:
-        feeds = self.bus.feeds               # its process's leader subscriptions (decoded once for all)
-        return {"ok": True, "vehicle": self.vid, "role": self.core.role, "pid": os.getpid(), "now_s": self.now(),
-                "setpoints": self.link.counters["setpoints"], "latency_count": self.latencies_ms.count,
-                **self._latency_page(latencies_since),
-                "cost_ns": dict(zip(AGENT_COST_KEYS, self.cost_ns)),
-                "leader_decode_ns": feeds.decode_ns if feeds is not None else 0}
-
-    def _latency_page(self, since: int | None) -> dict:
-        """The latencies after `since`, at most LATENCY_PAGE of them: a reply stays within
-        flightlink/wire.py MAX_PAYLOAD (a 45 s window of 4,500 was refused there whole)."""
-        if since is None:
-            return {"latencies_ms": [], "latencies_next": self.latencies_ms.count}
-        page, after = self.latencies_ms.page(since, LATENCY_PAGE)
-        return {"latencies_ms": page, "latencies_next": after}
+        return replies.metrics(self, latencies_since)
 
     def status(self) -> AgentStatusReply:
-        core, est = self.core, self.core.own
-        err = None if core.last_error_m is None or core.role != "follower" or core.phase not in ("formup", "fly") \
-            else math.sqrt(sum(e * e for e in core.last_error_m))
-        return {"ok": True, "vehicle": self.vid, "connected": self.link.peer is not None, "armed": self.link.armed,
-                "mode": self.link.mode, "phase": core.phase, "role": core.role, "leader": core.leader,
-                "pos_enu_m": None if est is None else [est.chi[0], est.chi[2], est.chi[4]],
-                "sim_time_s": None if est is None else est.sim_time_s,
-                "telemetry_age_s": None if est is None else self.now() - est.stamp_unix_s,
-                "offset_m": list(core.current_offset(self.now()).pos) if core.role == "follower" else None,
-                "formation_error_m": err, "setpoints": self.link.counters["setpoints"],
-                "bad_payloads": self.bad_payloads, "failures": self.failures, "events": self.events[-5:],
-                "clock_ready": self.link.peer is not None and "SIM_THR_MAX_N" in self.link.params
-                and self.link.streams_set,
-                "lockstep": None if self.lockstep is None else self.lockstep.status()}
+        return replies.status(self)

@@ -44,7 +44,7 @@ class NativeStt:
     def __init__(self, gains: BacksteppingGains, c: Coefficients):
         self._fn = native_build.load(SOURCE).stt_command
         self._fn.restype = None         # pointers only, no argtypes (their conversion cost 1.4 us a call)
-        self._params = (ctypes.c_double * 8)(gains.k1, gains.k2, gains.k3, gains.k4, gains.min_collective_m_s2,
+        self.params = (ctypes.c_double * 8)(gains.k1, gains.k2, gains.k3, gains.k4, gains.min_collective_m_s2,
                                              gains.max_tilt_deg, c.gravity, c.inv_mass)
         self._follow = native_build.load(SOURCE).follower_command
         self._follow.restype = None
@@ -54,7 +54,7 @@ class NativeStt:
     def __call__(self, leader, offset, own, yaw_ref) -> Command:
         _IN.pack_into(self._in, 0, *leader.pos, *leader.vel, *leader.acc, *leader.jerk, *leader.snap,
                       *offset.pos, *offset.vel, *offset.acc, *offset.jerk, *offset.snap, *own.chi, *own.acc, *yaw_ref)
-        self._fn(self._in, self._params, self._out)
+        self._fn(self._in, self.params, self._out)
         o = _OUT.unpack_from(self._out)
         return Command(o[0], AttitudeReference(o[1:4], o[4:7], o[7:10]), o[10:13], o[13:16], o[16:19], o[19:22],
                        o[22:25])
@@ -67,7 +67,7 @@ class NativeStt:
         lp, lv, la, lj, ls = leader
         _FOLLOW_IN.pack_into(self._in, 0, *chi, *acc, *jerk, tau, *lp, *lv, *la, *lj, *ls, lt, *offset.pos,
                              *offset.vel, *offset.acc, *offset.jerk, *offset.snap, *yaw_ref)
-        self._follow(self._in, self._params, self._out)
+        self._follow(self._in, self.params, self._out)
         o = _FOLLOW_OUT.unpack_from(self._out)
         cmd = Command(o[0], AttitudeReference(o[1:4], o[4:7], o[7:10]), o[10:13], o[13:16], o[16:19], o[19:22],
                       o[22:25])

@@ -147,6 +147,7 @@ class TelemetryReader:
         except (KernelUnavailable, OSError):
             self.available = False
             return
+        self.lib = lib                  # fast_follower.py's calls share this library's datagram buffers
         fn = lib.read_frames
         fn.restype = ctypes.c_int       # no argtypes: bytes, ints and pointers only (argtypes cost 1.4 us a call)
         table = (FrameKind * len(kinds))()

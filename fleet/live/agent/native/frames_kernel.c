@@ -198,3 +198,6 @@ int send_attitude_target(const SetpointLink *s, const double *v) {
     if (udp_send(s->fd, frame, (size_t)n, s->peer_ip, s->peer_port) < 0) return -2;
     return n;
 }
+
+/* a follower in steady flight, whole (fleet/live/agent/fast_follower.py) */
+#include "follower_cycle.h"
