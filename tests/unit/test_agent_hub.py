@@ -18,6 +18,12 @@ class Follower:
     def on_leader(self, now, batch=None):
         self.log.append(self.name)
 
+    def serve_queries(self):
+        self.log.append(f"{self.name} queries")
+
+    def on_timer(self, now):
+        pass
+
 
 def waiting(hub) -> int:
     """Bytes in the wake pipe, not consumed (FIONREAD)."""
@@ -64,4 +70,28 @@ def test_a_wake_after_the_pipe_is_drained_writes_again():
         hub.iterate(1.0)                            # returns at once: the byte is there
         assert log == ["uav1", "uav2"]
     finally:
+        hub.close()
+
+
+def test_a_query_wakes_the_hub_for_its_agent_alone():
+    """GIVEN a hub of thirty agents whose sweep of every queryable has just run WHEN a query comes
+    for one of them (zenoh_io.AgentBus's callback calls hub.asked) THEN one byte is in the pipe and
+    only that agent's queries are served, not every agent's at each wake-up."""
+    hub, log = AgentHub(), []
+    try:
+        followers = [Follower(f"uav{i}", log) for i in range(1, 31)]
+        hub.agents.extend(followers)
+        hub.serve_queries()                        # the first call sweeps every agent
+        assert len(log) == 30
+        log.clear()
+        threading.Thread(target=hub.asked, args=(followers[6],)).start()
+        assert select.select([hub.wake_r], [], [], 2.0)[0] and waiting(hub) == 1
+        hub.iterate(0.0)
+        hub.serve_queries()
+        assert log == ["uav7 queries"]
+        hub._next_query_sweep = 0.0                # the sweep's time: each agent once more
+        hub.serve_queries()
+        assert len(log) == 31
+    finally:
+        hub.agents.clear()
         hub.close()

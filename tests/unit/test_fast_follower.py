@@ -101,12 +101,16 @@ def leader_state(k: int, stamp: float, leader: str = "uav1") -> VehicleState:
 
 
 def status_of(side: Side) -> dict:
-    """A Status query answered the way the hub answers it (serve_queries), over Zenoh."""
+    """A Status query answered the way the hub answers it (AgentHub.serve_queries), over Zenoh."""
     replies = side.session.get(keys.agent(side.agent.vid), payload=encode_json(rq.agent_wire(rq.Status())),
                                timeout=5.0)
     end = time.monotonic() + 5.0
+    while side.agent not in side.hub.asking:       # Zenoh's callback tells the hub (AgentBus._on_query)
+        assert time.monotonic() < end, "the query did not reach the hub"
+        time.sleep(0.001)
+    side.hub._next_query_sweep = math.inf          # this agent's queries alone, as the hub serves them
     while time.monotonic() < end:
-        side.agent.serve_queries()
+        side.hub.serve_queries()
         r = replies.try_recv()
         if r is not None:       # less what it reads on Agent.now(), the host's clock, not the sides' shared one
             got = json.loads(r.ok.payload.to_bytes())

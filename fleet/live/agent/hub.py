@@ -29,11 +29,14 @@ class AgentHub:
     is what makes latency tails). Zenoh callbacks queue an agent as pending and wake the pipe."""
 
     TIMER_S = 0.02
+    QUERY_SWEEP_S = 0.5          # every agent's queries looked at anyway (a wake-up lost to a bug costs no more)
 
     def __init__(self):
         self.agents: list = []
         self.by_fd: dict = {}
         self.pending: deque = deque()
+        self.asking: deque = deque()         # agents with a control query queued (Zenoh's threads add)
+        self._next_query_sweep = 0.0
         self.wake_r, self.wake_w = os.pipe()
         os.set_blocking(self.wake_r, False)
         os.set_blocking(self.wake_w, False)
@@ -64,6 +67,14 @@ class AgentHub:
         """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
         a leader sample wakes its thirty followers with one write, not thirty system calls."""
         self.pending.append(agent)
+        self._signal()
+
+    def asked(self, agent) -> None:
+        """From any thread: a control query for `agent` is queued; the loop serves it next."""
+        self.asking.append(agent)
+        self._signal()
+
+    def _signal(self) -> None:
         if not self._signalled:
             self._signalled = True
             try:
@@ -151,6 +162,15 @@ class AgentHub:
         name_os_thread(b"agents")
         while not self.stop.is_set():
             self.iterate(self.TIMER_S)
+            self.serve_queries()
+
+    def serve_queries(self) -> None:
+        """The agents a query came for since the last call; every agent every QUERY_SWEEP_S."""
+        while self.asking:
+            agent = self.asking.popleft()
+            self._guard(agent, agent.serve_queries)
+        if time.monotonic() >= self._next_query_sweep:
+            self._next_query_sweep = time.monotonic() + self.QUERY_SWEEP_S
             for agent in list(self.agents):
                 self._guard(agent, agent.serve_queries)
 

@@ -55,7 +55,7 @@ class Agent:
         self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key,
                                 port_base=port_base)
         self.hub = hub or AgentHub()
-        self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session))
+        self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session), on_query=lambda: self.hub.asked(self))
         self.bus.owner = self
         self.log = AgentLog(Path(log_dir), self) if log_dir else None    # uav<I>.csv and .ulg, from the same rows
         self.seq = 0

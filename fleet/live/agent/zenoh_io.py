@@ -15,6 +15,7 @@ from flightlink.wire import VehicleState, WireError
 from flightlink.zsession import undeclare_all
 
 LEADER_GONE = b"__leader_gone__"     # queued when a leader's liveliness token disappears
+QUERY_QUEUE = 64                     # control queries held per agent (older ones go unanswered beyond)
 
 
 class LeaderFeeds:
@@ -64,12 +65,16 @@ class LeaderFeeds:
 
 
 class AgentBus:
-    def __init__(self, session: zenoh.Session, vid: str, feeds: LeaderFeeds):
+    def __init__(self, session: zenoh.Session, vid: str, feeds: LeaderFeeds, on_query=None):
+        """on_query(): from Zenoh's thread, a control query is queued (the hub then serves this agent's
+        queries, instead of asking every agent's queryable at each of its ~700 wake-ups a second)."""
         self.session, self.vid = session, vid
         self.feeds = feeds
         self.owner = None                  # the agent, set by the agent
         self.leader_inbox: deque = deque(maxlen=64)
-        self.control = session.declare_queryable(keys.agent(vid), handler=zenoh.handlers.FifoChannel(64))
+        self.queries: deque = deque(maxlen=QUERY_QUEUE)
+        self._on_query_queued = on_query
+        self.control = session.declare_queryable(keys.agent(vid), self._on_query)
         self.publisher = session.declare_publisher(keys.state(vid), congestion_control=zenoh.CongestionControl.DROP, express=True,
                                                    priority=zenoh.Priority.REAL_TIME)
         self.token = session.liveliness().declare_token(keys.alive("agent", vid))
@@ -89,8 +94,13 @@ class AgentBus:
         """A VehicleState's binary form (flightlink/wire.py encode_state), 100 Hz per vehicle."""
         self.publisher.put(state)
 
+    def _on_query(self, query) -> None:
+        self.queries.append(query)          # a Query may be answered after its callback returns
+        if self._on_query_queued is not None:
+            self._on_query_queued()
+
     def next_query(self):
-        return self.control.try_recv()
+        return self.queries.popleft() if self.queries else None
 
     def close(self) -> None:
         self.follow(None)
