@@ -12,6 +12,7 @@ import time
 
 import pytest
 import zenoh
+from conftest import allocate_ports
 from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.hub import AgentHub
@@ -21,7 +22,6 @@ from flightlink import keys
 from flightlink import requests as rq
 from flightlink.wire import VehicleState, encode_json
 from flightlink.zsession import open_router
-from tests.conftest import allocate_ports
 
 pytestmark = [pytest.mark.unit,
               pytest.mark.skipif(not TELEMETRY_READER.available, reason="no C compiler: no fast path to compare")]

@@ -103,9 +103,9 @@ class FastFollower:
         if s.has_ref:
             s.ref[:] = core.last_reference_pos
         texts = [x.encode() for x in (agent.vid, link.mode, core.role)]
-        tail = _STATE_TEXTS.pack(*map(len, texts)) + b"".join(texts)
-        if len(tail) > STATE_TAIL_MAX:            # names no VehicleState has: Python's path raises on them
+        if max(map(len, texts)) > 255:            # names no VehicleState holds: Python's path raises on them
             return
+        tail = _STATE_TEXTS.pack(*map(len, texts)) + b"".join(texts)
         s.tail[:len(tail)], s.tail_len = tail, len(tail)
         s.flags_base = (_ARMED if link.armed else 0) | _HAS_OFFSET
         s.new_own = s.commands = s.setpoints = s.rx = s.peer_seen = s.n_latency = 0
