@@ -1,12 +1,13 @@
-"""A batch member's API link in the batch step's C: its 100 Hz telemetry sent (batch_telemetry.h)
-and its setpoints read (vehicle_kernel.c vehicle_batch_read), with no Python call per tick.
+"""A batch member's links in the batch step's C: their telemetry streams sent (batch_telemetry.h)
+and the API link's setpoints read (vehicle_kernel.c vehicle_batch_read), with no Python call per tick.
 
 Sending. On a tick when only ODOMETRY and HIGHRES_IMU are due, VehicleMavlink.send_due
 (sitl/mav/endpoint.py) would frame them in C (sitl/mav/fast_telemetry.py) and send one datagram:
-about 12 us of Python around 4 us of C and the system call, 100 times a second per vehicle. Here
-the API link's streams that C frames are handed over to the member's slot while they share one
-rate and phase (push, after every Python touch); the slot's next_due becomes the instant anything
-else is due, so the batch raises EV_DUE only for that.
+about 12 us of Python around 4 us of C and the system call, 100 times a second per vehicle; the
+GCS link's ATTITUDE and GLOBAL_POSITION_INT (MINIMAL, a fleet's) or PX4 SITL's 50 Hz set (NORMAL)
+cost a Snapshot and an encoder each in Python. Here each link's streams that C frames are handed
+over to the member's slot, each with its own rate and phase (push, after every Python touch); the
+slot's next_due becomes the instant anything else is due, so the batch raises EV_DUE only for that.
 
 Reading. A member whose only readable socket is its API link is read in C (link_read.h, what
 sitl/mav/fast_link.py LinkReader.read does), the partner's setpoints straight into the fit; what
@@ -26,61 +27,78 @@ from sitl.frame_kind import address
 from sitl.mav import fast_telemetry
 
 FRAMED_IN_C = frozenset(fast_telemetry.VARIABLE)     # the streams C frames from the kernel's state
+STREAMS = 8                                          # batch_telemetry.h MEMBER_STREAMS
 
 
 class MemberTelemetry(ctypes.Structure):           # batch_telemetry.h's MemberTelemetry
-    _fields_ = [("kinds", ctypes.c_void_p), ("constants", ctypes.c_void_p)] + [
-        (name, ctypes.c_int32) for name in ("on", "n_kinds", "fd", "seq", "sysid", "compid", "port", "pad")] + [
-        ("ip", ctypes.c_uint32), ("pad2", ctypes.c_int32), ("k", ctypes.c_int64), ("hz", ctypes.c_double),
-        ("other_due", ctypes.c_double)] + [
-        (name, ctypes.c_int64) for name in ("sent_frames", "failed_frames", "datagrams", "last_t_us")]
+    _fields_ = [("kind", ctypes.c_void_p * STREAMS), ("k", ctypes.c_int64 * STREAMS),
+                ("hz", ctypes.c_double * STREAMS), ("last_t_us", ctypes.c_int64 * STREAMS),
+                ("constants", ctypes.c_void_p)] + [
+        (name, ctypes.c_int32) for name in ("on", "n", "fd", "seq", "sysid", "compid", "port", "stream_values")] + [
+        ("ip", ctypes.c_uint32), ("pad", ctypes.c_int32), ("next", ctypes.c_double)] + [
+        (name, ctypes.c_int64) for name in ("sent_frames", "failed_frames", "datagrams")]
 
 
 class BatchLinks:
-    """The hand-over of each batch member's API link (index i: endpoints[i], the vehicle's)."""
+    """The hand-over of each batch member's links (index i: endpoints[i], the vehicle's): the API
+    link's streams in the slot's `telemetry`, the GCS link's in its `gcs`."""
 
     def __init__(self, endpoints: list):
         self.endpoints = list(endpoints)
-        self._names: list = [None] * len(self.endpoints)     # what member i's slot sends, while on
-        self._held: list = [None] * len(self.endpoints)      # (what _static wrote it for, ok, C constants)
+        n = len(self.endpoints)
+        self._names: list = [[(), ()] for _ in range(n)]     # what member i's two slots send, while on
+        self._held: list = [[None, None] for _ in range(n)]   # (what _static wrote a slot for, ok, C constants)
 
-    def push(self, i: int, m: MemberTelemetry, hand_over: bool = True) -> float:
-        """After Python touched member i: its streams into the slot if C may send them; the slot's
-        next_due (when anything Python sends is due). hand_over=False: not this step (Python
-        looks at the member after it and sends what is due then: once a step, as due() runs)."""
+    def push(self, i: int, slot, hand_over: bool = True) -> float:
+        """After Python touched member i: the streams C may send into its slots; the slot's next_due
+        (when anything Python sends is due). hand_over=False: not this step (Python looks at the
+        member after it and sends what is due then: once a step, as due() runs)."""
         ep = self.endpoints[i]
         due = ep.next_send_s()
-        link = ep.api
-        plan = None
-        if hand_over and due != -math.inf and not link.signed and ep.deferred is None:
-            plan = ep.schedulers[link].shared_phase(FRAMED_IN_C)
-        if plan is None or not self._static(i, m, ep, plan[0]):
-            m.on = 0
+        if not hand_over or due == -math.inf or ep.deferred is not None:
+            slot.telemetry.on = slot.gcs.on = 0
             return due
-        m.seq, m.k, m.hz = link.mav.seq, plan[2], plan[1]
-        m.other_due = others = min(ep.schedulers[ep.gcs].earliest, ep.schedulers[link].earliest_except(plan[0]))
-        m.on = 1
-        return others
+        api = self._plan(i, 0, slot.telemetry, ep, ep.api)
+        gcs = self._plan(i, 1, slot.gcs, ep, ep.gcs)
+        if not api and not gcs:
+            return due
+        return min(ep.schedulers[ep.api].earliest_except(api), ep.schedulers[ep.gcs].earliest_except(gcs))
 
-    def _static(self, i: int, m: MemberTelemetry, ep, names: tuple) -> bool:
+    def _plan(self, i: int, which: int, m: MemberTelemetry, ep, link) -> tuple:
+        """Link `link`'s streams C frames into slot m, each with its rate and k; their names (none
+        when it may not: a signed link, no C frame, a partner that is not an IPv4 address)."""
+        plan = () if link.signed else ep.schedulers[link].handed(FRAMED_IN_C)
+        names = tuple(name for name, _, _ in plan)
+        if not plan or not self._static(i, which, m, ep, link, names):
+            m.on = 0
+            return ()
+        nxt = math.inf
+        for j, (_, hz, k) in enumerate(plan):
+            m.k[j], m.hz[j], m.last_t_us[j] = k, hz, -1
+            nxt = min(nxt, k / hz)                        # Scheduler.next_due's own division
+        m.seq, m.next, m.on = link.mav.seq, nxt, 1
+        return names
+
+    def _static(self, i: int, which: int, m: MemberTelemetry, ep, link, names: tuple) -> bool:
         """The slot's frames, constants, socket and partner for `names` (written when they change);
-        False when C cannot send them (no C frame for one, a partner that is not an IPv4 address)."""
-        link, v = ep.api, ep.vehicle
+        False when C cannot send them (a partner that is not an IPv4 address)."""
+        v = ep.vehicle
         key = (names, link.remote, v.telemetry_constants, link.fileno(), link.mav.srcSystem, link.mav.srcComponent)
-        held = self._held[i]
+        held = self._held[i][which]
         if held is not None and held[0] == key:
             return held[1]
-        table = fast_telemetry.table_for(names)
-        ip, port = address(*link.remote) if table is not None else (0, -1)
-        ok = port >= 0
+        ip, port = address(*link.remote)
+        ok = port >= 0 and len(names) <= STREAMS
+        constants = None
         if ok:
             constants = (ctypes.c_double * len(v.telemetry_constants))(*v.telemetry_constants)
-            m.kinds, m.n_kinds, m.constants = table[0].value, table[1], ctypes.addressof(constants)
+            for j, name in enumerate(names):
+                m.kind[j] = ctypes.addressof(fast_telemetry.kind_for(name))
+            m.n, m.constants = len(names), ctypes.addressof(constants)
+            m.stream_values = int(any(map(fast_telemetry.needs_stream_values, names)))
             m.fd, m.sysid, m.compid, m.ip, m.port = key[3], key[4], key[5], ip, port
-            self._names[i] = names
-        else:
-            constants = None
-        self._held[i] = (key, ok, constants)      # the C array lives as long as the slot points at it
+            self._names[i][which] = names
+        self._held[i][which] = (key, ok, constants)   # the C array lives as long as the slot points at it
         return ok
 
     def read_setup(self, i: int, slot, vehicle, tick) -> None:
@@ -93,30 +111,33 @@ class BatchLinks:
         slot.read_ok = ok and port >= 0
         slot.read_fd, slot.read_sysid, slot.read_ip, slot.read_port = link.fileno(), vehicle.sysid, ip, port
 
-    def pull(self, i: int, m: MemberTelemetry, slot, tick) -> None:
+    def pull(self, i: int, slot, tick) -> None:
         """Before Python looks at member i: what C took and sent since the push, into the vehicle and
         the endpoint; the streams are Python's again (the slot's next_due includes theirs) until
         the next push."""
         if slot.fed_frames:
             self._fed(i, slot, tick)
-        if not m.on:
-            return
-        m.on = 0
-        names = self._names[i]
-        slot.next_due = min(slot.next_due, m.k / m.hz)
-        if not m.datagrams:
-            return
-        ep = self.endpoints[i]
-        link = ep.api
-        ep.schedulers[link].take_phase(names, m.k)
-        link.mav.seq = m.seq
-        c = link.counters
-        c["tx_messages"] += m.sent_frames
-        c["tx_errors"] += m.failed_frames
-        c["tx_telemetry_datagrams_in_c"] += m.datagrams
-        if "ODOMETRY" in names:
-            ep.api_frame_ms = m.last_t_us // 1000
-        m.sent_frames = m.failed_frames = m.datagrams = 0
+        ep = None
+        for which, m in enumerate((slot.telemetry, slot.gcs)):
+            if not m.on:
+                continue
+            m.on = 0
+            slot.next_due = min(slot.next_due, m.next)
+            if not m.datagrams:
+                continue
+            ep = ep or self.endpoints[i]
+            link, names = (ep.api, ep.gcs)[which], self._names[i][which]
+            ep.schedulers[link].take_ks(names, m.k)
+            link.mav.seq = m.seq
+            c = link.counters
+            c["tx_messages"] += m.sent_frames
+            c["tx_errors"] += m.failed_frames
+            c["tx_telemetry_datagrams_in_c"] += m.datagrams
+            if which == 0 and "ODOMETRY" in names:
+                t_us = m.last_t_us[names.index("ODOMETRY")]
+                if t_us >= 0:
+                    ep.api_frame_ms = t_us // 1000
+            m.sent_frames = m.failed_frames = m.datagrams = 0
 
     def _fed(self, i: int, slot, tick) -> None:
         """fast_link.py LinkReader.read's effects of the setpoints the batch's reads took."""

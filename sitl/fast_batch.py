@@ -14,8 +14,9 @@ vehicle's `battery` reads the slot's), and hands back only the vehicles with som
 - touched down or landed: out of the batch (its step is done);
 - its telemetry is due (`next_due`, the endpoint's earliest).
 
-Given the vehicles' endpoints, a member's 100 Hz API telemetry is sent from the step itself when it
-alone is due (sitl/batch_links.py); `pull` takes it back before Python looks at the member.
+Given the vehicles' endpoints, a member's telemetry streams C frames (the API link's 100 Hz, the
+GCS link's) are sent from the step itself when they alone are due (sitl/batch_links.py); `pull`
+takes them back before Python looks at the member.
 
 After Python touched a member, `check` says whether it may stay (Vehicle.fast_entry) and syncs
 what Python may have changed; a vehicle whose fast path ended leaves. The process loop
@@ -45,7 +46,7 @@ class _Slot(ctypes.Structure):
                                               "next_due", "touchdown", "consumed_mah", "current_a", "idle_current_a",
                                               "hover_current_a", "hover_thrust_n")] + [
         ("steps", ctypes.c_int64)] + [(name, ctypes.c_int32) for name in ("active", "event", "charged", "pad")] + [
-        ("telemetry", MemberTelemetry)] + [
+        ("telemetry", MemberTelemetry), ("gcs", MemberTelemetry)] + [
         (name, ctypes.c_int32) for name in ("read", "read_ok", "read_fd", "read_sysid", "read_port")] + [
         ("read_ip", ctypes.c_uint32), ("fed_datagrams", ctypes.c_int64), ("fed_frames", ctypes.c_int64),
         ("fed_last_ms", ctypes.c_double), ("fed_heard_s", ctypes.c_double)]
@@ -128,7 +129,7 @@ class FastBatch:
     def set_due(self, i: int, next_due: float = math.inf) -> None:
         """After Python sent member i's telemetry: when it is next due (and the hand-over again)."""
         s = self._slots[i]
-        s.next_due = next_due if self.links is None else self.links.push(i, s.telemetry)
+        s.next_due = next_due if self.links is None else self.links.push(i, s)
 
     def fed(self, i: int) -> None:
         """Member i's link took only setpoints, in C (sitl/mav/fast_link.py): its offboard stream's
@@ -144,7 +145,7 @@ class FastBatch:
         (BatchLinks.pull)."""
         if self.links is not None and self.inside[i]:
             s = self._slots[i]
-            self.links.pull(i, s.telemetry, s, self._ticks[i])
+            self.links.pull(i, s, self._ticks[i])
 
     def reads_in_c(self, i: int, readable) -> bool:
         """Member i's sockets in `readable` are its API link alone, and C may read it."""
@@ -230,7 +231,7 @@ class FastBatch:
         if self.links is None:
             s.next_due = next_due
             return
-        s.next_due = self.links.push(i, s.telemetry, hand_over)
+        s.next_due = self.links.push(i, s, hand_over)
         self.links.read_setup(i, s, v, fast[3])
 
     def _flush(self, i: int, s, v) -> None:

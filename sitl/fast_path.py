@@ -68,6 +68,18 @@ class FastPath:
         self._reference = value
 
     @property
+    def thrust_cmd_n(self) -> float:
+        """The thrust u1 (N) of the last step; on the fast path its fit's (the last setpoint's,
+        clamped: setpoint_fit.h), which each setpoint C takes changes."""
+        tick = self._thrust_in
+        return self._thrust_cmd_n if tick is None else tick.fit_u1()
+
+    @thrust_cmd_n.setter
+    def thrust_cmd_n(self, value: float) -> None:
+        self._thrust_in = None
+        self._thrust_cmd_n = value
+
+    @property
     def battery(self) -> BatteryState:
         """The battery; in a batch, charged in C by its step (vehicle_fast_batch) and read back here."""
         s = self._battery_slot
@@ -101,7 +113,7 @@ class FastPath:
         battery in `slot` (its fields set here); the battery's accumulated time, which the batch keeps."""
         tick.set_flown_reference(self.reference)    # what was flown last, until the batch flies a step
         self.in_batch = True
-        self._ahead = self._reference_lazy = tick
+        self._ahead = self._reference_lazy = self._thrust_in = tick
         b, p = self.battery, self.config.battery
         slot.idle_current_a, slot.hover_current_a, slot.hover_thrust_n = p.idle_current_a, p.hover_current_a, \
             self.hover_thrust_n
@@ -181,7 +193,7 @@ class FastPath:
         """`step` in steady offboard attitude flight: estimate + attitude control + plant in one C call
         (vehicle_fast_step), the same numbers as the slow step (tests/unit/test_tick.py)."""
         tick = fast[3]
-        self._reference_lazy = tick         # the reference flown is left in its buffer
+        self._reference_lazy = self._thrust_in = tick     # the reference flown and u1 are left in its buffers
         r = tick.fast_step(self.t, dt)
         self._ahead = tick
         self.counters["fast_steps"] += 1

@@ -112,7 +112,7 @@ class Scheduler:
         self._k = {name: 0 for name in self.rates_hz}
         self.earliest = 0.0            # min of next_due over the active streams: one test per tick
         self._active = self._streams_on()   # due() looks at these only (a link has ~20 streams, 2-7 on)
-        self._group = None             # shared_phase's last (active list, names, group)
+        self._group = None             # handed's last (active list, names, group)
 
     def _streams_on(self) -> list[str]:
         return [name for name, hz in self.rates_hz.items() if hz > 0.0]     # rates_hz's order: due's order
@@ -129,31 +129,27 @@ class Scheduler:
             self.next_due[name] = now
         self.earliest = min(self.earliest, self.next_due[name])
 
-    def shared_phase(self, names) -> tuple | None:
-        """(the active streams among `names`, in due()'s order; their rate; their k) when they are
-        due on the same ticks (one rate, one phase), else None: what sitl/batch_links.py sends
-        from C, which reports back with take_phase."""
+    def handed(self, names) -> tuple:
+        """The active streams among `names`, in due()'s order, each as (name, hz, k): what
+        sitl/batch_links.py hands to C, which sends each on its own ticks (k / hz) and reports
+        back with take_ks."""
         cached = self._group
         if cached is not None and cached[0] is self._active and cached[1] is names:
             group = cached[2]
         else:                      # ~100 times a second per vehicle: computed again only after set_rate
             group = tuple(name for name in self._active if name in names)
             self._group = (self._active, names, group)
-        if not group:
-            return None
-        hz, k = self.rates_hz[group[0]], self._k.get(group[0], 0)
-        if any(self.rates_hz[name] != hz or self._k.get(name, 0) != k for name in group):
-            return None
-        return group, hz, k
+        k = self._k
+        return tuple((name, self.rates_hz[name], k.get(name, 0)) for name in group)
 
     def earliest_except(self, names) -> float:
         """The earliest next_due of the active streams not in `names` (inf when none)."""
         return min((self.next_due[name] for name in self._active if name not in names), default=math.inf)
 
-    def take_phase(self, names, k: int) -> None:
-        """After `names` (one rate) were sent elsewhere with due()'s own advance: their k, next_due and
+    def take_ks(self, names, ks) -> None:
+        """After `names` were sent elsewhere with due()'s own advance: their k (in `ks`), next_due and
         the earliest, as due() would have left them."""
-        for name in names:
+        for name, k in zip(names, ks):
             self._k[name] = k
             self.next_due[name] = k / self.rates_hz[name]
         self._refresh_earliest()

@@ -99,8 +99,8 @@ class NativeTick:
         fast.restype = ctypes.c_double
         take.restype = values.restype = ctypes.c_int
         self._values, self._telemetry = values, (ctypes.c_double * (_TELEMETRY.size // 8))()
-        self._frames = lib.vehicle_telemetry_frames
-        self._frames.restype = ctypes.c_int
+        self._frames, self._stream_frames = lib.vehicle_telemetry_frames, lib.vehicle_stream_frames
+        self._frames.restype = self._stream_frames.restype = ctypes.c_int
         self._frame_spec, self._frame_out = (ctypes.c_double * 4)(), ctypes.create_string_buffer(FRAMES_BYTES)
         self._frame_spec_ref, self._frame_out_ref = (ctypes.c_void_p(ctypes.addressof(x))
                                                      for x in (self._frame_spec, self._frame_out))
@@ -170,13 +170,25 @@ class NativeTick:
                          compid: int) -> bytes | None:
         """The MAVLink 2 frames of n kinds (sitl/mav/fast_telemetry.py's table, a pointer) from the
         state in io, seq, seq+1, ...: one datagram's bytes, or None for the Python path."""
+        self._frame_args(constants, time_usec, seq, sysid, compid)
+        size = self._frames(self._io_ref, self._constants, kinds, n, self._frame_spec_ref, self._frame_out_ref)
+        return self._frame_out.raw[:size] if size > 0 else None
+
+    def stream_frames(self, constants: tuple, kinds, n: int, time_usec: int, seq: int, sysid: int,
+                      compid: int) -> bytes | None:
+        """telemetry_frames for any kinds C frames (kinds: an array of n FrameKind pointers), the GCS
+        streams' values from the fit too (stream_values.h): the frames a batch member's step sends."""
+        self._frame_args(constants, time_usec, seq, sysid, compid)
+        size = self._stream_frames(self._io_ref, self._fit_ref, self._constants, kinds, n, self._frame_spec_ref,
+                                   self._frame_out_ref)
+        return self._frame_out.raw[:size] if size > 0 else None
+
+    def _frame_args(self, constants: tuple, time_usec: int, seq: int, sysid: int, compid: int) -> None:
         if constants is not self._constants_key:
             self._constants_key = constants
             self._constants = (ctypes.c_double * len(constants))(*constants)
         spec = self._frame_spec
         spec[0], spec[1], spec[2], spec[3] = time_usec, seq, sysid, compid
-        size = self._frames(self._io_ref, self._constants, kinds, n, self._frame_spec_ref, self._frame_out_ref)
-        return self._frame_out.raw[:size] if size > 0 else None
 
     def estimator_state(self) -> EstimatorState:
         """The window and fit in the kernel, as refderiv's state."""
@@ -212,6 +224,10 @@ class NativeTick:
     def setpoint_thrust_n(self) -> float:
         """The last setpoint's thrust (N) the fit took."""
         return self._fit[59]
+
+    def fit_u1(self) -> float:
+        """The thrust u1 (N) the fast path flies: the last setpoint's, clamped (the fit's [10])."""
+        return self._fit[10]
 
     def realised_u1(self) -> float:
         """The thrust u1 the last tick realised (N): the state's u[0], without unpacking it."""

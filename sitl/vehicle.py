@@ -64,6 +64,7 @@ class Vehicle(FastPath):
         self._ahead: NativeTick | None = None     # a tick whose buffer holds a newer state than _plant_state
         self._fast = None            # what the fast path was entered with (see step)
         self._reference_lazy = None  # the NativeTick whose last fast step flew the reference, not yet read
+        self._thrust_in = None       # the NativeTick whose fit holds the thrust flown (thrust_cmd_n)
         self._estimator_in = None    # the NativeTick whose buffer holds the setpoint fit (take_attitude_target)
         self.in_batch = False        # stepped by a sitl process's FastBatch (sitl/fast_batch.py)
         self._battery_slot = None    # that batch's slot, which charges the battery meanwhile
@@ -110,8 +111,9 @@ class Vehicle(FastPath):
             self.tick = lambda state, u1, ref, force_n, dt: estimated_tick(state, self.chi, u1, ref, force_n, dt,
                                                                            plant, gains)
         self.hover_thrust_n = self.c.mass_kg * self.c.gravity
-        # what the C kernel's telemetry values need (sitl/snapshot.py take)
-        self.telemetry_constants = (self.c.gravity, config.home.alt_m, *MAG_FIELD_ENU_GAUSS, SEA_LEVEL_PA)
+        # what the C kernel's telemetry values need (sitl/snapshot.py take; then stream_values.h's)
+        self.telemetry_constants = (self.c.gravity, config.home.alt_m, *MAG_FIELD_ENU_GAUSS, SEA_LEVEL_PA,
+                                    config.home.lat_deg, config.home.lon_deg, config.thrust.max_thrust_n)
 
     # -- situation ----------------------------------------------------------------------------
 

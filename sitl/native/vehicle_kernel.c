@@ -179,6 +179,23 @@ int vehicle_telemetry_frames(const double *io, const double *tp, const FrameKind
     return telemetry_frames(io, io + 32, tp, kinds, n, spec, out);
 }
 
+/* The frames of kinds[0..n) (pointers) of the state in io and the fast path's fit, the stream
+ * values included (stream_values.h, what a batch member's GCS streams carry): their length, or -1
+ * for the Python path. What batch_telemetry.h sends, without the batch (tests/unit/test_telemetry_kernel.py). */
+int vehicle_stream_frames(const double *io, const double *fit, const double *tp, const FrameKind *const *kinds,
+                          int n, const double *spec, uint8_t *out) {
+    double v[STREAM_VALUES];
+    if (n > MEMBER_STREAMS || !telemetry_values(io, io + 32, tp, v)) return -1;
+    v[VALUE_TIME_USEC] = spec[0];
+    stream_values(io, fit, tp, v);
+    return frames_of(v, kinds, n, (int)spec[1], (int)spec[2], (int)spec[3], out);
+}
+
+/* pyfloat.h's math.hypot, for its test against CPython's (tests/unit/test_telemetry_kernel.py) */
+double vehicle_py_hypot(double x, double y) {
+    return py_hypot(x, y);
+}
+
 /* Every fast-path vehicle of a sitl process stepped in one call (sitl/fast_batch.py): for each
  * active slot, what Vehicle.step does on the fast path (sitl/vehicle.py step, sitl/fast_path.py
  * _fast_step and Vehicle._battery), with the same double arithmetic:
@@ -189,9 +206,10 @@ int vehicle_telemetry_frames(const double *io, const double *tp, const FrameKind
  *                                     (sitl/sensors.py battery_step, armed), charged = 1, battery_dt = 0
  *   t += dt
  *   touched down or landed: EV_GROUND (touchdown: the speed, or -2), the slot leaves
- *   t >= next_due (the endpoint's earliest telemetry instant): EV_DUE; with its API streams handed
- *   over (batch_telemetry.h), next_due is the instant anything else is due, and those streams are
- *   sent here when they alone are due (EV_DUE when they cannot be, or on a step that touched down)
+ *   t >= next_due (the endpoint's earliest telemetry instant): EV_DUE; with streams of its links
+ *   handed over (batch_telemetry.h), next_due is the instant anything else is due, and those
+ *   streams are sent here when they alone are due (EV_DUE when they cannot be, or on a step that
+ *   touched down)
  * A slot with any event is listed in events; returns how many. */
 typedef struct {
     double *io;
@@ -201,7 +219,7 @@ typedef struct {
     double consumed_mah, current_a, idle_current_a, hover_current_a, hover_thrust_n;   /* the battery */
     int64_t steps;
     int32_t active, event, charged, pad;
-    MemberTelemetry telemetry;
+    MemberTelemetry telemetry, gcs;                   /* the API and the GCS link's (batch_telemetry.h) */
     /* vehicle_batch_read: read (set by Python for this call), what link_reader needs, and what it
      * took since Python's pull: datagrams, frames, the newest time_boot_ms, when (CLOCK_MONOTONIC) */
     int32_t read, read_ok, read_fd, read_sysid, read_port;
@@ -254,11 +272,15 @@ int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events
             s->active = 0;
             ev |= EV_GROUND;
         }
-        MemberTelemetry *m = &s->telemetry;
-        if (m->on && s->t >= (double)m->k / m->hz) {       /* Scheduler: now >= next_due = k / hz */
-            if (s->t >= s->next_due || (ev & EV_GROUND) || !member_telemetry(m, s->io, s->t)) ev |= EV_DUE;
-        } else if (s->t >= s->next_due) {
-            ev |= EV_DUE;
+        MemberTelemetry *api = &s->telemetry, *gcs = &s->gcs;
+        int api_due = api->on && s->t >= api->next, gcs_due = gcs->on && s->t >= gcs->next;
+        if (s->t >= s->next_due || ((api_due || gcs_due) && (ev & EV_GROUND))) {
+            ev |= EV_DUE;                                   /* Python sends all that is due */
+        } else if (api_due || gcs_due) {
+            double v[STREAM_VALUES];
+            int done = 0;                                   /* the values, once for both links */
+            if (api_due && !member_telemetry(api, s->io, s->fit, s->t, v, &done)) ev |= EV_DUE;
+            if (gcs_due && !member_telemetry(gcs, s->io, s->fit, s->t, v, &done)) ev |= EV_DUE;
         }
         s->event = ev;
         if (ev) events[k++] = i;

@@ -110,3 +110,28 @@ def test_a_batch_flies_its_vehicles_as_they_fly_themselves(dt):
     assert stale_seen == 1 and b[2].commander.mode is Mode.HOLD and b[2].commander.failsafe == "offboard"
     assert b[3].touchdowns and b[3].plant_state.landed and ground_seen == 0
     assert not batch.inside[3] and not batch.inside[4] and batch.inside[5] and batch.inside[0]
+
+
+def test_the_thrust_flown_on_the_fast_path_is_the_last_setpoints():
+    """GIVEN a C vehicle on the fast path and a Python-engine twin (which has none), both in offboard
+    WHEN setpoints of changing thrust arrive at 100 Hz (taken into the kernel's fit on the fast path)
+    THEN after every step the thrust flown (thrust_cmd_n, what ATTITUDE_TARGET's thrust reports) is
+    the twin's: the last setpoint's, not the thrust the fast path was entered with."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    cfg = load_vehicle_config(None)
+    c, py = (Vehicle(0, cfg, (0.0, 0.0, 0.0), 0.0, engine=e) for e in ("c", "python"))
+    taken_in_c = 0
+    for k in range(600):
+        for v in (c, py):
+            if k == 3:
+                v.arm(True)
+                v.set_mode(Mode.OFFBOARD)
+            if k % 10 == 0:
+                factor = 1.1 + 0.3 * math.sin(0.05 * k)
+                before = v.counters["kernel_setpoints"]
+                deliver(v, v.t, 0, factor)
+                taken_in_c += v.counters["kernel_setpoints"] - before
+            v.step(0.001)
+        assert c.thrust_cmd_n == py.thrust_cmd_n, k
+    assert c.counters["fast_steps"] > 500 and taken_in_c > 40

@@ -1,6 +1,7 @@
 """The sitl real-time loop's step with the fast-path batch and its C setpoint reader
 (sitl/fast_batch.py, sitl/mav/fast_link.py) against the same loop with every vehicle stepping and
-reading itself, over real loopback UDP: what the agents receive and the vehicles' states."""
+reading itself, over real loopback UDP: what the agents and the ground station receive and the
+vehicles' states."""
 import math
 import select
 import socket
@@ -22,6 +23,7 @@ pytestmark = pytest.mark.unit
 N = 3
 STEPS = 3000
 WALL_CLOCK = {"SYSTEM_TIME"}
+GCS_MODES = ("normal", "minimal", "normal")     # PX4 SITL's 50 Hz set, a fleet's (sitl_link_modes)
 
 
 class Fleet:
@@ -32,7 +34,7 @@ class Fleet:
         self.units = []
         for k in range(N):
             v = Vehicle(first + k, cfg, (2.0 * k, 0.0, 0.0), 0.2 * k, engine="c")
-            ep = VehicleMavlink(v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, gcs_mode="minimal")
+            ep = VehicleMavlink(v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, gcs_mode=GCS_MODES[k])
             self.units.append(Unit(v, ep))
         self.loop = RealTimeLoop(self.units, rate_hz)
         if not batched:
@@ -47,6 +49,13 @@ class Fleet:
         self.received = [[] for _ in range(N)]
         self.gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)    # a ground station's requests
         self.gcs.bind(("127.0.0.1", 0))
+        self.station = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # where the GCS links stream to
+        self.station.bind(("127.0.0.1", gcs_port))
+        self.station.setblocking(False)
+        self.from_vehicle = {u.mavlink.gcs.sock.getsockname(): k for k, u in enumerate(self.units)}
+        self.heard = [[] for _ in range(N)]
+        self.station_mav = mavlink.MAVLink(None, 255, 190)         # QGroundControl's ids
+        self.station_parsers = [mavlink.MAVLink(None) for _ in range(N)]
         self.steps = 0
         self.parsers = [mavlink.MAVLink(None) for _ in range(N)]
 
@@ -60,8 +69,12 @@ class Fleet:
         t = v.t
         phi, theta, psi = 0.05 * math.sin(4 * t + k), 0.04 * math.cos(3 * t), 0.3 + 0.8 * t
         q = frames.quat_enu_flu_to_ned_frd(frames.quat_from_euler(phi, theta, psi))
-        thrust = thrust_factor * v.hover_thrust_n / v.config.thrust.max_thrust_n
+        thrust = (thrust_factor + 0.1 * math.sin(5 * t + k)) * v.hover_thrust_n / v.config.thrust.max_thrust_n
         return mav.set_attitude_target_encode(round(t * 1000), v.sysid, 1, 7, q, 0.0, 0.0, 0.0, thrust).pack(mav)
+
+    def to_gcs_link(self, k: int, msg) -> None:
+        """From the ground station to vehicle k's GCS link (its replies come back to the station)."""
+        self.station.sendto(msg.pack(self.station_mav), self.units[k].mavlink.gcs.sock.getsockname())
 
     def command(self, k: int, command: int, *params) -> bytes:
         _, mav, _ = self.agents[k]
@@ -78,10 +91,21 @@ class Fleet:
                     data = s.recv(65536)
                 except BlockingIOError:
                     break
-                for m in self.parsers[k].parse_buffer(data) or []:
-                    wall = m.get_type() in WALL_CLOCK        # the host's time: differs run to run
-                    self.received[k].append((self.steps, m.get_type(), m.get_seq(),
-                                             None if wall else bytes(m.get_payload())))
+                self.received[k].extend(self._parsed(self.parsers[k], data))
+        while True:
+            try:
+                data, sender = self.station.recvfrom(65536)
+            except BlockingIOError:
+                break
+            k = self.from_vehicle[sender]
+            self.heard[k].extend(self._parsed(self.station_parsers[k], data))
+
+    def _parsed(self, parser, data: bytes) -> list:
+        out = []
+        for m in parser.parse_buffer(data) or []:
+            wall = m.get_type() in WALL_CLOCK        # the host's time: differs run to run
+            out.append((self.steps, m.get_type(), m.get_seq(), None if wall else bytes(m.get_payload())))
+        return out
 
     def retarget(self, k: int, remote) -> None:
         """The API link's partner address changed between steps, as a touch of the loop changes it
@@ -99,15 +123,17 @@ class Fleet:
         for s, _, _ in self.agents:
             s.close()
         self.gcs.close()
+        self.station.close()
 
 
 def observed(u: Unit):
     v, ep = u.vehicle, u.mavlink
-    api = ep.schedulers[ep.api]
-    return (v.t, v.plant_state, v.reference, v.battery, v.commander.mode, v.thrust_sp_n, v.last_offboard_s,
-            v.counters["setpoints_accepted"], ep.api.mav.seq, ep.api.counters["tx_messages"],
-            ep.api.counters["tx_errors"], ep.gcs.mav.seq, dict(api.next_due), api.earliest, ep.api_frame_ms,
-            ep.last_setpoint_ms, ep.api.counters["rx_packets"], ep.api.counters["rx_messages"])
+    api, gcs = ep.schedulers[ep.api], ep.schedulers[ep.gcs]
+    return (v.t, v.plant_state, v.reference, v.thrust_cmd_n, v.battery, v.commander.mode, v.thrust_sp_n,
+            v.last_offboard_s, v.counters["setpoints_accepted"], ep.api.mav.seq, ep.api.counters["tx_messages"],
+            ep.api.counters["tx_errors"], ep.gcs.mav.seq, ep.gcs.counters["tx_messages"],
+            ep.gcs.counters["tx_errors"], dict(api.next_due), api.earliest, dict(gcs.next_due), gcs.earliest,
+            ep.api_frame_ms, ep.last_setpoint_ms, ep.api.counters["rx_packets"], ep.api.counters["rx_messages"])
 
 
 @pytest.mark.parametrize("rate_hz", [1000.0, 75.0], ids=["1 kHz", "75 Hz: each 100 Hz tick late"])
@@ -152,9 +178,15 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
                         f.send(k, f.command(k, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                                             mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, -1.0 if step == 1800 else 10000.0))
                     if k == 0 and step == 2407:            # on the GCS link, on a step a setpoint comes too
-                        _, mav, _ = f.agents[k]
-                        f.gcs.sendto(mav.param_request_read_encode(v.sysid, 1, b"MPC_XY_VEL_MAX", -1).pack(mav),
-                                     u.mavlink.gcs.sock.getsockname())
+                        f.to_gcs_link(k, f.station_mav.param_request_read_encode(v.sysid, 1, b"MPC_XY_VEL_MAX", -1))
+                    if k == 1 and step == 900:             # a ground station's rate: ATTITUDE 30 Hz, GPOS 5
+                        f.to_gcs_link(k, f.station_mav.command_long_encode(
+                            v.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mavlink.MAVLINK_MSG_ID_ATTITUDE,
+                            1e6 / 30, 0, 0, 0, 0, 0))
+                    if k == 0 and step in (1300, 1600):    # GPOS off on the GCS link, then the mode's rate again
+                        f.to_gcs_link(k, f.station_mav.command_long_encode(
+                            v.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                            mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, -1.0 if step == 1300 else 0.0, 0, 0, 0, 0, 0))
                     if k == 0 and step == 1500:
                         _, mav, _ = f.agents[k]
                         f.send(k, mav.param_request_list_encode(v.sysid, 1).pack(mav))
@@ -165,6 +197,7 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
                     assert observed(a) == observed(b), step
         for k in range(N):
             assert fleets[0].received[k] == fleets[1].received[k], k
+            assert fleets[0].heard[k] == fleets[1].heard[k], k
         fleets[0].loop.batch.flush()
         for a, b in zip(*(f.units for f in fleets)):
             assert a.vehicle.counters == b.vehicle.counters and a.mavlink.api.counters["tx_messages"] == \
@@ -188,6 +221,14 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
         sent = [u.mavlink.api.counters["tx_telemetry_datagrams_in_c"] for u in batched]
         print("telemetry datagrams sent from the batch step", sent, "of", odometry, "ODOMETRY")
         assert sent[0] > 0.7 * odometry, sent                       # most telemetry sent from the step
+        heard = fleets[0].heard
+        attitude = [sum(t == "ATTITUDE" for _, t, _, _ in heard[k]) for k in range(N)]
+        gcs_sent = [u.mavlink.gcs.counters["tx_telemetry_datagrams_in_c"] for u in batched]
+        print("GCS datagrams sent from the batch step", gcs_sent, "of", attitude, "with ATTITUDE")
+        assert gcs_sent[0] > 0.7 * attitude[0] and gcs_sent[1] > 0.5 * attitude[1], (gcs_sent, attitude)
+        assert any(t == "PARAM_VALUE" for _, t, _, _ in heard[0])
+        for k, name in ((0, "ATTITUDE_TARGET"), (0, "VFR_HUD"), (1, "GLOBAL_POSITION_INT"), (2, "LOCAL_POSITION_NED")):
+            assert any(t == name for _, t, _, _ in heard[k]), (k, name)
         ticks = 200 * min(1.0, 100.0 / rate_hz)      # 100 Hz telemetry ticks in the 200 steps of a refused remote
         errors = batched[2].mavlink.api.counters["tx_errors"]
         assert 2 * 0.9 * ticks <= errors <= 2 * ticks + 10, errors   # two frames a tick, a few other messages

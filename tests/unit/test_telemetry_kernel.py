@@ -155,3 +155,92 @@ def test_an_all_zero_payload_keeps_one_byte_as_pymavlink_packs_it():
     mav = mavlink.MAVLink(None, srcSystem=3, srcComponent=1)
     mav.seq = 7
     assert got == mav.highres_imu_encode(*([0] * 15)).pack(mav) and got[1] == 1
+
+
+def test_a_batch_members_stream_frames_are_the_python_paths_bytes():
+    """GIVEN a C vehicle whose kernel holds random states (random_state, plus speeds beyond int16's
+    cm/s, yaws about north, where the heading wraps 360 to 0, and positions hundreds of km from home)
+    and whose fit holds a random reference flown and thrust (negative too: a throttle uint16 refuses)
+    WHEN any of the streams C frames in a batch (the GCS link's ATTITUDE, ATTITUDE_QUATERNION,
+    LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ATTITUDE_TARGET, VFR_HUD; ODOMETRY, HIGHRES_IMU) are
+    framed with stream_values.h's values (vehicle_stream_frames: what batch_telemetry.h sends) THEN
+    the datagram is the Python path's (Snapshot, telemetry.py's encoders, fastpack) byte for byte, and
+    where Python raises C refuses."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    import ctypes
+
+    from sitl.mav import fast_telemetry
+    from sitl.streams import STREAM_NAMES
+    rnd = random.Random(8)
+    v = Vehicle(3, load_vehicle_config(None), (0.0, 0.0, 5.0), 0.0, engine="c")
+    tick, max_n = v.tick, v.config.thrust.max_thrust_n
+    framed_in_c = [name for name in STREAM_NAMES if name in fast_telemetry.VARIABLE]
+    assert len(framed_in_c) == 8
+    framed = refused = 0
+    for i in range(3000):
+        ref = AttitudeReference(tuple(rnd.uniform(-1, 1) for _ in range(3)), tuple(rnd.uniform(-2, 2) for _ in range(3)),
+                                tuple(rnd.uniform(-9, 9) for _ in range(3)))
+        chi = list(random_state(rnd, i).chi)
+        if i % 19 == 0:
+            chi[rnd.choice((1, 3, 5))] = rnd.choice((-1, 1)) * rnd.uniform(320.0, 335.0)   # about 327.67 m/s
+        if i % 31 == 0:
+            chi[0], chi[2] = rnd.uniform(-3e5, 3e5), rnd.uniform(-3e5, 3e5)
+        state, _ = v.tick(PlantState(tuple(chi), landed=False, omega_r=0.0), rnd.uniform(0.0, 40.0), ref,
+                          tuple(rnd.uniform(-3, 3) for _ in range(3)), 0.001)
+        io = tick._io                          # the state the tick left, edited where exact values matter
+        if i % 3 == 0:       # NED yaw just below 0: a heading rounding to 36000 (-> 0), or 360.0 itself (-> 0)
+            io[10] = rnd.choice((math.pi / 2 + rnd.uniform(0.0, 1e-6), 1.570796326794897))   # 2 ulp above pi/2
+        if i % 3 == 1:                         # ties: 0.5 mm of altitude, 0.5 cm/s north (round: half to even)
+            io[4], io[3] = rnd.randrange(1, 400, 2) / 16, rnd.randrange(-99, 99, 2) / 8
+        state = tick.state()
+        v.plant_state, v.t = state, rnd.choice((0.0, rnd.uniform(0.0, 1e5), 0.0095))
+        flown = AttitudeReference((rnd.uniform(-math.pi, math.pi), rnd.uniform(-1.5, 1.5), rnd.uniform(-math.pi, math.pi)),
+                                  tuple(rnd.uniform(-3, 3) for _ in range(3)), (0.0, 0.0, 0.0))
+        u1 = rnd.choice((rnd.uniform(0.0, 1.2), rnd.uniform(-0.2, 0.0), 1.0, 0.5)) * max_n
+        tick.set_flown_reference(flown)
+        tick._fit[10] = u1
+        v.reference, v.thrust_cmd_n = flown, u1                  # what the Python path reads
+        names = [n for n in framed_in_c if rnd.random() < 0.5] or [rnd.choice(framed_in_c)]
+        kinds = (ctypes.c_void_p * len(names))(*(ctypes.addressof(fast_telemetry.kind_for(n)) for n in names))
+        seq, sysid, compid = rnd.choice((0, 254, 255, rnd.randrange(256))), rnd.randrange(1, 256), rnd.choice((1, 191))
+        got = tick.stream_frames(v.telemetry_constants, kinds, len(names), int(round(v.t * 1e6)), seq, sysid, compid)
+        mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        mav.seq = seq
+        s = snap.take(v)
+        from_kernel = "q_ned_frd" in s.__dict__
+        try:
+            want = b""
+            for name in names:
+                want += telemetry.ENCODERS[name](FastMav(mav), s).pack(mav)
+                mav.seq = (mav.seq + 1) % 256
+        except (OverflowError, ValueError, struct.error):
+            want = None
+        if not from_kernel:
+            want = None
+        assert got == want, (i, names)
+        framed += got is not None
+        refused += got is None
+    assert framed > 2000 and refused > 100, (framed, refused)
+
+
+def test_the_kernels_hypot_is_cpythons():
+    """GIVEN pairs of every magnitude from subnormal-free tiny to huge, signed, zeros, infinities and
+    NaNs WHEN pyfloat.h's py_hypot (stream_values.h's geodetic distance and ground speed) is compared
+    with math.hypot THEN they are equal (libm's hypot differs in the last bit for ~0.6 % of them)."""
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    import ctypes
+    hypot = native_build.load(SOURCE).vehicle_py_hypot
+    hypot.restype, hypot.argtypes = ctypes.c_double, [ctypes.c_double, ctypes.c_double]
+    rnd = random.Random(5)
+    pairs = [(0.0, 0.0), (-0.0, 0.0), (3.0, -4.0), (math.inf, math.nan), (math.nan, 1.0), (-math.inf, 2.0),
+             (1e308, 1e308), (2.2250738585072014e-308, 1.0)]
+    for _ in range(200_000):
+        scale = 10 ** rnd.uniform(-300, 300)
+        x, y = rnd.uniform(-scale, scale), rnd.uniform(-scale, scale) * 10 ** rnd.uniform(-9, 0)
+        pairs.append((x, y) if rnd.random() < 0.5 else (y, x))
+    for x, y in pairs:
+        want = math.hypot(x, y)
+        got = hypot(x, y)
+        assert got == want or (math.isnan(got) and math.isnan(want)), (x, y)
