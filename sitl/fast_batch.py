@@ -181,6 +181,12 @@ class FastBatch:
         self._ticks[i] = None
         self._members_changed()
 
+    def flush_one(self, i: int) -> None:
+        """flush for vehicle i alone (its sim/status)."""
+        if self.inside[i]:
+            self.pull(i)
+            self._flush(i, self._slots[i], self.vehicles[i])
+
     def flush(self) -> None:
         """The members' fast steps into their counters and their share of the time into costs, and
         what the step sent into their endpoints (pull: check or set_due hands it over again)."""

@@ -10,9 +10,10 @@ and a bounded catch-up after the host froze). The loop measures its own real-tim
 (simulated seconds per wall second) over a sliding window.
 
 The vehicles on the offboard fast path step together in one C call (sitl/fast_batch.py), which also
-sends their 100 Hz telemetry, and their setpoints are read in one more (sitl/batch_links.py);
-Python sees one of them only when a message for a handler came, other telemetry is due, or its
-fast path ended.
+sends their 100 Hz telemetry and the GCS link's streams, and their setpoints are read in one more
+(sitl/batch_links.py); Python sees one of them only when a message for a handler came, other
+telemetry is due, or its fast path ended. Each vehicle's 1 Hz sim/status goes out on its own
+instant in the second (one vehicle every 1/N s), not all at once.
 """
 from __future__ import annotations
 
@@ -106,15 +107,19 @@ class RealTimeLoop:
         return self.meter.rtf
 
     def counters(self, unit: Unit) -> dict:
-        if self.batch is not None:
-            self.batch.flush()           # its members' fast steps and time into their counters
+        if self.batch is not None:       # its fast steps, time and what the step sent, into its counters
+            self.batch.flush_one(self._index[id(unit)])
         return {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
                 "late_over_5ms": self.late_over_5ms, **unit_counters(unit)}
 
     def prepare(self) -> list[int]:
         """The sockets and planes the steps look at (run() starts with it); every MAVLink fd."""
-        self._unit_fds = [(i, u, frozenset(u.mavlink.fileno_list())) for i, u in enumerate(self.units)]
         self._zenoh = [(i, u) for i, u in enumerate(self.units) if u.zenoh is not None]
+        self._index = {id(u): i for i, u in enumerate(self.units)}
+        self._fd_unit = {fd: i for i, u in enumerate(self.units) for fd in u.mavlink.fileno_list()}
+        self._plane_unit = {id(u.zenoh): i for i, u in self._zenoh}
+        self._arrivals = list({id(u.zenoh.arrivals): u.zenoh.arrivals for _, u in self._zenoh}.values())
+        self._changed: list = []           # units whose plane changed their wind: their status at once
         return [fd for u in self.units for fd in u.mavlink.fileno_list()]
 
     def run(self) -> None:
@@ -127,7 +132,9 @@ class RealTimeLoop:
     def _run(self, ready: ReadySockets) -> None:
         dt = self.dt
         pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
-        next_status = pacer.origin
+        # each vehicle's sim/status once a second, one vehicle at a time: 30 at once took the loop
+        # away for milliseconds each second, and the setpoints arriving then waited
+        status_every, status_i, next_status = 1.0 / len(self.units), 0, pacer.origin
         while not self.stop.is_set():
             now = time.monotonic()
             late = pacer.lag_s(now)
@@ -145,17 +152,20 @@ class RealTimeLoop:
             now = time.monotonic()
             self.meter.add(now, self.steps * dt)
             if now >= next_status:
-                next_status = now + 1.0
-                for u in self.units:
-                    if u.zenoh is not None:
-                        u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
-                self.late_max_s = 0.0
-                self._check_members(range(len(self.units)))      # the status read them
-            else:
-                for i, u in self._zenoh:      # the operator sees a wind command applied at once, not within 1 s
-                    if u.zenoh.changed:
-                        u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
-                        self._check_members((i,))
+                next_status = now + status_every
+                u = self.units[status_i]
+                if u.zenoh is not None:
+                    u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+                self._check_members((status_i,))      # the status read it
+                status_i += 1
+                if status_i == len(self.units):       # every vehicle told this second's late_max
+                    status_i, self.late_max_s = 0, 0.0
+            while self._changed:              # the operator sees a wind command applied at once, not within 1 s
+                i = self._changed.pop()
+                u = self.units[i]
+                if u.zenoh.changed:
+                    u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+                    self._check_members((i,))
             timeout = pacer.wake(now) - time.monotonic()
             if timeout > 0.0:
                 time.sleep(timeout)
@@ -169,34 +179,30 @@ class RealTimeLoop:
         touched = []
         if readable:
             reads = []
-            for i, u, own in self._unit_fds:
-                if not own.isdisjoint(readable):     # only the vehicles something came for
-                    if batch is not None and batch.inside[i]:
-                        if batch.reads_in_c(i, readable):
-                            reads.append(i)          # in one C call below
-                            continue
-                        t0 = pc()
-                        # what the batch sent for it comes back before a handler runs (batch_links.py);
-                        # only setpoints, taken in C (the 100 Hz case): nothing else to look at
-                        if u.mavlink.poll(readable, batch.puller(i)):
-                            touched.append(i)
-                        else:
-                            batch.fed(i)
-                    else:
-                        t0 = pc()
-                        u.mavlink.poll(readable)
+            fd_unit = self._fd_unit                  # only the vehicles something came for, in order
+            for i in sorted({fd_unit[fd] for fd in readable if fd in fd_unit}):
+                u = units[i]
+                if batch is not None and batch.inside[i]:
+                    if batch.reads_in_c(i, readable):
+                        reads.append(i)          # in one C call below
+                        continue
+                    t0 = pc()
+                    # what the batch sent for it comes back before a handler runs (batch_links.py);
+                    # only setpoints, taken in C (the 100 Hz case): nothing else to look at
+                    if u.mavlink.poll(readable, batch.puller(i)):
                         touched.append(i)
-                    u.cost_ns[1] += pc() - t0
+                    else:
+                        batch.fed(i)
+                else:
+                    t0 = pc()
+                    u.mavlink.poll(readable)
+                    touched.append(i)
+                u.cost_ns[1] += pc() - t0
             if reads:
                 self._read_in_c(reads, touched)
-        for i, u in self._zenoh:
-            if u.zenoh.inbox:                         # most steps: nothing came
-                t0 = pc()
-                if batch is not None:
-                    batch.pull(i)
-                u.zenoh.apply_commands(u.vehicle)
-                u.cost_ns[3] += pc() - t0
-                touched.append(i)
+        for arrivals in self._arrivals:
+            if arrivals:                              # most steps: nothing came
+                self._zenoh_commands(arrivals, touched)
         if batch is None:
             for u in units:
                 self._step_unit(u, dt)
@@ -222,6 +228,25 @@ class RealTimeLoop:
                 u.cost_ns[2] += pc() - t0
                 if batch.inside[i]:
                     batch.set_due(i)
+
+    def _zenoh_commands(self, arrivals, touched: list) -> None:
+        """The commands that came for the planes named in `arrivals`, applied (bounded per plane:
+        a plane with more left names itself again for the next step)."""
+        batch, pc, planes = self.batch, time.perf_counter_ns, set()
+        while arrivals:
+            planes.add(self._plane_unit[id(arrivals.popleft())])
+        for i in sorted(planes):
+            u = self.units[i]
+            t0 = pc()
+            if batch is not None:
+                batch.pull(i)
+            u.zenoh.apply_commands(u.vehicle)
+            u.cost_ns[3] += pc() - t0
+            touched.append(i)
+            if u.zenoh.inbox:
+                arrivals.append(u.zenoh)
+            if u.zenoh.changed:
+                self._changed.append(i)
 
     def _read_in_c(self, reads: list, touched: list) -> None:
         """Members' API links read in one C call (FastBatch.read); the messages C left, handled."""

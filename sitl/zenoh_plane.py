@@ -3,7 +3,9 @@
 connection is retried in the background.
 
 Zenoh callbacks run on Zenoh's threads; they only append raw payloads to a deque, which the
-vehicle's loop drains (bounded) and validates, so a bad payload is counted, never fatal.
+vehicle's loop drains (bounded) and validates, so a bad payload is counted, never fatal. The planes
+of one session also name themselves in its `arrivals` deque, so the loop looks at the planes
+something came for rather than at all of them every step.
 """
 from __future__ import annotations
 
@@ -24,6 +26,7 @@ class SharedSession:
 
     def __init__(self, endpoint: str, config_file: str | None = None):
         self.planes: list = []
+        self.arrivals: deque = deque()       # the planes of this session a command came for (loop: drained)
         self.session = None
         self.client = BackgroundClient(endpoint, self._on_open, config_file=config_file)
 
@@ -40,7 +43,7 @@ class SharedSession:
         return plane
 
     def plane(self, instance: int) -> "ZenohPlane":
-        p = ZenohPlane(instance)
+        p = ZenohPlane(instance, self.arrivals)
         self.planes.append(p)
         if self.session is not None:
             p.attach(self.session)
@@ -53,9 +56,10 @@ class SharedSession:
 
 
 class ZenohPlane:
-    def __init__(self, instance: int):
+    def __init__(self, instance: int, arrivals: deque | None = None):
         self.vid = keys.vid(instance)
         self.inbox: deque = deque(maxlen=1024)
+        self.arrivals = deque() if arrivals is None else arrivals     # where it names itself on arrival
         self.counters = {"wind_accepted": 0, "wind_rejected": 0}
         self._entities = []
         self._status_pub = None
@@ -64,10 +68,13 @@ class ZenohPlane:
 
     def attach(self, session) -> None:
         self.session = session
-        self._entities.append(session.declare_subscriber(keys.wind(self.vid),
-                                                         lambda s: self.inbox.append(s.payload.to_bytes())))
+        self._entities.append(session.declare_subscriber(keys.wind(self.vid), self._arrived))
         self._entities.append(session.liveliness().declare_token(keys.alive("sitl", self.vid)))
         self._status_pub = session.declare_publisher(keys.sim_status(self.vid))
+
+    def _arrived(self, sample) -> None:          # on a Zenoh thread: deque appends only
+        self.inbox.append(sample.payload.to_bytes())
+        self.arrivals.append(self)
 
     @property
     def connected(self) -> bool:

@@ -1,7 +1,8 @@
 """`fleet bench live`: bring up N vehicles in formation and measure what a user feels.
 
-Keys: drones, rtf_min / rtf_median (each vehicle's simulated seconds per wall second over the
-window), setpoint_rate_hz_min (the lowest follower setpoint rate), latency_ms_p50 / _p99 (leader
+Keys: drones, rtf_min / rtf_median (each vehicle's simulated seconds per wall second between its
+last statuses before and in the window, by the manager's clock when each came: the window's own
+length would count up to a second of a 1 Hz status's age), setpoint_rate_hz_min (the lowest follower setpoint rate), latency_ms_p50 / _p99 (leader
 state sample -> the follower setpoint that used it), sitl_stalls_max (the most backlogs over
 MAX_LAG_S any vehicle's process dropped in the window), cpu_percent and rss_mb per process role
 (manager = the manager with the embedded router, and its agent threads if the agents run there;
@@ -87,7 +88,7 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         cpu0 = {r: sum(cpu_seconds(p) for p in ps) for r, ps in pids.items()}
         met0 = agent_metrics(m)
         costs0 = costs.snapshot(m, met0)
-        sim0 = {v: s.sim_time_s for v, s in m.sim.items()}
+        sim0 = dict(m.sim_heard)
         stalls0 = {v: s.counters.get("stalls", 0) for v, s in m.sim.items()}
         w0 = time.monotonic()
         t0 = m.clock.now_s if lockstep else None
@@ -102,10 +103,11 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         met1 = agent_metrics(m, {v: a["latency_count"] for v, a in met0.items()})
         costs1 = costs.snapshot(m, met1)
         rss = {r: round(sum(rss_mb(p) for p in ps), 1) for r, ps in pids.items()}
-        sim1 = {v: s.sim_time_s for v, s in m.sim.items()}
+        sim1 = dict(m.sim_heard)
         stalls = [s.counters.get("stalls", 0) - stalls0[v] for v, s in m.sim.items() if v in stalls0]
-        rtfs = [(sim1[v] - sim0[v]) / wall for v in sim1 if v in sim0]
-        sim_span = span if lockstep else statistics.mean(sim1[v] - sim0[v] for v in sim1 if v in sim0)
+        rtfs = [(sim1[v][0] - sim0[v][0]) / (sim1[v][1] - sim0[v][1]) for v in sim1
+                if v in sim0 and sim1[v][1] > sim0[v][1]]
+        sim_span = span if lockstep else statistics.mean(sim1[v][0] - sim0[v][0] for v in sim1 if v in sim0)
         followers = [v for v, a in met1.items() if a["role"] == "follower"]
         # per second of each agent's own clock, read with its counter (lockstep: the frame it answered last)
         rates = [(met1[v]["setpoints"] - met0[v]["setpoints"]) / (met1[v]["now_s"] - met0[v]["now_s"])

@@ -86,6 +86,7 @@ class Manager:
         self.children: list[procs.Child] = []
         self.agents = []
         self.sim: dict[str, SimStatus] = {}
+        self.sim_heard: dict[str, tuple] = {}      # (sim_time_s, monotonic s when it came) of each one's latest
         self.alive: set[str] = set()
         self.phase = "starting"
         self.stop = threading.Event()
@@ -153,6 +154,7 @@ class Manager:
         except WireError:
             return
         self.sim[st.vehicle] = st
+        self.sim_heard[st.vehicle] = (st.sim_time_s, time.monotonic())    # one assignment: read as a pair
 
     def _on_alive(self, sample) -> None:
         key = str(sample.key_expr)
