@@ -234,7 +234,11 @@ class RealTimeLoop:
         a plane with more left names itself again for the next step)."""
         batch, pc, planes = self.batch, time.perf_counter_ns, set()
         while arrivals:
-            planes.add(self._plane_unit[id(arrivals.popleft())])
+            plane = arrivals.popleft()
+            plane.named = False                   # before its inbox is read: what comes next names it again
+            i = self._plane_unit.get(id(plane))
+            if i is not None:
+                planes.add(i)
         for i in sorted(planes):
             u = self.units[i]
             t0 = pc()
@@ -243,7 +247,8 @@ class RealTimeLoop:
             u.zenoh.apply_commands(u.vehicle)
             u.cost_ns[3] += pc() - t0
             touched.append(i)
-            if u.zenoh.inbox:
+            if u.zenoh.inbox and not u.zenoh.named:
+                u.zenoh.named = True
                 arrivals.append(u.zenoh)
             if u.zenoh.changed:
                 self._changed.append(i)

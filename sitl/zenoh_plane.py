@@ -60,6 +60,7 @@ class ZenohPlane:
         self.vid = keys.vid(instance)
         self.inbox: deque = deque(maxlen=1024)
         self.arrivals = deque() if arrivals is None else arrivals     # where it names itself on arrival
+        self.named = False            # it is in `arrivals` (once: a loop that never drains it holds N at most)
         self.counters = {"wind_accepted": 0, "wind_rejected": 0}
         self._entities = []
         self._status_pub = None
@@ -74,7 +75,9 @@ class ZenohPlane:
 
     def _arrived(self, sample) -> None:          # on a Zenoh thread: deque appends only
         self.inbox.append(sample.payload.to_bytes())
-        self.arrivals.append(self)
+        if not self.named:
+            self.named = True
+            self.arrivals.append(self)
 
     @property
     def connected(self) -> bool:
