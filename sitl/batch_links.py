@@ -117,7 +117,7 @@ class BatchLinks:
         the next push."""
         if slot.fed_frames:
             self._fed(i, slot, tick)
-        ep = None
+        ep = self.endpoints[i]
         for which, m in enumerate((slot.telemetry, slot.gcs)):
             if not m.on:
                 continue
@@ -125,7 +125,6 @@ class BatchLinks:
             slot.next_due = min(slot.next_due, m.next)
             if not m.datagrams:
                 continue
-            ep = ep or self.endpoints[i]
             link, names = (ep.api, ep.gcs)[which], self._names[i][which]
             ep.schedulers[link].take_ks(names, m.k)
             link.mav.seq = m.seq

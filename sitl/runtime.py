@@ -114,13 +114,13 @@ class RealTimeLoop:
 
     def prepare(self) -> list[int]:
         """The sockets and planes the steps look at (run() starts with it); every MAVLink fd."""
-        self._zenoh = [(i, u) for i, u in enumerate(self.units) if u.zenoh is not None]
+        planes = [(i, u.zenoh) for i, u in enumerate(self.units) if u.zenoh is not None]
         self._index = {id(u): i for i, u in enumerate(self.units)}
         self._fd_unit = {fd: i for i, u in enumerate(self.units) for fd in u.mavlink.fileno_list()}
-        self._plane_unit = {id(u.zenoh): i for i, u in self._zenoh}
-        self._arrivals = list({id(u.zenoh.arrivals): u.zenoh.arrivals for _, u in self._zenoh}.values())
+        self._plane_unit = {id(p): i for i, p in planes}
+        self._arrivals = list({id(p.arrivals): p.arrivals for _, p in planes}.values())
         self._changed: list = []           # units whose plane changed their wind: their status at once
-        return [fd for u in self.units for fd in u.mavlink.fileno_list()]
+        return list(self._fd_unit)
 
     def run(self) -> None:
         ready = ReadySockets(self.prepare())

@@ -2,13 +2,13 @@
 
 Keys: drones, rtf_min / rtf_median (each vehicle's simulated seconds per wall second between its
 last statuses before and in the window, by the manager's clock when each came: the window's own
-length would count up to a second of a 1 Hz status's age), setpoint_rate_hz_min (the lowest follower setpoint rate), latency_ms_p50 / _p99 (leader
-state sample -> the follower setpoint that used it), sitl_stalls_max (the most backlogs over
-MAX_LAG_S any vehicle's process dropped in the window), cpu_percent and rss_mb per process role
-(manager = the manager with the embedded router, and its agent threads if the agents run there;
-agents = the agents' own processes, `--agent-processes`; sitl = all vehicle processes). The agents'
-figures come over Zenoh (flightlink/requests.py Metrics), wherever they run. Everything is shut
-down after.
+length would count up to a second of a 1 Hz status's age), setpoint_rate_hz_min (the lowest
+follower setpoint rate), latency_ms_p50 / _p99 (leader state sample -> the follower setpoint that
+used it), sitl_stalls_max (the most backlogs over MAX_LAG_S any vehicle's process dropped in the
+window), cpu_percent and rss_mb per process role (manager = the manager with the embedded router,
+and its agent threads if the agents run there; agents = the agents' own processes,
+`--agent-processes`; sitl = all vehicle processes). The agents' figures come over Zenoh
+(flightlink/requests.py Metrics), wherever they run. Everything is shut down after.
 """
 from __future__ import annotations
 

@@ -51,9 +51,15 @@ VARIABLE = {
     "VFR_HUD": {"groundspeed": GROUNDSPEED, "heading": HUD_HEADING, "throttle": HUD_THROTTLE, "alt": ALT_AMSL,
                 "climb": CLIMB},
 }
+
+
+def _top_value(name: str) -> int:
+    """The highest value index a stream's fields read."""
+    return max(max(v) if isinstance(v, tuple) else v for v in VARIABLE[name].values())
+
+
 # the streams whose values telemetry_frames.h has without a batch (sitl/mav/endpoint.py's path)
-FRAMED_ALONE = frozenset(name for name, fields in VARIABLE.items()
-                         if max(max(v) if isinstance(v, tuple) else v for v in fields.values()) <= TIME_USEC)
+FRAMED_ALONE = frozenset(name for name in VARIABLE if _top_value(name) <= TIME_USEC)
 _TYPES = {"f": 0, "Q": 1, "I": 2, "i": 3, "h": 4, "H": 5}      # telemetry_frames.h FIELD_*
 _ZERO = SimpleNamespace(time_usec=0, time_boot_ms=0, pos_ned_m=(0.0,) * 3, vel_ned_m_s=(0.0,) * 3,
                         euler_ned_rad=(0.0,) * 3, q_ned_frd=(0.0,) * 4, vel_frd_m_s=(0.0,) * 3,
@@ -109,7 +115,7 @@ def kind_for(name: str) -> FrameKind | None:
 
 def needs_stream_values(name: str) -> bool:
     """The stream reads a value of stream_values.h (the batch computes them for it)."""
-    return any((max(v) if isinstance(v, tuple) else v) >= STREAM_VALUES_FROM for v in VARIABLE[name].values())
+    return _top_value(name) >= STREAM_VALUES_FROM
 
 
 def table_for(names) -> tuple | None:

@@ -71,22 +71,20 @@ static int member_telemetry(MemberTelemetry *m, const double *io, const double *
                             int *done) {
     uint8_t out[BATCH_FRAMES_BYTES];
     const FrameKind *due[MEMBER_STREAMS];
-    int which[MEMBER_STREAMS], n = 0;
-    for (int j = 0; j < m->n; j++)
-        if (t >= (double)m->k[j] / m->hz[j]) {           /* Scheduler.due: now >= next_due */
-            which[n] = j;
-            due[n++] = m->kind[j];
-        }
+    int is_due[MEMBER_STREAMS], n = 0;
+    for (int j = 0; j < m->n; j++) {
+        is_due[j] = t >= (double)m->k[j] / m->hz[j];      /* Scheduler.due: now >= next_due */
+        if (is_due[j]) due[n++] = m->kind[j];
+    }
     if (!member_values(m, io, fit, t, v, done)) return 0;
     int size = frames_of(v, due, n, m->seq, m->sysid, m->compid, out);
     if (size <= 0) return 0;
     double next = INFINITY;
     for (int j = 0; j < m->n; j++) {
-        for (int d = 0; d < n; d++)
-            if (which[d] == j) {
-                m->k[j] = next_phase(m->k[j], m->hz[j], t);
-                m->last_t_us[j] = (int64_t)v[VALUE_TIME_USEC];
-            }
+        if (is_due[j]) {
+            m->k[j] = next_phase(m->k[j], m->hz[j], t);
+            m->last_t_us[j] = (int64_t)v[VALUE_TIME_USEC];
+        }
         double at = (double)m->k[j] / m->hz[j];
         if (at < next) next = at;
     }

@@ -57,16 +57,14 @@ static void stream_values(const double *x, const double *fit, const double *tp, 
     enu_to_geodetic(x[0], x[2], tp[6], tp[7], &lat, &lon);
     double heading = py_mod(v[8] * DEG_PER_RAD, 360.0);  /* Snapshot.heading_deg */
     double thrust = py_min(1.0, fit[10] / tp[8]);        /* Snapshot.thrust_target */
-    double rounded[] = {lat * 1e7, lon * 1e7, alt * 1000, x[4] * 1000, v[3] * 100, v[4] * 100, v[5] * 100,
-                        heading * 100, thrust * 100};
-    v[V_LAT_E7] = nearbyint(rounded[0]);                 /* int(round(...)): half to even */
-    v[V_LON_E7] = nearbyint(rounded[1]);
-    v[V_ALT_MM] = nearbyint(rounded[2]);
-    v[V_REL_ALT_MM] = nearbyint(rounded[3]);
-    v[V_VN_CM] = nearbyint(rounded[4]);
-    v[V_VE_CM] = nearbyint(rounded[5]);
-    v[V_VD_CM] = nearbyint(rounded[6]);
-    v[V_HDG_CDEG] = fmod(nearbyint(rounded[7]), 36000.0);     /* % 36000 of a whole number >= 0 */
+    v[V_LAT_E7] = nearbyint(lat * 1e7);                  /* int(round(...)): half to even */
+    v[V_LON_E7] = nearbyint(lon * 1e7);
+    v[V_ALT_MM] = nearbyint(alt * 1000);
+    v[V_REL_ALT_MM] = nearbyint(x[4] * 1000);
+    v[V_VN_CM] = nearbyint(v[3] * 100);
+    v[V_VE_CM] = nearbyint(v[4] * 100);
+    v[V_VD_CM] = nearbyint(v[5] * 100);
+    v[V_HDG_CDEG] = fmod(nearbyint(heading * 100), 36000.0);  /* % 36000 of a whole number >= 0 */
     const double *angles = fit + 13, *rates = fit + 16;      /* Snapshot.q_target_ned_frd, rates_target_frd */
     quat_ned_frd_from_euler(angles[0], angles[1], angles[2], v + V_Q_TARGET);
     body_rates_frd(cos(angles[0]), sin(angles[0]), cos(angles[1]), sin(angles[1]), rates[0], rates[1], rates[2],
@@ -74,7 +72,7 @@ static void stream_values(const double *x, const double *fit, const double *tp, 
     v[V_THRUST_TARGET] = thrust;
     v[V_GROUNDSPEED] = py_hypot(v[3], v[4]);             /* vfr_hud: hypot(vn, ve), int(heading) % 360 */
     v[V_HUD_HEADING] = fmod(trunc(heading), 360.0);
-    v[V_HUD_THROTTLE] = nearbyint(rounded[8]);
+    v[V_HUD_THROTTLE] = nearbyint(thrust * 100);
     v[V_ALT_AMSL] = alt;
     v[V_CLIMB] = -v[5];
 }

@@ -81,6 +81,9 @@ class FastFollower:
             return
         agent = self.agent
         core, link, s = agent.core, agent.link, self.c
+        texts = [x.encode() for x in (agent.vid, link.mode, core.role)]
+        if max(map(len, texts)) > 255:            # names no VehicleState holds: Python's path raises on them
+            return
         sender_ = link._setpoints
         if link.peer != sender_._peer:            # where SetpointSender.send would point the link
             sender_.c.peer_ip, sender_.c.peer_port = address(*link.peer)
@@ -102,9 +105,6 @@ class FastFollower:
         s.has_ref = core.last_reference_pos is not None
         if s.has_ref:
             s.ref[:] = core.last_reference_pos
-        texts = [x.encode() for x in (agent.vid, link.mode, core.role)]
-        if max(map(len, texts)) > 255:            # names no VehicleState holds: Python's path raises on them
-            return
         tail = _STATE_TEXTS.pack(*map(len, texts)) + b"".join(texts)
         s.tail[:len(tail)], s.tail_len = tail, len(tail)
         s.flags_base = (_ARMED if link.armed else 0) | _HAS_OFFSET
