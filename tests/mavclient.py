@@ -90,26 +90,45 @@ class MavClient:
             except socket.timeout:
                 data = None
             if data:
-                now = time.monotonic()
-                for m in self.mav.parse_buffer(data) or []:
-                    if m.get_type() == "BAD_DATA":
-                        continue
-                    if m.get_srcSystem() != self.target:
-                        self.foreign.append((addr, m))   # another vehicle talking to the same port
-                        continue
-                    self.peer = addr
-                    t = m.get_type()
-                    self.last[t] = m
-                    self.counts[t] += 1
-                    self.log.append((now, m))
-                    self.addrs.append(addr)
-                    st = stamp_s(m)
-                    if st is not None and (self.vt is None or st > self.vt):
-                        self.vt = st
-                    if t == "STATUSTEXT":
-                        self.texts.append(m.text)
+                self._take(data, addr)
             if time.monotonic() >= end:
                 return
+
+    def pump_queued(self) -> int:
+        """Receive what is queued on the socket now, without waiting; returns how many datagrams.
+        The newest message is then the vehicle's latest (on loopback a datagram is queued when sent)."""
+        n = 0
+        self.sock.setblocking(False)
+        try:
+            while True:
+                try:
+                    data, addr = self.sock.recvfrom(65536)
+                except BlockingIOError:
+                    return n
+                n += 1
+                self._take(data, addr)
+        finally:
+            self.sock.settimeout(0.02)
+
+    def _take(self, data: bytes, addr) -> None:
+        now = time.monotonic()
+        for m in self.mav.parse_buffer(data) or []:
+            if m.get_type() == "BAD_DATA":
+                continue
+            if m.get_srcSystem() != self.target:
+                self.foreign.append((addr, m))   # another vehicle talking to the same port
+                continue
+            self.peer = addr
+            t = m.get_type()
+            self.last[t] = m
+            self.counts[t] += 1
+            self.log.append((now, m))
+            self.addrs.append(addr)
+            st = stamp_s(m)
+            if st is not None and (self.vt is None or st > self.vt):
+                self.vt = st
+            if t == "STATUSTEXT":
+                self.texts.append(m.text)
 
     def wait(self, msg_type: str, timeout: float = 10.0, cond=lambda m: True, since: int | None = None):
         """The first msg_type (satisfying cond) received after log index `since` (default: from now)."""

@@ -52,8 +52,11 @@ def kill_manager_and_watch_hold(cli_env, ep, ports):
     doc = fleet_status(cli_env, ep)
     gcs = gcs_clients(ports, range(3))
     drain(gcs)
-    for c in gcs.values():                         # read what is queued, so the newest is right before the kill
-        c.pump(0.0)
+    for c in gcs.values():
+        # everything queued, so the newest is right before the kill: drain() pumped the clients one
+        # after another, 50 ms each, and the first one's queue had grown meanwhile (a 0 s pump reads
+        # one datagram: kill_boot was then the first vehicle's clock some 100 ms before the kill)
+        c.pump_queued()
     kill_boot = {k: c.last["ATTITUDE"].time_boot_ms for k, c in gcs.items()}
     os.kill(doc["manager_pid"], signal.SIGKILL)
     marks = {k: len(c.log) for k, c in gcs.items()}
