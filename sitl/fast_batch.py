@@ -49,11 +49,29 @@ class _Slot(ctypes.Structure):
         ("telemetry", MemberTelemetry), ("gcs", MemberTelemetry)] + [
         (name, ctypes.c_int32) for name in ("read", "read_ok", "read_fd", "read_sysid", "read_port")] + [
         ("read_ip", ctypes.c_uint32), ("fed_datagrams", ctypes.c_int64), ("fed_frames", ctypes.c_int64),
-        ("fed_last_ms", ctypes.c_double), ("fed_heard_s", ctypes.c_double)]
+        ("fed_last_ms", ctypes.c_double), ("fed_heard_s", ctypes.c_double), ("read_ns", ctypes.c_int64)]
 
 
 class _Control(ctypes.Structure):
     _fields_ = [("n", ctypes.c_int32), ("pad", ctypes.c_int32), ("dt", ctypes.c_double)]
+
+
+PACER_FIELDS = ("dt", "speed", "origin", "credit", "last", "base", "steps", "stalls")
+
+
+class PacerState(ctypes.Structure):       # pacer.h's Pacer: sitl/pacing.py Pacer's fields
+    _fields_ = [(name, ctypes.c_double) for name in PACER_FIELDS[:5]] + [
+        (name, ctypes.c_int64) for name in PACER_FIELDS[5:]]
+
+
+class _Loop(ctypes.Structure):            # batch_loop.h's BatchLoop
+    _fields_ = [("pacer", PacerState)] + [(name, ctypes.c_double) for name in ("deadline", "now", "late_max_s")] + [
+        (name, ctypes.c_int64) for name in ("late_over_5ms", "step_ns", "slot_steps", "wakeups", "reads")] + [
+        ("fd_slot", ctypes.c_void_p), ("alert", ctypes.c_void_p)] + [
+        (name, ctypes.c_int32) for name in ("epoll_fd", "n_fd", "virtual_clock", "reason", "due", "done", "at")]
+
+
+LOOP_PYTHON, LOOP_REST, LOOP_EVENTS, LOOP_TAIL = range(4)     # batch_loop.h's reasons
 
 
 class FastBatch:
@@ -159,14 +177,17 @@ class FastBatch:
         for i in indices:
             slots[i].read = 1
         self.reads += len(indices)
-        out, start = [], 0
-        while True:
-            i = self._read(self._refs[0], self._refs[1], start, *self._read_refs)
-            if i < 0:
-                return out
+        return self.read_on(self._read(self._refs[0], self._refs[1], 0, *self._read_refs))
+
+    def read_on(self, i: int) -> list:
+        """From member i, whose read left messages for Python (vehicle_batch_read's answer), the
+        members with messages, as read() gives them, the links still marked read after it."""
+        out = []
+        while i >= 0:
             self.pull(i)
             out.append((i, rest_messages(self._scratch, self._buffers, self.links.endpoints[i].api)))
-            start = i + 1
+            i = self._read(self._refs[0], self._refs[1], i + 1, *self._read_refs)
+        return out
 
     def leave(self, i: int) -> None:
         if not self.inside[i]:
@@ -207,28 +228,80 @@ class FastBatch:
         k = self._fn(*self._refs)
         self._ns += time.perf_counter_ns() - t0
         self._slot_steps += len(self.members)
-        stale = due = NO_EVENTS
-        if k:
-            events, slots = self._events, self._slots
-            stale = [events[j] for j in range(k) if slots[events[j]].event & EV_STALE]
-            for i in stale:                  # not stepped: their time must not go on
-                self.leave(i)
+        stale = self._stale(k) if k else NO_EVENTS
         for v in self.members:               # Vehicle.step's t += dt, the same addition as the slot's
             v.t += dt
-        if k:
-            due = []
-            for j in range(k):
-                i = events[j]
-                s = slots[i]
-                ev = s.event
-                if ev & EV_STALE:
-                    continue
-                if ev & EV_GROUND:           # sitl/fast_path.py _fast_step: the slow step takes over
-                    self.vehicles[i].batch_grounded(s.touchdown)
-                    self.leave(i)
-                if ev & EV_DUE:
-                    due.append(i)
-        return stale, due
+        return stale, (self._ground_and_due(k) if k else NO_EVENTS)
+
+    def _stale(self, k: int) -> list:
+        """The k events' stale members, out of the batch (not stepped: their time must not go on)."""
+        events, slots = self._events, self._slots
+        stale = [events[j] for j in range(k) if slots[events[j]].event & EV_STALE]
+        for i in stale:
+            self.leave(i)
+        return stale
+
+    def _ground_and_due(self, k: int) -> list:
+        """The k events' other members: those that touched down leave; those with telemetry due."""
+        events, slots, due = self._events, self._slots, []
+        for j in range(k):
+            i = events[j]
+            s = slots[i]
+            ev = s.event
+            if ev & EV_STALE:
+                continue
+            if ev & EV_GROUND:               # sitl/fast_path.py _fast_step: the slow step takes over
+                self.vehicles[i].batch_grounded(s.touchdown)
+                self.leave(i)
+            if ev & EV_DUE:
+                due.append(i)
+        return due
+
+    # -- the process loop in C (batch_loop.h) -------------------------------------------------------
+
+    def loop_setup(self, epoll_fd: int, alert) -> None:
+        """The loop's epoll (sitl/ready_sockets.py) and the Zenoh planes' alert (a c_int32) for run()."""
+        api = {self.links.endpoints[i].api.fileno(): i for i in range(len(self.vehicles))}
+        table = self._fd_slot = (ctypes.c_int32 * (max(api) + 1))(*([-1] * (max(api) + 1)))
+        for fd, i in api.items():
+            table[fd] = i
+        self._alert = alert
+        L = self._loop = _Loop()
+        L.fd_slot, L.n_fd, L.epoll_fd = ctypes.addressof(table), len(table), epoll_fd
+        L.alert = ctypes.addressof(alert)
+        self._run = native_build.load(SOURCE).vehicle_batch_run
+        self._run.restype = ctypes.c_int
+        self._loop_ref = ctypes.c_void_p(ctypes.addressof(L))
+
+    def run(self, pacer, deadline: float, now: float | None = None) -> tuple:
+        """The process loop's wake-ups in C until one needs Python (batch_loop.h), every vehicle a
+        member; `pacer` (sitl/pacing.py) goes in and comes back; now: a test's clock (virtual, one
+        wake-up). Returns (reason, late_max_s, late_over_5ms, wake-ups, due, done, at); the members' time and
+        costs, and the reads, are counted as their Python steps count them."""
+        L, state = self._loop, self._loop.pacer
+        for name in PACER_FIELDS:
+            setattr(state, name, getattr(pacer, name))
+        self._ctl.dt = pacer.dt
+        L.deadline, L.virtual_clock = deadline, now is not None
+        L.now = 0.0 if now is None else now
+        L.late_max_s, L.late_over_5ms, L.step_ns, L.slot_steps, L.reads, L.wakeups = 0.0, 0, 0, 0, 0, 0
+        steps = state.steps
+        reason = self._run(self._loop_ref, self._refs[0], self._refs[1], self._refs[2], *self._read_refs)
+        for name in PACER_FIELDS:
+            setattr(pacer, name, getattr(state, name))
+        if state.steps != steps:
+            self._ns += L.step_ns
+            self._slot_steps += L.slot_steps
+            slots, vehicles = self._slots, self.vehicles
+            for i, inside in enumerate(self.inside):
+                if inside:                   # its steps' t += dt, as the slot added them
+                    vehicles[i].t = slots[i].t
+        self.reads += L.reads
+        return reason, L.late_max_s, L.late_over_5ms, L.wakeups, L.due, L.done, L.at
+
+    def after_run(self, k: int) -> tuple[list, list]:
+        """run()'s LOOP_EVENTS: (stale, due) as step() gives them after its C call."""
+        return self._stale(k), self._ground_and_due(k)
 
     # -- internals ----------------------------------------------------------------------------------
 
@@ -242,9 +315,11 @@ class FastBatch:
 
     def _flush(self, i: int, s, v) -> None:
         v.counters["fast_steps"] += s.steps
-        if self.costs is not None and self._slot_steps:
-            self.costs[i][0] += round(s.steps * self._ns / self._slot_steps)
-        s.steps = 0
+        if self.costs is not None:
+            if self._slot_steps:
+                self.costs[i][0] += round(s.steps * self._ns / self._slot_steps)
+            self.costs[i][1] += s.read_ns
+        s.steps = s.read_ns = 0
 
     def _members_changed(self) -> None:
         self.members = [v for v, inside in zip(self.vehicles, self.inside) if inside]

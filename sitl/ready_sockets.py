@@ -26,6 +26,10 @@ class ReadySockets:
         if self._epoll is not None:
             self._epoll.register(fd, select.EPOLLIN)
 
+    def epoll_fd(self) -> int | None:
+        """The epoll's own fd (the loop in C polls it, sitl/native/batch_loop.h), None with select()."""
+        return None if self._epoll is None else self._epoll.fileno()
+
     def wait(self, timeout_s: float) -> list | None:
         """The fds readable within timeout_s; None when the wait failed or a signal interrupted it
         (a closed fd, EINTR): the caller skips this round and waits again."""

@@ -14,20 +14,27 @@ sends their 100 Hz telemetry and the GCS link's streams, and their setpoints are
 (sitl/batch_links.py); Python sees one of them only when a message for a handler came, other
 telemetry is due, or its fast path ended. Each vehicle's 1 Hz sim/status goes out on its own
 instant in the second (one vehicle every 1/N s), not all at once.
+
+While every vehicle is such a member, the wake-ups themselves run in C (sitl/native/batch_loop.h:
+the pacer, the poll, the reads, the steps and the sleep, ~50 us of Python a wake-up before) until
+one needs Python: a socket C does not read, a message it leaves, a step's event, a Zenoh command,
+the next status, or IN_C_MAX_S. Python then takes that wake-up on from where C stopped.
 """
 from __future__ import annotations
 
+import ctypes
 import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
 
-from sitl.fast_batch import make_batch
+from sitl.fast_batch import LOOP_EVENTS, LOOP_PYTHON, LOOP_REST, make_batch
 from sitl.pacing import Pacer
 from sitl.ready_sockets import ReadySockets
 from sitl.vehicle import BATTERY_PERIOD_S
 
 RTF_WINDOW_S = 2.0
+IN_C_MAX_S = 0.05        # the longest the wake-ups run in C before Python looks at its stop event
 
 
 @dataclass
@@ -90,6 +97,10 @@ class RealTimeLoop:
         self.late_max_s = 0.0          # how far the loop fell behind its schedule (max, this status period)
         self.late_over_5ms = 0         # wake-ups more than 5 ms late
         self.stop = threading.Event()
+        self.in_c = True                # the wake-ups in C while they can be (False: Python's alone)
+        self.wakeups = self.wakeups_in_c = 0
+        self._now, self._sleep, self._virtual = time.monotonic, time.sleep, False
+        self._alert = ctypes.c_int32(0)  # a Zenoh plane's command came (the loop in C polls it)
         # the fast-path vehicles step in one C call (None without a compiler: each steps itself)
         self.batch = make_batch([u.vehicle for u in units], BATTERY_PERIOD_S, [u.cost_ns for u in units],
                                 [u.mavlink for u in units])
@@ -110,7 +121,8 @@ class RealTimeLoop:
         if self.batch is not None:       # its fast steps, time and what the step sent, into its counters
             self.batch.flush_one(self._index[id(unit)])
         return {"stalls": self.stalls, "late_max_ms": round(self.late_max_s * 1000, 2),
-                "late_over_5ms": self.late_over_5ms, **unit_counters(unit)}
+                "late_over_5ms": self.late_over_5ms, "loop_wakeups": self.wakeups,
+                "loop_wakeups_in_c": self.wakeups_in_c, **unit_counters(unit)}
 
     def prepare(self) -> list[int]:
         """The sockets and planes the steps look at (run() starts with it); every MAVLink fd."""
@@ -122,6 +134,11 @@ class RealTimeLoop:
         self._changed: list = []           # units whose plane changed their wind: their status at once
         return list(self._fd_unit)
 
+    def use_clock(self, now, sleep) -> None:
+        """A test's clock: now() for time.monotonic and sleep(s) for time.sleep; the loop in C then
+        runs one wake-up a call and lets sleep() pass the time (tests/unit/test_batch_loop.py)."""
+        self._now, self._sleep, self._virtual = now, sleep, True
+
     def run(self) -> None:
         ready = ReadySockets(self.prepare())
         try:
@@ -130,50 +147,121 @@ class RealTimeLoop:
             ready.close()
 
     def _run(self, ready: ReadySockets) -> None:
-        dt = self.dt
-        pacer = self.pacer = Pacer.start(time.monotonic(), dt, self.speed)
+        clock = self._now
+        self.pacer = Pacer.start(clock(), self.dt, self.speed)
         # each vehicle's sim/status once a second, one vehicle at a time: 30 at once took the loop
         # away for milliseconds each second, and the setpoints arriving then waited
-        status_every, status_i, next_status = 1.0 / len(self.units), 0, pacer.origin
+        self._status_every, self._status_i, self._next_status = 1.0 / len(self.units), 0, self.pacer.origin
+        in_c = self._setup_in_c(ready)
         while not self.stop.is_set():
-            now = time.monotonic()
-            late = pacer.lag_s(now)
-            if late > self.late_max_s:
-                self.late_max_s = late
-            if late > 0.005:
-                self.late_over_5ms += 1
-            n = pacer.due(now)
-            if n:                            # what arrived since the last step (see the module docstring)
-                readable = ready.now()
-            for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
-                self._step(dt, readable)
-                pacer.took(1)
-                readable = ()
-            now = time.monotonic()
-            self.meter.add(now, self.steps * dt)
-            if now >= next_status:
-                next_status = now + status_every
-                u = self.units[status_i]
-                if u.zenoh is not None:
-                    u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
-                self._check_members((status_i,))      # the status read it
-                status_i += 1
-                if status_i == len(self.units):       # every vehicle told this second's late_max
-                    status_i, self.late_max_s = 0, 0.0
-            while self._changed:              # the operator sees a wind command applied at once, not within 1 s
-                i = self._changed.pop()
-                u = self.units[i]
-                if u.zenoh.changed:
-                    u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
-                    self._check_members((i,))
-            timeout = pacer.wake(now) - time.monotonic()
-            if timeout > 0.0:
-                time.sleep(timeout)
+            if not (in_c and self._may_run_in_c() and self._wakeups_in_c()):
+                self._wakeup(ready)
+            self._after_wakeup()
+
+    def _wakeup(self, ready: ReadySockets) -> None:
+        """One wake-up in Python: what arrived since the last step (see the module docstring), then
+        every step that is due."""
+        pacer = self.pacer
+        now = self._now()
+        late = pacer.lag_s(now)
+        if late > self.late_max_s:
+            self.late_max_s = late
+        if late > 0.005:
+            self.late_over_5ms += 1
+        n = pacer.due(now)
+        self.wakeups += 1
+        if n:
+            readable = ready.now()
+        for _ in range(n):               # at most CATCHUP_BATCH steps (sitl/pacing.py)
+            self._step(self.dt, readable)
+            pacer.took(1)
+            readable = ()
+
+    def _after_wakeup(self) -> None:
+        """After a wake-up's steps: the rtf sample, a vehicle's status when due, the statuses a wind
+        command changed, and the sleep to the next step."""
+        now = self._now()
+        self.meter.add(now, self.steps * self.dt)
+        if now >= self._next_status:
+            self._next_status = now + self._status_every
+            i = self._status_i
+            u = self.units[i]
+            if u.zenoh is not None:
+                u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+            self._check_members((i,))      # the status read it
+            self._status_i += 1
+            if self._status_i == len(self.units):      # every vehicle told this second's late_max
+                self._status_i, self.late_max_s = 0, 0.0
+        while self._changed:              # the operator sees a wind command applied at once, not within 1 s
+            i = self._changed.pop()
+            u = self.units[i]
+            if u.zenoh.changed:
+                u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
+                self._check_members((i,))
+        timeout = self.pacer.wake(now) - self._now()
+        if timeout > 0.0:
+            self._sleep(timeout)
+
+    # -- the wake-ups in C (sitl/native/batch_loop.h) -----------------------------------------------
+
+    def _setup_in_c(self, ready: ReadySockets) -> bool:
+        """Whether this loop's wake-ups may run in C: a batch with its links, an epoll to poll."""
+        batch, fd = self.batch, ready.epoll_fd()
+        if not self.in_c or batch is None or batch.links is None or fd is None:
+            return False
+        batch.loop_setup(fd, self._alert)
+        for u in self.units:
+            if u.zenoh is not None:
+                u.zenoh.alert = self._alert
+        return True
+
+    def _may_run_in_c(self) -> bool:
+        """Every vehicle a batch member and nothing waiting for Python (a wind command, a status)."""
+        self._alert.value = 0            # before the deques are read: what comes after sets it again
+        return not self.batch.outside and not self._changed and not any(self._arrivals)
+
+    def _wakeups_in_c(self) -> bool:
+        """Wake-ups in C until one needs Python; False when the next is Python's whole (batch_loop.h
+        LOOP_PYTHON), True when the last one's steps are done, Python's part of it included."""
+        now = self._now()
+        reason, late_max, late_over, wakeups, due, done, at = self.batch.run(
+            self.pacer, min(self._next_status, now + IN_C_MAX_S), now if self._virtual else None)
+        if late_max > self.late_max_s:
+            self.late_max_s = late_max
+        self.late_over_5ms += late_over
+        self.wakeups += wakeups
+        self.wakeups_in_c += wakeups
+        dt = self.dt
+        if reason == LOOP_PYTHON:
+            return False
+        if reason == LOOP_REST:           # its first step, from the reads on, as _step takes it
+            self._after_reads(dt, self._read_rest(at))
+            self.pacer.took(1)
+            done = 1
+        elif reason == LOOP_EVENTS:       # the rest of its step, as _step after batch.step
+            stale, due_now = self.batch.after_run(at)
+            self._after_batch_step(dt, [], (), stale, due_now)
+        for _ in range(due - done):
+            self._step(dt, ())
+            self.pacer.took(1)
+        return True
+
+    def _read_rest(self, first: int) -> list:
+        """batch_loop.h's LOOP_REST: member `first`'s messages handled, the other marked links read."""
+        touched = []
+        self._handle_reads(lambda: self.batch.read_on(first), touched, touched)
+        return touched
+
+    # -- one step in Python -------------------------------------------------------------------------
 
     def _step(self, dt: float, readable) -> None:
         """One physics step of every vehicle: what arrived for it, its step, the telemetry due.
         The fast-path vehicles step in the batch's one C call (sitl/fast_batch.py); a vehicle
         Python touched (a message, a command) is checked first, and sends whatever is due."""
+        self._after_reads(dt, self._reads(readable))
+
+    def _reads(self, readable) -> list:
+        """What came on the sockets in `readable`, read: the vehicles it touched (Python looks at them)."""
         pc = time.perf_counter_ns
         units, batch = self.units, self.batch
         touched = []
@@ -200,6 +288,11 @@ class RealTimeLoop:
                 u.cost_ns[1] += pc() - t0
             if reads:
                 self._read_in_c(reads, touched)
+        return touched
+
+    def _after_reads(self, dt: float, touched: list) -> None:
+        """The step after its reads: the Zenoh commands, the batch's step and each vehicle outside it."""
+        units, batch = self.units, self.batch
         for arrivals in self._arrivals:
             if arrivals:                              # most steps: nothing came
                 self._zenoh_commands(arrivals, touched)
@@ -211,6 +304,13 @@ class RealTimeLoop:
             self._check_members(touched, hand_over=False)   # they send what is due after the step
         outside = batch.outside
         stale, due = batch.step(dt)
+        self._after_batch_step(dt, touched, outside, stale, due)
+
+    def _after_batch_step(self, dt: float, touched: list, outside, stale, due) -> None:
+        """After the batch's step: the vehicles outside it and those gone stale step in Python,
+        those now on the fast path join it, the touched and due send their telemetry."""
+        pc = time.perf_counter_ns
+        units, batch = self.units, self.batch
         for i in outside:
             self._step_unit(units[i], dt)
         for i in stale:
@@ -255,13 +355,18 @@ class RealTimeLoop:
 
     def _read_in_c(self, reads: list, touched: list) -> None:
         """Members' API links read in one C call (FastBatch.read); the messages C left, handled."""
+        self._handle_reads(lambda: self.batch.read(reads), touched, reads)
+
+    def _handle_reads(self, read, touched: list, share_over: list) -> None:
+        """The messages the reads read() returns left for Python, handled (their vehicles into
+        touched); the time shared among share_over's MAVLink-in costs."""
         t0 = time.perf_counter_ns()
-        for i, msgs in self.batch.read(reads):
+        for i, msgs in read():
             ep = self.units[i].mavlink
             ep.handle(ep.api, msgs)
             touched.append(i)
-        share = (time.perf_counter_ns() - t0) // len(reads)
-        for i in reads:
+        share = (time.perf_counter_ns() - t0) // len(share_over)
+        for i in share_over:
             self.units[i].cost_ns[1] += share
 
     def _step_unit(self, u: Unit, dt: float) -> None:

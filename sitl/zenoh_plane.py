@@ -61,6 +61,7 @@ class ZenohPlane:
         self.inbox: deque = deque(maxlen=1024)
         self.arrivals = deque() if arrivals is None else arrivals     # where it names itself on arrival
         self.named = False            # it is in `arrivals` (once: a loop that never drains it holds N at most)
+        self.alert = None             # a ctypes c_int32 set when it names itself (the loop in C polls it)
         self.counters = {"wind_accepted": 0, "wind_rejected": 0}
         self._entities = []
         self._status_pub = None
@@ -78,6 +79,8 @@ class ZenohPlane:
         if not self.named:
             self.named = True
             self.arrivals.append(self)
+            if self.alert is not None:
+                self.alert.value = 1
 
     @property
     def connected(self) -> bool:

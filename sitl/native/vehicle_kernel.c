@@ -226,6 +226,7 @@ typedef struct {
     uint32_t read_ip;
     int64_t fed_datagrams, fed_frames;
     double fed_last_ms, fed_heard_s;
+    int64_t read_ns;                                  /* batch_loop.h's reads' time, for Python's costs */
 } FastSlot;
 
 typedef struct {
@@ -314,3 +315,6 @@ int vehicle_batch_read(FastSlot *slots, const BatchControl *ctl, int32_t from, L
     }
     return -1;
 }
+
+/* The process loop in C while nothing needs Python (sitl/runtime.py): after the two calls it runs. */
+#include "batch_loop.h"

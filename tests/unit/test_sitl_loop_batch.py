@@ -85,6 +85,10 @@ class Fleet:
         readable = set(select.select(self.fds, [], [], 0.0)[0])
         self.loop._step(self.loop.dt, readable)
         self.steps += 1                     # what arrived is stamped with the step it came in
+        self.collect()
+
+    def collect(self) -> None:
+        """What the agents and the station received since, stamped with self.steps."""
         for k, (s, _, _) in enumerate(self.agents):
             while True:
                 try:
