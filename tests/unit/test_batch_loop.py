@@ -64,13 +64,14 @@ class Clock:
     def __init__(self, fleet, script, steps: int):
         self.t, self.fleet, self.script, self.steps = 1000.0, fleet, script, steps
         self.rng = random.Random(11)
-        self.sleeps = 0
+        self.trace = []               # at each sleep: the loop's steps, pacer and lateness
 
     def now(self) -> float:
         return self.t
 
     def sleep(self, s: float) -> None:
-        self.sleeps += 1
+        loop = self.fleet.loop
+        self.trace.append((self.t, s, loop.steps, loop.pacer.credit, loop.late_max_s, loop.late_over_5ms))
         # a microsecond late, as a host wakes: on the dot, the step's start can round to before it
         self.t += s + 1e-6 + (0.0073 if self.rng.random() < 0.03 else 0.0)
         f = self.fleet
@@ -88,7 +89,8 @@ class LoopFleet(twin.Fleet):
         self.steps = self.loop.steps
         super().collect()
 
-    def run(self, script, steps: int, in_c: bool) -> None:
+    def run(self, script, steps: int, in_c: bool) -> list:
+        """The loop's trace at its sleeps (Clock.trace)."""
         clock = Clock(self, script, steps)
         self.loop.use_clock(clock.now, clock.sleep)
         self.loop.in_c = in_c
@@ -97,6 +99,7 @@ class LoopFleet(twin.Fleet):
             self.loop._run(ready)
         finally:
             ready.close()
+        return clock.trace
 
 
 def script(f, step: int) -> None:
@@ -139,12 +142,14 @@ def test_the_loop_in_c_runs_as_the_loop_in_python(ports):
     steps = 4000
     fleets = [LoopFleet(ports.instance(0), ports.gcs_port, True), LoopFleet(ports.instance(3), ports.gcs_port + 1, True)]
     try:
+        traces = []
         for f, in_c in zip(fleets, (True, False)):
             f.asked, f.last_setpoint, f.heartbeat = [False] * 3, [-1] * 3, [False] * 3
             f.refused = f.station_asked = False
-            f.run(script, steps, in_c)
+            traces.append(f.run(script, steps, in_c))
             f.loop.batch.flush()
         c_loop, py_loop = (f.loop for f in fleets)
+        assert traces[0] == traces[1]         # the same sleeps, after the same steps, as late
         for k in range(3):
             assert fleets[0].received[k] == fleets[1].received[k], k
             assert fleets[0].heard[k] == fleets[1].heard[k], k
@@ -154,6 +159,7 @@ def test_the_loop_in_c_runs_as_the_loop_in_python(ports):
             assert a.mavlink.api.counters == b.mavlink.api.counters
         assert c_loop.steps == py_loop.steps >= steps and c_loop.pacer.stalls == py_loop.pacer.stalls
         assert c_loop.late_over_5ms == py_loop.late_over_5ms > 0           # the freezes were caught up
+        assert c_loop.late_max_s == py_loop.late_max_s > 0.005
         received = [t for _, t, _, _ in fleets[0].received[0]]
         assert "STATUSTEXT" in received and "HEARTBEAT" in received
         assert any(t == "PARAM_VALUE" for _, t, _, _ in fleets[0].heard[1])
