@@ -20,7 +20,8 @@ takes them back before Python looks at the member.
 
 After Python touched a member, `check` says whether it may stay (Vehicle.fast_entry) and syncs
 what Python may have changed; a vehicle whose fast path ended leaves. The process loop
-(sitl/runtime.py) does the rest.
+(sitl/runtime.py) does the rest; while every vehicle is a member, `run` runs its wake-ups in C
+(sitl/native/batch_loop.h) until one needs Python.
 """
 from __future__ import annotations
 
