@@ -35,6 +35,7 @@ from sitl.vehicle import BATTERY_PERIOD_S
 
 RTF_WINDOW_S = 2.0
 IN_C_MAX_S = 0.05        # the longest the wake-ups run in C before Python looks at its stop event
+LATE_S = 0.005           # a wake-up later than this counts in late_over_5ms (batch_loop.h LOOP_LATE_S)
 
 
 @dataclass
@@ -166,7 +167,7 @@ class RealTimeLoop:
         late = pacer.lag_s(now)
         if late > self.late_max_s:
             self.late_max_s = late
-        if late > 0.005:
+        if late > LATE_S:
             self.late_over_5ms += 1
         n = pacer.due(now)
         self.wakeups += 1

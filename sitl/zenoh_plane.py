@@ -74,7 +74,7 @@ class ZenohPlane:
         self._entities.append(session.liveliness().declare_token(keys.alive("sitl", self.vid)))
         self._status_pub = session.declare_publisher(keys.sim_status(self.vid))
 
-    def _arrived(self, sample) -> None:          # on a Zenoh thread: deque appends only
+    def _arrived(self, sample) -> None:          # on a Zenoh thread: deque appends and a flag only
         self.inbox.append(sample.payload.to_bytes())
         if not self.named:
             self.named = True

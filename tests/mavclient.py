@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 NAN = float("nan")
 RCVBUF_BYTES = 4 << 20          # a host freeze of 170 ms must not overflow the socket at 1 kHz streams
+RECV_TIMEOUT_S = 0.02           # how long one receive waits (pump's unit of wall time)
 
 # message -> (field with the vehicle's clock, seconds per unit)
 STAMPS = {
@@ -48,7 +49,7 @@ class MavClient:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RCVBUF_BYTES)
         self.sock.bind(("127.0.0.1", port))
         self.port = self.sock.getsockname()[1]
-        self.sock.settimeout(0.02)
+        self.sock.settimeout(RECV_TIMEOUT_S)
         self.mav = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.mav.robust_parsing = True
         self.target = target_sysid
@@ -108,7 +109,7 @@ class MavClient:
                 n += 1
                 self._take(data, addr)
         finally:
-            self.sock.settimeout(0.02)
+            self.sock.settimeout(RECV_TIMEOUT_S)
 
     def _take(self, data: bytes, addr) -> None:
         now = time.monotonic()

@@ -28,7 +28,7 @@
 
 enum { LOOP_PYTHON = 0, LOOP_REST = 1, LOOP_EVENTS = 2, LOOP_TAIL = 3 };
 #define LOOP_MAX_READY 256
-#define LOOP_LATE_S 0.005              /* sitl/runtime.py late_over_5ms */
+#define LOOP_LATE_S 0.005              /* sitl/runtime.py LATE_S (late_over_5ms) */
 
 typedef struct {
     Pacer pacer;
@@ -75,6 +75,8 @@ static int loop_mark_reads(BatchLoop *L, FastSlot *slots, int32_t *marked) {
 
 int vehicle_batch_run(BatchLoop *L, FastSlot *slots, const BatchControl *ctl, int32_t *events, LinkRead *c,
                       const Kind *kind) {
+    int members = 0;                                /* fixed in a call: a step that changes it returns */
+    for (int i = 0; i < ctl->n; i++) members += slots[i].active;
     for (;;) {
         double now = L->virtual_clock ? L->now : loop_clock();
         if (*L->alert || now >= L->deadline) {
@@ -108,8 +110,6 @@ int vehicle_batch_run(BatchLoop *L, FastSlot *slots, const BatchControl *ctl, in
                     return LOOP_REST;
                 }
             }
-            int members = 0;
-            for (int i = 0; i < ctl->n; i++) members += slots[i].active;
             int64_t t0 = loop_ns();
             int k = vehicle_fast_batch(slots, ctl, events);
             L->step_ns += loop_ns() - t0;
