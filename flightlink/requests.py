@@ -157,6 +157,13 @@ class Land:
 
 
 @dataclass(frozen=True)
+class Release:
+    """The leader's vehicle to its operator (`fleet up --leader external`): it holds (AUTO.LOITER)
+    until a PX4 tool flies it; the agent sends no setpoint and publishes what the vehicle does."""
+    OP: ClassVar[str] = "release"
+
+
+@dataclass(frozen=True)
 class ConfigureLeader:
     """Fly `trajectory` (a scenario's [trajectory] table) for duration_s, lifted by lift_m."""
     OP: ClassVar[str] = "configure"
@@ -260,9 +267,9 @@ class Metrics:
             raise RequestError("latencies_since: expected a count (an integer >= 0) or null")
 
 
-AgentRequest = (Status | Reset | Formup | Fly | Hold | Resume | Land | ConfigureLeader | ConfigureFollower | Takeoff
+AgentRequest = (Status | Reset | Formup | Fly | Hold | Resume | Land | Release | ConfigureLeader | ConfigureFollower | Takeoff
                 | SetOffset | StatusText | ChangeTrajectory | Metrics)
-_SIMPLE = {c.OP: c for c in (Status, Reset, Formup, Fly, Hold, Resume, Land)}
+_SIMPLE = {c.OP: c for c in (Status, Reset, Formup, Fly, Hold, Resume, Land, Release)}
 
 
 def decode_agent_request(d: dict) -> AgentRequest:

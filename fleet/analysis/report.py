@@ -5,8 +5,11 @@
 Each vehicle's columns are resampled (np.interp on wall_s) onto a uniform GRID_HZ grid over the
 interval where every vehicle flies; the metrics are those of `fleet sim` on the logged errors
 e = (p_leader - p_follower) - d(t) (the leader's: reference - position). Added keys: `rtf` (the
-lowest Δsim_s/Δwall_s of a vehicle), `setpoint_rate_hz` (the lowest follower's rows per second)
-and `latency_ms` (p50/p99 of the leader-sample-to-follower-setpoint delay over follower rows).
+lowest Δsim_s/Δwall_s of a vehicle), `setpoint_rate_hz` (the lowest follower's rows per second),
+`latency_ms` (p50/p99 of the leader-sample-to-follower-setpoint delay over follower rows) and
+`whole_flight` (each follower's rms and max error over every row from its first fly row to its last
+flying one, whatever the phase: a re-forming after a hiccup counts, as in a leader flown by its
+operator, `fleet up --leader external`, whose own rows are in phase "external").
 """
 from __future__ import annotations
 
@@ -25,7 +28,8 @@ from flightlink.logs import CSV_COLUMNS
 
 LAW = "stt"                     # the followers' law of a fleet.json from before it said (fleet up --law)
 GRID_HZ = 100.0
-FLY = "fly"
+FLY = ("fly", "external")      # an external leader's rows fly too (fleet/live/external_leader.py)
+FLYING = ("formup", "fly", "hold", "external")    # whole_flight: every phase but idle, from the first fly row
 TEXT_COLUMNS = ("phase", "role")
 NUMERIC_COLUMNS = tuple(c for c in CSV_COLUMNS if c not in TEXT_COLUMNS)
 ANGLE_COLUMNS = ("psi", "psi_d")                     # unwrapped before interpolation
@@ -85,7 +89,8 @@ def _parse_row(row: list[str], index: dict[str, int]) -> tuple[str, list[float]]
 
 
 def read_fly_rows(path: Path) -> dict[str, np.ndarray]:
-    """The fly-phase rows of one agent CSV as column -> array, sorted by wall_s.
+    """The fly-phase rows of one agent CSV as column -> array, sorted by wall_s; under "_flight" the
+    rows of the whole flight (whole_flight's).
 
     A truncated last line (an agent stopped mid-write) is ignored; any other bad row is an error.
     """
@@ -99,7 +104,7 @@ def read_fly_rows(path: Path) -> dict[str, np.ndarray]:
     missing = [c for c in CSV_COLUMNS if c not in index]
     if missing:
         raise UserError(f"{path}: no column '{missing[0]}' (not a fleet agent log?)")
-    fly = []
+    fly, flight = [], []
     for n, row in enumerate(rows[1:], start=2):
         try:
             if len(row) != len(index):
@@ -109,15 +114,19 @@ def read_fly_rows(path: Path) -> dict[str, np.ndarray]:
             if n == len(rows):
                 break
             raise UserError(f"{path}:{n}: bad row ({exc})") from None
-        if phase == FLY:
+        if phase in FLY:
             fly.append(values)
+        if (fly or phase in FLY) and phase in FLYING:
+            flight.append(values)
     if not fly:
         raise UserError(f"{path.name} has no rows in the fly phase: did the fleet reach formation?")
     if len(fly) < 2:
         raise UserError(f"{path.name} has a single row in the fly phase: too short to report")
     data = np.array(fly, dtype=float)
     data = data[np.argsort(data[:, NUMERIC_COLUMNS.index("wall_s")], kind="stable")]
-    return {c: data[:, j] for j, c in enumerate(NUMERIC_COLUMNS)}
+    cols = {c: data[:, j] for j, c in enumerate(NUMERIC_COLUMNS)}
+    cols["_flight"] = np.array(flight, dtype=float)
+    return cols
 
 
 def load_logs(logdir: Path) -> tuple[FleetInfo, dict[str, dict[str, np.ndarray]]]:
@@ -226,7 +235,18 @@ def summarize(info: FleetInfo, logs: dict[str, dict[str, np.ndarray]], wall: np.
                                          for i, v in enumerate(info.followers)}}},
             "rtf": _round(min(real_time_factor(c) for c in logs.values()), 4),
             "setpoint_rate_hz": _round(min(setpoint_rate_hz(c) for c in followers), 3) if followers else None,
-            "latency_ms": latency_ms(followers)}
+            "latency_ms": latency_ms(followers),
+            "whole_flight": {v: whole_flight(logs[v]) for v in info.followers}}
+
+
+def whole_flight(cols: dict[str, np.ndarray]) -> dict:
+    """A follower's error over every row of its flight (rows come at its setpoint rate)."""
+    rows = cols["_flight"]
+    e = np.linalg.norm(rows[:, [NUMERIC_COLUMNS.index(c) for c in ERROR_COLUMNS]], axis=1)
+    e = e[np.isfinite(e)]
+    if e.size == 0:
+        return {"rows": 0, "rms_m": None, "max_m": None}
+    return {"rows": int(e.size), "rms_m": _round(np.sqrt(np.mean(e * e)), 6), "max_m": _round(np.max(e), 6)}
 
 
 def report(logdir: Path) -> tuple[dict, Run]:

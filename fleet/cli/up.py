@@ -78,6 +78,11 @@ def add_up(p) -> None:
     p.add_argument("--scenario", default=DEFAULT_SCENARIO, metavar="NAME|PATH",
                    help=f"formation and trajectory (default {DEFAULT_SCENARIO})")
     p.add_argument("--duration", type=float, metavar="S", help="fly S seconds of the trajectory, then land")
+    p.add_argument("--leader", choices=("scenario", "external"), default="scenario",
+                   help="scenario (default): the leader's agent flies the scenario's trajectory; external: the fleet "
+                   "forms up around the hovering leader, then leaves it to you (QGroundControl, MAVSDK on its "
+                   "PX4 port 14540+I, gcs goto/orbit/mission) while the followers hold the formation on it; "
+                   "landing or disarming it lands the fleet")
     add_law(p)
     p.add_argument("--log-dir", metavar="DIR", help="write a tlog and a CSV per vehicle here")
     p.add_argument("--detach", action="store_true", help="run in the background; stop it with `fleet down`")
@@ -214,7 +219,7 @@ def run_up(args) -> int:
                              gcs_mode=args.gcs_mode, api_mode=args.api_mode, law=args.law,
                              agent_engine=args.agent_engine,
                              sensors=args.sensors, motor_tau_s=args.motor_tau, formed_tol_m=tol,
-                             lockstep=args.lockstep, speed=speed,
+                             lockstep=args.lockstep, speed=speed, leader_mode=args.leader,
                              link_delay_ms=DEFAULT_LINK_DELAY_MS if args.link_delay_ms is None else args.link_delay_ms)
     return Manager(settings).run()
 

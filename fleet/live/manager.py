@@ -17,7 +17,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from fleet.live import agent_calls, monitor, recovery, spawn, timebase
+from fleet.live import agent_calls, monitor, recovery, separation, spawn, timebase
+from fleet.live import external_leader as ext
 from fleet.live import processes as procs
 from fleet.live.errors import FleetError
 from fleet.live.fleet_state import FleetState
@@ -69,6 +70,7 @@ class FleetSettings:
     lockstep: bool = False                 # one simulation clock for the fleet (flightlink/lockstep.py)
     speed: float = 0.0                     # lockstep: x wall clock, 0 = max
     link_delay_ms: int = 2                 # lockstep: the modelled leader-sample-to-setpoint delay
+    leader_mode: str = "scenario"          # "external": the leader to its operator once formed (external_leader.py)
 
 
 class Manager:
@@ -220,7 +222,8 @@ class Manager:
                "followers": {v: list(d) for v, d in self.fleet.slots.items()}, "lift_m": list(self.lift),
                "rate_hz": self.s.rate_hz, "started_unix_s": time.time(), "dt_s": 0.001,
                "lockstep": {"speed": "max" if self.s.speed <= 0 else self.s.speed,
-                            "link_delay_ms": self.s.link_delay_ms} if self.s.lockstep else None}
+                            "link_delay_ms": self.s.link_delay_ms} if self.s.lockstep else None,
+               "leader_mode": self.s.leader_mode}
         (Path(self.s.log_dir) / "fleet.json").write_text(json.dumps(doc, indent=2) + "\n")
 
     def fly(self) -> None:
@@ -242,9 +245,11 @@ class Manager:
         self._wait("telemetry from every vehicle", lambda: all(
             st.get("connected") and st.get("pos_enu_m") for st in self._statuses().values()), s.ready_timeout_s)
         gcpause.settle()                         # every agent is set up (flightlink/gc_freeze.py)
+        external = s.leader_mode == "external"
         for i, vid in enumerate(self.vids):
             if i == 0:
-                r = self.call(vid, rq.ConfigureLeader(sc.trajectory_table, sc.duration_s, self.lift, sc.yaw_rad))
+                table = ext.leader_trajectory(sc) if external else sc.trajectory_table
+                r = self.call(vid, rq.ConfigureLeader(table, sc.duration_s, self.lift, sc.yaw_rad))
             else:
                 r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad))
             self._ok(r)
@@ -265,10 +270,13 @@ class Manager:
         self.say("fleet: forming up")
         self._wait(f"the formation to converge ({s.formed_tol_m * 100:g} cm)", self.formed, s.formup_timeout_s)
         for vid in self.vids:
-            self._ok(self.call(vid, rq.Fly()))
+            self._ok(self.call(vid, rq.Release() if external and vid == self.fleet.leader else rq.Fly()))
         self.phase, self.t_fly = "fly", self.elapsed()
         gcpause.settle()                         # and what takeoff and form-up made
-        self.say(f"fleet: flying {sc.name}" + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
+        self.say(f"fleet: flying {'around the external leader' if external else sc.name}"
+                 + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
+        if external:
+            self.say(ext.handover_line(self.fleet.leader, keys.instance_of(self.fleet.leader), s.gcs_port))
         next_line, next_check = time.monotonic(), self.elapsed()
         self.supervisor = recovery.Supervisor(self)
         while not self.stop.is_set():
@@ -279,7 +287,10 @@ class Manager:
                 why = monitor.divergence(self.states, self.fleet)
                 if why is not None:
                     raise FleetError(why)
-                self._watch_separation()
+                separation.watch_separation(self)
+                if external and (why := ext.landing_reason(self.states.get(self.fleet.leader), self.fleet.slots)):
+                    self.say(f"fleet: {why}; the followers land beside it")
+                    break
             if s.duration_s is not None and self.elapsed() - self.t_fly >= s.duration_s - 1e-9:
                 break
             if time.monotonic() >= next_line:
@@ -307,22 +318,6 @@ class Manager:
         start = tuple(a + b for a, b in zip(self.s.scenario.start, self.lift))
         return monitor.formed(states, self.fleet.followers, now, tol) and \
             monitor.leader_at(states, self.fleet.leader, start, tol)
-
-    def _watch_separation(self) -> None:
-        """Two vehicles closer than the minimum separation: an alarm in the status, a line here,
-        and a STATUSTEXT from each vehicle to its ground station."""
-        sep = self.s.scenario.limits.min_separation_m
-        alarms = monitor.separation_alarms(self.states, self.fleet, sep)
-        for a in monitor.new_alarms(self.fleet.separation, alarms):
-            if a.announce:
-                self.say(f"fleet: separation alarm: {a.vehicle} and {a.other} {a.distance_m:.2f} m apart "
-                         f"(minimum {sep:g} m)")
-            try:
-                self.call(a.vehicle, rq.StatusText(f"Separation: {a.other} {a.distance_m:.2f} m", severity=2),
-                          timeout=1.0)
-            except FleetError:
-                pass
-        self.fleet = self.fleet.with_separation(alarms)
 
     def status(self) -> dict:
         return monitor.status(self)

@@ -6,7 +6,9 @@ leader's state. The same laws as `fleet sim`, through the registry's state-in/st
 Roles: the leader tracks the trajectory (d = 0); a follower tracks the leader's state received
 over Zenoh with its offset d_i(t) (minimum-jerk transitions, derivatives fed to (12), (27)).
 Phases: idle (no setpoints) -> formup (offboard, moving into the slot) -> fly (leader on the
-trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost).
+trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost); external (a leader
+left to its operator, `fleet up --leader external`: no setpoints, its measured state published
+with the jerk and snap flightcore/estimation/leader_derivatives.py derives from it).
 Times: the law works at its vehicle's instant (OwnEstimate.stamp_at: behind the wall clock while the
 vehicle catches up after a host freeze); the leader's trajectory runs on its vehicle's clock,
 offsets and staleness on the wall clock.
@@ -21,6 +23,7 @@ from fleet.live.agent.native.stt import native_stt
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_choices, law_key
 from flightcore.dynamics.model import Coefficients
+from flightcore.estimation import leader_derivatives
 from flightcore.flat import REST, Flat
 from flightcore.gains import BacksteppingGains, PidGains
 from flightcore.laws.registry import leader_law_name, make_law
@@ -54,7 +57,7 @@ class AgentCore:
     model: ModelParams = field(default_factory=ModelParams)
     yaw_rad: float = 0.0
     role: str = "idle"                     # "leader" | "follower" | "idle"
-    phase: str = "idle"                    # "idle" | "formup" | "fly" | "hold"
+    phase: str = "idle"                    # "idle" | "formup" | "fly" | "hold" | "external"
     leader: str | None = None              # follower: the leader's vid
     slot_offset: tuple | None = None       # follower: d_i it should hold
     trajectory: object = None              # leader: trajectory (sample(t) -> Flat), in mission time
@@ -103,6 +106,7 @@ class AgentCore:
         self.last_frd: tuple | None = None     # the last command's attitude setpoint in PX4's frames, if made
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
+        self.derivatives = None                # external leader: leader_derivatives' state
 
     def new_law_fault(self) -> str | None:
         """The user law's failure once, when it is new (the agent tells it: stderr, its events)."""
@@ -189,6 +193,20 @@ class AgentCore:
             base = self.trajectory.inner if isinstance(self.trajectory, RampedStart) else self.trajectory
             self.trajectory = RampedStart(base, START_RAMP_S)     # a second fly (resume) does not nest ramps
         self.phase, self.flew = "fly", True
+
+    def release(self) -> None:
+        """The leader's vehicle to its operator: no more setpoints; what it flies is measured."""
+        if self.role != "leader":
+            raise ValueError(f"{self.vid} is not the leader (role {self.role})")
+        self.phase, self.derivatives = "external", None
+        self._rest_law()
+
+    def measured_derivatives(self, est) -> tuple[tuple, tuple]:
+        """(jerk, snap) ENU of our vehicle at sample est, from its measurements (external leader)."""
+        c = est.chi
+        self.derivatives, jerk, snap = leader_derivatives.step(
+            self.derivatives, est.sim_time_s, (c[6], c[8], c[10]), est.acc, est.rates_flu, self.c.gravity)
+        return jerk, snap
 
     def leader_back(self, now_wall: float) -> None:
         """The leader heard again after a hold for its loss: re-form into the slot, and fly on once
@@ -292,7 +310,7 @@ class AgentCore:
 
     def command(self, now_wall: float) -> Command | None:
         """The command to send now, or None when not flying offboard."""
-        if self.own is None or self.phase == "idle":
+        if self.own is None or self.phase in ("idle", "external"):
             self._rest_law()
             return None
         if now_wall - self.own.rx_unix_s > MAX_OWN_AGE_S:   # the vehicle went quiet: it holds the last setpoint

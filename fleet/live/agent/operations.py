@@ -65,6 +65,14 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
             r = agent.set_mode(*Mode.OFFBOARD.value) if agent.link.mode != "OFFBOARD" else 0
             core.formup(now)
             return {"ok": r == 0}
+        case rq.Release():            # PX4's Hold until the operator's tool flies it (fleet/live/external_leader.py)
+            if core.role != "leader":
+                return {"ok": False, "error": f"{agent.vid} is not the leader"}
+            r = agent.set_mode(*Mode.HOLD.value)
+            if r != 0:
+                return {"ok": False, "error": f"{agent.vid}: hold refused ({r})"}
+            core.release()
+            return {"ok": True}
         case rq.Land():
             core.phase = "idle"
             r = agent.send_command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)

@@ -217,6 +217,8 @@ class Agent:
             self.events.append(f"law fault: holding: {fault}"[:200])
             print(f"fleet: {self.vid}: {fault}; holding", file=sys.stderr, flush=True)
         if cmd is None:
+            if self.log and self.core.phase == "external":
+                self._log_measured(now)
             return None
         target = attitude_target(cmd, self.max_thrust_n, self.core.last_frd)
         if self.core.last_latency_s is not None:
@@ -246,6 +248,16 @@ class Agent:
                           + [f"{cmd.u1:.6g}"] + [f"{v:.7g}" for v in core.last_reference_pos]
                           + [f"{v:.6g}" for v in cmd.e1] + [f"{v:.6g}" for v in d] + [f"{lat:.4f}"])
 
+    def _log_measured(self, now: float) -> None:
+        """An external leader's row: what it flies, measured (no setpoint: NaN; its reference is itself)."""
+        core, own = self.core, self.core.own
+        wall = now if self.lockstep is None else time.time()
+        nan3 = ["nan"] * 3
+        self.log.writerow([f"{wall:.6f}", f"{own.sim_time_s:.6f}", "nan", core.phase, core.role]
+                          + [f"{v:.7g}" for v in own.chi] + nan3 + ["nan"]
+                          + [f"{v:.7g}" for v in (own.chi[0], own.chi[2], own.chi[4])] + ["0", "0", "0"]
+                          + nan3 + ["nan"])
+
     def publish_bytes(self, state: bytes) -> None:
         t0 = time.perf_counter_ns()
         self.bus.publish(state)
@@ -259,11 +271,15 @@ class Agent:
             err = math.sqrt(sum(e * e for e in core.last_error_m))
         offset = core.current_offset(est.stamp_unix_s).pos if core.role == "follower" else None
         c = est.chi
+        if core.phase == "external":          # no law flies it: jerk and snap from what it measures
+            jerk, snap = core.measured_derivatives(est)
+        else:
+            jerk, snap = (cmd.jerk_cmd, cmd.snap_cmd) if cmd else (zero, zero)
         self.seq += 1
         t0 = time.perf_counter_ns()
         self.bus.publish(encode_state(        # a VehicleState's bytes (flightlink/wire.py)
             self.vid, self.seq, est.stamp_unix_s, est.sim_time_s, (c[0], c[2], c[4]), (c[1], c[3], c[5]), est.acc,
-            cmd.jerk_cmd if cmd else zero, cmd.snap_cmd if cmd else zero, (c[6], c[8], c[10]), est.rates_flu,
+            jerk, snap, (c[6], c[8], c[10]), est.rates_flu,
             self.link.armed, self.link.mode, core.role, offset, err, core.last_reference_pos))
         self.cost_ns[3] += time.perf_counter_ns() - t0
 

@@ -1,0 +1,79 @@
+"""`fleet up --leader external`: the fleet forms up around the hovering leader, hands it over, and
+the followers hold the formation on whatever a ground station makes the leader do; landing the
+leader lands the fleet. Real sitl processes, real MAVLink from a ground station's socket, real
+Zenoh; in lockstep, so every vehicle's rows stand on one sim clock and the errors are the truth."""
+import json
+import math
+import subprocess
+import time
+
+import pytest
+
+from external_leader_helpers import GroundStation, rows, true_errors
+from harness import run_fleet
+from waiting import wait_for
+
+pytestmark = pytest.mark.integration
+
+
+def test_followers_hold_the_formation_on_a_leader_flown_by_a_ground_station(cli_env, tmp_path, ports):
+    """GIVEN `fleet up --drones 3 --leader external --lockstep` on the test's instances
+    WHEN the fleet says the leader is ours, a ground station repositions it 20 m north, 10 m east and
+    3 m up (DO_REPOSITION: PX4's position controller flies it, jerk-limited, at up to MPC_XY_CRUISE),
+    then lands it (NAV_LAND)
+    THEN the followers, flying STT on the leader's measured state and derived jerk and snap, stay
+    within 1 cm rms and 5 cm max of their slots over the whole flight (rebuilt from the CSVs on
+    the one sim clock, and as `fleet report --json` whole_flight says); the fleet lands by itself
+    when the leader lands, exits 0 and leaves no process."""
+    from concurrent.futures import ThreadPoolExecutor
+    logs = tmp_path / "logs"
+    args = ["fleet", "up", "--drones", "3", "--leader", "external", "--lockstep", "--speed", "max",
+            "--duration", "200", "--log-dir", logs, *ports.fleet_args()]
+    with ThreadPoolExecutor(1) as pool:
+        fleet = pool.submit(run_fleet, args, cli_env, 400, ports.router)
+        wait_for("the fleet to hand the leader over", lambda: _handed_over(fleet, cli_env, ports), 240, poll_s=1.0)
+        gs = GroundStation(ports.instance(0))
+        try:
+            start = gs.position()
+            assert gs.goto_offset(20.0, 10.0, 3.0) == 0
+            wait_for("the leader at the goto's target", lambda: _moved(gs, start) > 21.0, 120)
+            time.sleep(2.0)
+            assert gs.land() == 0
+        finally:
+            gs.close()
+        r, _ = fleet.result(timeout=300)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    assert "the leader is landing (AUTO.LAND); the followers land beside it" in out, out
+    assert "fleet: landed, every process stopped" in out and not r.leftovers, out
+    leader = rows(logs / f"{ports.vid(0)}.csv")
+    assert math.dist((leader["x"][0], leader["y"][0]), (leader["x"][-1], leader["y"][-1])) > 20.0
+    for k in (1, 2):
+        e = true_errors(leader, rows(logs / f"{ports.vid(k)}.csv"))
+        rms, peak = float((e ** 2).mean() ** 0.5), float(e.max())
+        print(f"{ports.vid(k)}: true error over the external flight rms {rms * 1000:.2f} mm, max {peak * 1000:.2f} mm")
+        assert len(e) > 500 and rms <= 0.01 and peak <= 0.05
+    rep = subprocess.run(["fleet", "report", str(logs), "--json"], capture_output=True, text=True, env=cli_env,
+                         timeout=120)
+    assert rep.returncode == 0, rep.stderr
+    whole = json.loads(rep.stdout)["whole_flight"]
+    assert set(whole) == {ports.vid(1), ports.vid(2)}
+    assert all(w["rows"] > 500 and w["rms_m"] <= 0.01 and w["max_m"] <= 0.05 for w in whole.values()), whole
+
+
+def _handed_over(fleet, env, ports) -> bool:
+    if fleet.done():                # it ended before the handover: let the result say why
+        r, _ = fleet.result()
+        raise AssertionError(r.stdout + r.stderr)
+    r = subprocess.run(["fleet", "status", "--json", "--zenoh", ports.router], capture_output=True, text=True,
+                       env=env, timeout=30)
+    if r.returncode != 0:           # not up yet
+        return False
+    doc = json.loads(r.stdout)
+    assert doc["leader_mode"] == "external"
+    return doc["phase"] == "fly" and doc["vehicles"][doc["leader"]]["mode"] == "AUTO.LOITER"
+
+
+def _moved(gs, start) -> float:
+    lat, lon, _ = gs.position()
+    return math.hypot((lat - start[0]) * 111320.0, (lon - start[1]) * 111320.0 * math.cos(math.radians(lat)))
