@@ -11,9 +11,12 @@
   gcs leader get | gcs leader set VEHICLE
   gcs arm|disarm|takeoff|land|hold [VEHICLE|all] [--signing-key FILE]
   gcs view [--port 8080] | gcs view --replay LOGDIR     (a 3-D view in a browser)
-  gcs mission upload VEHICLE PLAN | download VEHICLE [--type T] | clear VEHICLE   (PX4 mission protocol)
+  gcs mission upload [VEHICLE] PLAN | download [VEHICLE] [--type T] | clear [VEHICLE]   (.plan or .waypoints)
+  gcs mission start|pause [VEHICLE]                       (AUTO.MISSION / AUTO.LOITER)
+  gcs goto [VEHICLE] LAT,LON,ALT | orbit [VEHICLE] LAT,LON,ALT --radius R [--velocity V] | rtl [VEHICLE]
 
-VEHICLE is the instance number or uav<I>. Zenoh to the formation manager and the vehicles'
+VEHICLE is the instance number or uav<I>; mission, goto, orbit and rtl without one fly the formation's
+leader (asked of the fleet manager). ALT is metres AMSL, as PX4 takes it. Zenoh to the formation manager and the vehicles'
 simulator plane; MAVLink to the vehicles' GCS links (never UDP 14550).
 """
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import time
 
@@ -33,6 +37,14 @@ from gcs.vehicle_arg import vehicle_id
 
 
 class Parser(argparse.ArgumentParser):
+    # a negative number, or a comma-separated list starting with one (`gcs goto -33.86,151.2,60`),
+    # is a positional, not an unknown option (argparse's own test knows only single numbers)
+    _negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.][^=]*,.*$")
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self._negative_number_matcher = Parser._negative_number_matcher
+
     def error(self, message):
         raise UserError(f"{self.prog}: {message}")
 
@@ -309,6 +321,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_view_parser(sub, common)
     from gcs.mission_cli import add_mission_parser
     add_mission_parser(sub, common)
+    from gcs.flight_cli import add_flight_parsers
+    add_flight_parsers(sub, common)
     return p
 
 
@@ -321,7 +335,8 @@ def main(argv=None) -> int:
         if args.zenoh_config is not None:      # a missing or unreadable file: one line naming it
             from flightlink.zsession import check_config_file
             check_config_file(args.zenoh_config)
-        if args.group in ("view", "mission"):   # no FleetBus: a server of its own / one vehicle's GCS link
+        if args.group in ("view", "mission", "goto", "orbit", "rtl"):   # a server of its own / one vehicle's
+            # GCS link (a FleetBus only to ask who leads)
             return args.func(args)
         precheck(args)
         from gcs.bus import FleetBus

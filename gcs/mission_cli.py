@@ -1,6 +1,9 @@
-"""`gcs mission upload VEHICLE PLAN | download VEHICLE [--type T] | clear VEHICLE [--type T]`: a
-QGroundControl .plan's mission, geofence and rally points to a vehicle over its GCS link with PX4's
-mission protocol (gcs/mission_transfer.py), what it stores read back, or cleared. No Zenoh."""
+"""`gcs mission upload [VEHICLE] PLAN | download [VEHICLE] [--type T] | clear [VEHICLE] [--type T] |
+start [VEHICLE] | pause [VEHICLE]`: a QGroundControl .plan's mission, geofence and rally points (or
+a QGC WPL 110 .waypoints file's mission) to a vehicle over its GCS link with PX4's mission protocol
+(gcs/mission_transfer.py), what it stores read back, or cleared; the stored mission started
+(AUTO.MISSION) or paused (AUTO.LOITER) with the commands gcs/flight_cli.py sends. No VEHICLE: the
+formation's leader, asked of the fleet manager; otherwise no Zenoh."""
 from __future__ import annotations
 
 import json
@@ -14,13 +17,16 @@ MISSION_TYPE_ALL = 255
 
 
 def add_mission_parser(sub, common) -> None:
-    m = sub.add_parser("mission", parents=[common], help="upload a .plan, download or clear missions over MAVLink",
+    m = sub.add_parser("mission", parents=[common],
+                       help="upload a .plan or .waypoints, download, clear, start or pause the mission",
                        description="PX4's MAVLink mission protocol to one vehicle's GCS link (UDP 18570+I): "
-                                   "upload a QGroundControl .plan (mission, geofence, rally points), download "
-                                   "what the vehicle stores, or clear it.")
-    m.add_argument("action", choices=("upload", "download", "clear"))
-    m.add_argument("vehicle", help="VEHICLE: uav<I> or I")
-    m.add_argument("plan", nargs="?", metavar="PLAN", help="the .plan file (upload)")
+                                   "upload a QGroundControl .plan (mission, geofence, rally points) or a QGC WPL "
+                                   "110 .waypoints file (mission), download what the vehicle stores, or clear "
+                                   "it; start the stored mission (MISSION_START: AUTO.MISSION) or pause it "
+                                   "(DO_REPOSITION here: AUTO.LOITER). No VEHICLE: the formation's leader.")
+    m.add_argument("action", choices=("upload", "download", "clear", "start", "pause"))
+    m.add_argument("vehicle", nargs="?", metavar="VEHICLE", help="uav<I> or I (default: the formation's leader)")
+    m.add_argument("plan", nargs="?", metavar="PLAN", help="upload: the .plan or QGC WPL 110 .waypoints file")
     m.add_argument("--type", choices=(*TYPES, "all"), default=None,
                    help="download/clear: mission, fence, rally or all (default: mission for download, all for clear)")
     m.add_argument("--signing-key", metavar="FILE", help="the vehicle's MAVLink signing key file (as `sitl --signing-key`)")
@@ -28,27 +34,40 @@ def add_mission_parser(sub, common) -> None:
 
 
 def cmd_mission(args) -> int:
-    from flightcore.mission.plan_file import read_plan
+    from flightcore.mission.waypoints_file import read_mission_file
     from flightlink import keys
     from flightlink.signing import load_key
     from gcs import mission_transfer as mt
-    from gcs.vehicle_arg import vehicle_id
-    vid = vehicle_id(args.vehicle)
+    from gcs.vehicle_arg import looks_like_vehicle, named_or_leader, vehicle_id
+    prog = f"gcs mission {args.action}"
+    if args.action == "upload" and args.plan is None and args.vehicle is not None \
+            and not looks_like_vehicle(args.vehicle):
+        args.vehicle, args.plan = None, args.vehicle      # `gcs mission upload FILE`: the leader
     if args.action == "upload":
         if args.plan is None:
-            raise UserError("gcs mission upload: PLAN: the .plan file to upload is missing")
-        plan = read_plan(args.plan)                   # a bad file fails before any I/O
+            raise UserError(f"{prog}: PLAN: the .plan file to upload is missing (a .plan or a .waypoints file)")
+        plan = read_mission_file(args.plan)           # a bad file fails before any I/O
     elif args.plan is not None:
-        raise UserError(f"gcs mission {args.action}: PLAN: only `upload` takes a file")
+        raise UserError(f"{prog}: PLAN: only `upload` takes a file")
+    if args.vehicle is not None and args.vehicle != "all":
+        vehicle_id(args.vehicle)                      # a bad VEHICLE named before any I/O
+    if args.action in ("start", "pause"):
+        if args.type is not None:
+            raise UserError(f"{prog}: --type: only download and clear take it")
+        from gcs.flight_cli import fly
+        return fly(args, args.action, prog)
     key = load_key(args.signing_key) if args.signing_key else None
+    vid = named_or_leader(args.vehicle, prog, args.zenoh, args.zenoh_config)
     link = mt.MissionLink(keys.instance_of(vid), signing_key=key)
     try:
         if args.action == "upload":
             results = {}
             for name, t in TYPES.items():       # a vehicle that does not answer the first is not asked again
+                if t not in plan.types:
+                    continue                    # a .waypoints file carries no fence or rally points: left alone
                 silent = results and all(r is None for r in results.values())
                 results[name] = None if silent else mt.upload(link, plan.items(t), t)
-            counts = {name: len(plan.items(t)) for name, t in TYPES.items()}
+            counts = {name: len(plan.items(t)) for name, t in TYPES.items() if t in plan.types}
             doc = {"ok": all(r == 0 for r in results.values()), "vehicle": vid,
                    "results": {n: mt.result_name(r) for n, r in results.items()}, "items": counts}
             text = "\n".join(f"{vid}: {n} ({counts[n]} items) -> {mt.result_name(r)}" for n, r in results.items())

@@ -6,6 +6,7 @@ validly signed COMMAND_ACK counts; a signing vehicle ignores unsigned commands, 
 the answer is None (no answer), exactly as from a vehicle that is not there."""
 from __future__ import annotations
 
+import math
 import socket
 import time
 
@@ -15,6 +16,7 @@ from flightlink import signing
 from flightlink.ports import GCS_LOCAL_BASE
 
 NAN = float("nan")
+INT32_MAX = 2 ** 31 - 1
 GCS_SYSID, GCS_COMPID = 255, 191
 RESULTS = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED", 5: "IN_PROGRESS",
            6: "CANCELLED"}
@@ -36,6 +38,16 @@ def send_command(instance: int, name: str, host: str = "127.0.0.1", timeout: flo
     params = list(params) + [0.0] * (7 - len(params))
     if force and name in ("arm", "disarm"):
         params[1] = 21196
+    return command_ack(instance, command, params, host=host, timeout=timeout, signing_key=signing_key)
+
+
+def command_ack(instance: int, command: int, params, *, frame: int | None = None, host: str = "127.0.0.1",
+                timeout: float = 2.0, signing_key: bytes | None = None) -> int | None:
+    """MAV_CMD `command` with its seven params to vehicle I's GCS link, resent every 0.5 s (COMMAND_LONG
+    with a rising confirmation; COMMAND_INT, which has none, the same each time); the COMMAND_ACK's
+    result, or None when none came within `timeout`. frame: send COMMAND_INT in that MAV_FRAME, params
+    5 and 6 (latitude, longitude in degrees) as degE7 x and y, as MAVSDK's action_impl.cpp does."""
+    params = [float(p) for p in params]
     mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
     mav.robust_parsing = True
     if signing_key is not None:
@@ -46,11 +58,18 @@ def send_command(instance: int, name: str, host: str = "127.0.0.1", timeout: flo
         end, resend, confirmation = time.monotonic() + timeout, 0.0, 0
         while time.monotonic() < end:
             if time.monotonic() >= resend:
-                msg = mav.command_long_encode(instance + 1, 1, command, confirmation, *params)
+                if frame is None:
+                    msg = mav.command_long_encode(instance + 1, 1, command, confirmation, *params)
+                else:       # x, y: degE7 (INT32_MAX when not given: PX4 mavlink_receiver reads it as NaN)
+                    x, y = (INT32_MAX if not math.isfinite(v) else round(v * 1e7) for v in params[4:6])
+                    msg = mav.command_int_encode(instance + 1, 1, frame, command, 0, 0, *params[:4], x, y, params[6])
                 signing.refresh(mav)
-                sock.sendto(msg.pack(mav), (host, GCS_LOCAL_BASE + instance))
+                try:
+                    sock.sendto(msg.pack(mav), (host, GCS_LOCAL_BASE + instance))
+                except OSError:
+                    pass                         # nobody there (yet): the next resend tries again
                 mav.seq = (mav.seq + 1) % 256
-                confirmation, resend = confirmation + 1, time.monotonic() + 0.5
+                confirmation, resend = min(confirmation + 1, 255), time.monotonic() + 0.5
             try:
                 data, _ = sock.recvfrom(65536)
             except (socket.timeout, ConnectionRefusedError, OSError):

@@ -25,6 +25,7 @@ class Plan:
     fence: tuple = ()
     rally: tuple = ()
     home: tuple | None = None          # plannedHomePosition (lat_deg, lon_deg, alt_m), if given
+    types: tuple = (MISSION, FENCE, RALLY)    # what the file carries (a .waypoints: the mission only)
 
     def items(self, mission_type: int) -> tuple:
         return (self.mission, self.fence, self.rally)[mission_type]
@@ -91,17 +92,21 @@ def _mission_items(raw: list, where: str) -> tuple:
         auto = it.get("autoContinue", True)
         if not isinstance(auto, bool):
             raise ConfigError(f"{where}: {key}.autoContinue: expected true or false, got {auto!r}")
-        out.append(_item(seq, frame, command, params, int(auto), MISSION, where, key))
+        out.append(mission_item(seq, frame, command, params, int(auto), MISSION, where, key))
     return tuple(out)
 
 
-def _item(seq, frame, command, params, autocontinue, mission_type, where, key) -> MissionItem:
+def mission_item(seq, frame, command, params, autocontinue, mission_type, where, key,
+                 coordinate_keys: tuple | None = None) -> MissionItem:
+    """The item of 7 params (lat/lon in degrees at 4, 5 for global frames); a bad coordinate is a
+    ConfigError naming `coordinate_keys` (default the .plan's `key.params[4]`, `key.params[5]`)."""
+    lat_key, lon_key = coordinate_keys or (f"{key}.params[4]", f"{key}.params[5]")
     if frame in GLOBAL:
         lat, lon = params[4], params[5]
         if not (math.isfinite(lat) and -90.0 <= lat <= 90.0):
-            raise ConfigError(f"{where}: {key}.params[4]: latitude {lat:g} outside [-90, 90]")
+            raise ConfigError(f"{where}: {lat_key}: latitude {lat:g} outside [-90, 90]")
         if not (math.isfinite(lon) and -180.0 <= lon <= 180.0):
-            raise ConfigError(f"{where}: {key}.params[5]: longitude {lon:g} outside [-180, 180]")
+            raise ConfigError(f"{where}: {lon_key}: longitude {lon:g} outside [-180, 180]")
         x, y = round(lat * 1e7), round(lon * 1e7)
     else:
         x, y = (0 if not math.isfinite(v) else round(v) for v in params[4:6])
@@ -121,8 +126,9 @@ def _fence_items(geo: dict, where: str) -> tuple:
                else mi.NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
         for j, v in enumerate(vertices):
             lat, lon = _latlon(v, where, f"{key}.polygon[{j}]")
-            out.append(_item(len(out), mi.FRAME_GLOBAL, cmd, (float(len(vertices)), 0.0, 0.0, 0.0, lat, lon, 0.0),
-                             1, FENCE, where, f"{key}.polygon[{j}]"))
+            out.append(mission_item(len(out), mi.FRAME_GLOBAL, cmd,
+                                    (float(len(vertices)), 0.0, 0.0, 0.0, lat, lon, 0.0), 1, FENCE, where,
+                                    f"{key}.polygon[{j}]"))
     for i, c in enumerate(_list(geo.get("circles", []), where, "geoFence.circles")):
         key = f"geoFence.circles[{i}]"
         c = _object(c, where, key)
@@ -133,7 +139,8 @@ def _fence_items(geo: dict, where: str) -> tuple:
             raise ConfigError(f"{where}: {key}.circle.radius: {radius:g} m, must be positive")
         cmd = (mi.NAV_FENCE_CIRCLE_INCLUSION if _bool(c.get("inclusion", True), where, f"{key}.inclusion")
                else mi.NAV_FENCE_CIRCLE_EXCLUSION)
-        out.append(_item(len(out), mi.FRAME_GLOBAL, cmd, (radius, 0.0, 0.0, 0.0, lat, lon, 0.0), 1, FENCE, where, key))
+        out.append(mission_item(len(out), mi.FRAME_GLOBAL, cmd, (radius, 0.0, 0.0, 0.0, lat, lon, 0.0), 1, FENCE,
+                                where, key))
     return tuple(out)
 
 
@@ -142,8 +149,8 @@ def _rally_items(rp: dict, where: str) -> tuple:
     for i, p in enumerate(_list(rp.get("points", []), where, "rallyPoints.points")):
         key = f"rallyPoints.points[{i}]"
         lat, lon, alt = (_number(v, where, f"{key}[{k}]") for k, v in enumerate(_list(p, where, key, 3)))
-        out.append(_item(i, mi.FRAME_GLOBAL_RELATIVE_ALT, mi.NAV_RALLY_POINT, (0.0, 0.0, 0.0, 0.0, lat, lon, alt), 1,
-                         RALLY, where, key))
+        out.append(mission_item(i, mi.FRAME_GLOBAL_RELATIVE_ALT, mi.NAV_RALLY_POINT, (0.0, 0.0, 0.0, 0.0, lat, lon, alt),
+                                1, RALLY, where, key))
     return tuple(out)
 
 
