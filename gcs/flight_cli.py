@@ -97,10 +97,11 @@ def fly(args, name: str, prog: str) -> int:
         hint = "is the key the vehicle's?" if key else "if the vehicle signs MAVLink, give --signing-key FILE"
         raise NoFleet(f"{prog}: {vid} did not answer on its GCS link (UDP 18570+I) within 2 s; is it running? "
                       f"({hint})")
-    doc = {"ok": result == 0, "vehicle": vid, "command": name, "ack": result_name(result), **shown}
+    label = prog.removeprefix("gcs ")                                    # goto, ..., mission start
+    doc = {"ok": result == 0, "vehicle": vid, "command": label, "ack": result_name(result), **shown}
     where = f" {args.point}" if name in ("goto", "orbit") else ""
     extra = f" radius {shown['radius_m']:g} m" if name == "orbit" else ""
-    print(json.dumps(doc) if args.json else f"{vid}: {name}{where}{extra} -> {result_name(result)}")
+    print(json.dumps(doc) if args.json else f"{vid}: {label}{where}{extra} -> {result_name(result)}")
     return 0 if doc["ok"] else 1
 
 

@@ -272,6 +272,23 @@ CASES = [
     ("gcs-trajectory-circle-radius-0", ["gcs", "trajectory", "circle", "--radius", "0", "--zenoh", E],
      ("--radius",), 2, ("no fleet",)),
     ("gcs-unknown-command", ["gcs", "fly", "--zenoh", E], ("'fly'",), 2, ()),
+    # -- gcs goto|orbit|rtl|mission start|pause: one vehicle, named or the manager's leader -----------
+    *[(f"gcs-{'-'.join(a[:2])}-no-leader", ["gcs", *a, "--zenoh", E],
+       (f"gcs {' '.join(a[:2]) if a[0] == 'mission' else a[0]}: no vehicle named and no fleet manager answered on",
+        E, "uav<I>"), 3, ())
+      for a in (["goto", "47.39,8.54,500"], ["orbit", "47.39,8.54,500", "--radius", "3"], ["rtl"],
+                ["mission", "start"], ["mission", "pause"], ["mission", "download"])],
+    ("gcs-rtl-own-instance", ["gcs", "rtl", "{vid}", "--zenoh", E], ("gcs rtl: {vid} did not answer",), 3, ()),
+    ("gcs-goto-latitude-95", ["gcs", "goto", "1", "95,8,500", "--zenoh", E],
+     ("gcs goto: LAT,LON,ALT: latitude 95 outside",), 2, ("no fleet",)),
+    ("gcs-goto-2-numbers", ["gcs", "goto", "-33.9,151.2", "--zenoh", E], ("gcs goto: LAT,LON,ALT", "'-33.9,151.2'"),
+     2, ("no fleet",)),
+    ("gcs-goto-all", ["gcs", "goto", "all", "47,8,500", "--zenoh", E], ("VEHICLE", "not all"), 2, ("no fleet",)),
+    ("gcs-orbit-no-radius", ["gcs", "orbit", "1", "47,8,500", "--zenoh", E], ("--radius",), 2, ("no fleet",)),
+    ("gcs-orbit-radius-nan", ["gcs", "orbit", "1", "47,8,500", "--radius", "nan", "--zenoh", E],
+     ("gcs orbit: --radius",), 2, ("no fleet",)),
+    ("gcs-mission-start-bad-vehicle", ["gcs", "mission", "start", "uavx", "--zenoh", E], ("VEHICLE", "'uavx'"), 2,
+     ("no fleet",)),
 ]
 
 

@@ -152,14 +152,14 @@ def test_goto_orbit_mission_start_pause_and_rtl_fly_the_vehicle(vehicle, cli_env
 
     mark = len(c.log)
     r = gcs(cli_env, "mission", "start", vid)
-    assert r.returncode == 0 and r.stdout.strip() == f"{vid}: start -> ACCEPTED", r.stdout + r.stderr
+    assert r.returncode == 0 and r.stdout.strip() == f"{vid}: mission start -> ACCEPTED", r.stdout + r.stderr
     c.wait("HEARTBEAT", 30, mode_is(Mode.MISSION), since=mark)
     c.wait("MISSION_ITEM_REACHED", 120, lambda m: m.seq == 0, since=mark)
     assert abs(c.wait("LOCAL_POSITION_NED", 30).z + 8.0) < 1.0       # item 0: takeoff to 8 m above home
 
     mark = len(c.log)
     r = gcs(cli_env, "mission", "pause", vid)
-    assert r.returncode == 0 and r.stdout.strip() == f"{vid}: pause -> ACCEPTED", r.stdout + r.stderr
+    assert r.returncode == 0 and r.stdout.strip() == f"{vid}: mission pause -> ACCEPTED", r.stdout + r.stderr
     c.wait("HEARTBEAT", 30, mode_is(Mode.HOLD), since=mark)
 
     mark = len(c.log)
