@@ -108,9 +108,12 @@ def _next_nav(task: Mission, start: int, nav: NavigatorState, here):
     return nav._replace(phase="done", reached_at_s=None)
 
 
-def start(task: Mission, here) -> Mission:
-    """MISSION_START / AUTO.MISSION: on to the first NAV item."""
-    return replace(task, nav=_next_nav(task, 0, task.nav, here))
+def start(task: Mission, here, from_seq: int = 0) -> Mission:
+    """MISSION_START / AUTO.MISSION: on to the first NAV item from item `from_seq` on. PX4
+    mission_base.cpp on_activation resumes at _mission.current_seq (a paused mission goes on, a
+    MISSION_SET_CURRENT is honoured); its checkMissionRestart starts a finished one over (the caller's)."""
+    i = next((k for k, x in enumerate(task.items) if x.seq == from_seq), 0)
+    return replace(task, nav=_next_nav(task, i, task.nav, here))
 
 
 def _reached(item: mi.MissionItem, target, pos, p: NavigatorParams) -> bool:

@@ -30,7 +30,8 @@ class NavModes:
         h = self.config.home
         home = mn.Home(h.lat_deg, h.lon_deg, h.alt_m, self.home_enu)
         task = mn.Mission(self.mission_items, home, self.chi[10], self.config.commander.land_speed_m_s)
-        return mn.start(task, self.pos)
+        store = self.mission           # PX4 checkMissionRestart: a finished mission starts over
+        return mn.start(task, self.pos, 0 if store.finished else store.current_seq)
 
     def _nav_task(self, mode: Mode):
         """The task a navigation mode starts with here and now; None: hold as before (on the ground,

@@ -116,7 +116,7 @@ def test_goto_orbit_mission_start_pause_and_rtl_fly_the_vehicle(vehicle, cli_env
     WHEN `gcs goto` THEN AUTO.LOITER and it gets to the point (the project's map projection);
     `gcs orbit` THEN POSCTL.ORBIT, on the circle and going round; `gcs mission start` (a .waypoints
     mission stored) THEN AUTO.MISSION and its first item (takeoff to 8 m) reached; `gcs mission
-    pause` THEN AUTO.LOITER; `gcs rtl` THEN AUTO.RTL."""
+    pause` THEN AUTO.LOITER, and started again it goes on from its current item; `gcs rtl` THEN AUTO.RTL."""
     inst, _, c = vehicle()
     vid = f"uav{inst}"
     assert gcs(cli_env, "mission", "upload", vid, WAYPOINTS).returncode == 0
@@ -161,6 +161,13 @@ def test_goto_orbit_mission_start_pause_and_rtl_fly_the_vehicle(vehicle, cli_env
     r = gcs(cli_env, "mission", "pause", vid)
     assert r.returncode == 0 and r.stdout.strip() == f"{vid}: mission pause -> ACCEPTED", r.stdout + r.stderr
     c.wait("HEARTBEAT", 30, mode_is(Mode.HOLD), since=mark)
+    paused = c.wait("MISSION_CURRENT", 30, since=mark).seq
+    assert paused >= 1                                              # past the takeoff item
+
+    mark = len(c.log)                 # started again: it goes on from where it paused (PX4), not item 0
+    assert gcs(cli_env, "mission", "start", vid).returncode == 0
+    c.wait("HEARTBEAT", 30, mode_is(Mode.MISSION), since=mark)
+    assert c.wait("MISSION_CURRENT", 30, since=mark).seq >= paused
 
     mark = len(c.log)
     r = gcs(cli_env, "rtl", vid, "--json")

@@ -85,3 +85,18 @@ def test_loiter_time_yaw_rtl_and_end_of_mission():
 def test_endless_jump_loop_without_nav_items_ends():
     m = mission(mi.MissionItem(0, 2, mi.DO_JUMP, 0.0, -1.0))
     assert m.nav.phase == "done"
+
+
+def test_a_mission_resumes_at_its_current_item():
+    """GIVEN TAKEOFF, WP A, DO_CHANGE_SPEED 3, WP B, LAND, its current item B (seq 3: a pause, a
+    MISSION_SET_CURRENT, or a leader handed over mid-mission)
+    WHEN AUTO.MISSION starts (PX4 mission_base.cpp on_activation: _mission.current_seq)
+    THEN it flies B first; started on a DO item it takes it and flies the NAV item after it."""
+    items = (mi.MissionItem(0, 6, mi.NAV_TAKEOFF, z=5.0), wp(1, mi.NAV_WAYPOINT, 0.0, 20.0, 5.0),
+             mi.MissionItem(2, 2, mi.DO_CHANGE_SPEED, 1.0, 3.0), wp(3, mi.NAV_WAYPOINT, 20.0, 20.0, 5.0),
+             mi.MissionItem(4, 6, mi.NAV_LAND))
+    m = mn.start(mn.Mission(items, HOME, 0.0), (0.0, 20.0, 5.0), from_seq=3)
+    assert m.nav.current == 3 and m.nav.target == pytest.approx((20.0, 20.0, 5.0), abs=0.01) and m.nav.speed is None
+    m = mn.start(mn.Mission(items, HOME, 0.0), (0.0, 20.0, 5.0), from_seq=2)
+    assert m.nav.current == 3 and m.nav.speed == 3.0
+    assert mn.start(mn.Mission(items, HOME, 0.0), (0.0, 0.0, 0.0), from_seq=99).nav.current == 0
