@@ -5,7 +5,8 @@ A link runs one of PX4's mavlink instance modes (`mavlink start -m MODE`; `sitl 
 (src/modules/mavlink/mavlink_main.cpp), restricted to the messages this vehicle sends. By default
 the GCS link (18570+i -> 14550) runs NORMAL with SITL's `mavlink stream -r 50` overrides and the API
 link (14580+i -> 14540+i) runs ONBOARD (ROMFS/px4fmu_common/init.d-posix/px4-rc.mavlink); those two
-defaults are parameters `SR0_*` (GCS) / `SR1_*` (API), in Hz (0 = off). Clients change a link's
+defaults are parameters `SR0_*` (GCS) / `SR1_*` (API), in Hz (0 = off); the payload link
+(14280+i -> 14030+i, `--payload-mode`) runs ONBOARD from PX4's table. Clients change a link's
 rates at run time with SET_MESSAGE_INTERVAL (0: back to the mode's default); a `Scheduler` (pure)
 says which streams are due.
 """
@@ -72,7 +73,8 @@ MODES = tuple(MODE_RATES)
 # only while a navigation mode's position controller flies a setpoint (PX4 publishes it on update),
 # so outside the stream table and its SR* parameters
 NAV_TARGET_HZ = {"normal": 1.5, "onboard": 10.0, "onboard_low_bandwidth": 10.0, "config": 10.0}
-DEFAULT_MODES = {"gcs": "normal", "api": "onboard"}     # px4-rc.mavlink: GCS link no -m, API link -m onboard
+# px4-rc.mavlink: GCS link no -m, API link -m onboard, payload link (14280+i -> 14030+i) -m onboard
+DEFAULT_MODES = {"gcs": "normal", "api": "onboard", "payload": "onboard"}
 
 
 def _fields():
@@ -96,8 +98,9 @@ def default_rates(rates, link: str) -> dict[str, float]:
 def mode_rates(mode: str, rates, link: str) -> dict[str, float]:
     """A link's default rates in `mode`: the SR parameters in the link's PX4 SITL default mode (NORMAL
     plus px4-rc.mavlink's 50 Hz overrides on the GCS link, ONBOARD on the API link), PX4's table
-    otherwise (px4-rc.mavlink overrides only the GCS link's NORMAL streams)."""
-    if mode == DEFAULT_MODES[link]:
+    otherwise (px4-rc.mavlink overrides only the GCS link's NORMAL streams). The payload link has no
+    SR parameters (they are the first two links'): PX4's table in every mode."""
+    if link in LINKS and mode == DEFAULT_MODES[link]:
         return default_rates(rates, link)
     out = dict.fromkeys(STREAM_NAMES, 0.0)
     out["HEARTBEAT"] = 1.0

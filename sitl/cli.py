@@ -2,12 +2,14 @@
 
     GCS link  UDP 18570+I -> 127.0.0.1:14550     (QGroundControl, MAVProxy; --gcs-port moves 14550)
     API link  UDP 14580+I -> 127.0.0.1:14540+I   (MAVSDK, offboard companions)
+    payload   UDP 14280+I -> 127.0.0.1:14030+I   (an onboard companion: the fleet's formation agent)
     each streams its mode's telemetry from boot to that partner, then to the first client that
-    talks to it (PX4's rules: sitl/mav/link.py); --gcs-mode / --api-mode: PX4's `mavlink start -m`
+    talks to it (PX4's rules: sitl/mav/link.py); --gcs-mode / --api-mode / --payload-mode: PX4's
+    `mavlink start -m`; --agent-link: the link a formation agent flies through (its fast path)
     system id I+1, component 1, MAVLink 2; Zenoh simulator plane on fleet/uav<I>/sim/*
     PX4's own Zenoh interface (rmw_zenoh keys, px4_msgs CDR; --px4-zenoh, --ros-domain): ROS 2 nodes
     on rmw_zenoh see /fmu/out/* and command /fmu/in/* (namespace px4_I for I >= 1)
-    --signing-key FILE: both links sign and verify MAVLink 2 (PX4's rules)
+    --signing-key FILE: every link signs and verify MAVLink 2 (PX4's rules)
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ from flightcore.sensors import PROFILES
 from flightcore.vehicle_params import AIRFRAMES, DEFAULT_AIRFRAME
 from flightlink.keys import DEFAULT_ROUTER
 from flightlink.native import build as native_build
-from flightlink.ports import GCS_REMOTE_PORT
+from flightlink.ports import AGENT_LINKS, GCS_REMOTE_PORT
 from flightlink.px4_streams import DEFAULT_MODES, MODES
 from sitl.native.step import ENGINES, SOURCE, NativeTick
 
@@ -91,6 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{DEFAULT_MODES['gcs']} (with PX4 SITL's 50 Hz streams)")
     p.add_argument("--api-mode", choices=MODES, default=DEFAULT_MODES["api"], metavar="MODE",
                    help=f"the API link's PX4 mavlink mode; default {DEFAULT_MODES['api']}")
+    p.add_argument("--payload-mode", choices=MODES, default=DEFAULT_MODES["payload"], metavar="MODE",
+                   help=f"the payload link's PX4 mavlink mode; default {DEFAULT_MODES['payload']}")
+    p.add_argument("--agent-link", choices=AGENT_LINKS, default=AGENT_LINKS[0],
+                   help="the link a formation agent flies through: its setpoints and telemetry take the C fast "
+                        "path, and --lockstep waits on its frames (default payload, where `fleet agent` listens)")
     p.add_argument("--stream-always", action="store_true",
                    help=argparse.SUPPRESS)   # before links streamed from boot as PX4's do; kept so old command lines run
     p.add_argument("--zenoh-config", metavar="FILE",
@@ -210,7 +217,7 @@ def run(args) -> int:
                 raise UserError(f"--engine c: the C tick is unavailable: {exc}") from None
             try:
                 mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host, key, args.gcs_port,
-                                     args.gcs_mode, args.api_mode, args.log_dir)
+                                     args.gcs_mode, args.api_mode, args.log_dir, args.payload_mode, args.agent_link)
             except OSError as exc:
                 raise UserError(f"{exc.strerror} (is another sitl --instance {inst} running?)") from None
             truth = None
@@ -245,7 +252,9 @@ def run(args) -> int:
     for u in units:
         ports = link_ports(u.vehicle.instance, args.gcs_port)
         print(f"sitl uav{u.vehicle.instance}: sysid {u.vehicle.sysid}, GCS {ports['gcs_local']}->{ports['gcs_remote']}, "
-              f"API {ports['api_local']}->{ports['api_remote']}, modes {args.gcs_mode}/{args.api_mode}, "
+              f"API {ports['api_local']}->{ports['api_remote']}, "
+              f"payload {ports['payload_local']}->{ports['payload_remote']} (agent link {args.agent_link}), "
+              f"modes {args.gcs_mode}/{args.api_mode}/{args.payload_mode}, "
               f"{args.rate:g} Hz {'lockstep' if args.lockstep else f'x{args.speed:g}'}, "
               f"zenoh {args.zenoh}{', MAVLink signed' if key else ''}, {engine_name(u.vehicle)}"
               f"{px4_line(u.px4)}", flush=True)

@@ -1,7 +1,7 @@
 """The suite's harness: each test its own instance numbers and ports, and only the processes it started.
 
 A test suite may run beside a developer's own fleet (`fleet up --drones 3` on instances 0..2,
-UDP 14540-14582, 14550, 18570-18572, Zenoh 7447) and beside a second suite. So:
+UDP 14030-14032, 14280-14282, 14540-14582, 14550, 18570-18572, Zenoh 7447) and beside a second suite. So:
 
 * every pytest process that runs tests claims a *slot* (an flock on a file in the run directory,
   held until it ends; at most SLOTS at once: each pytest-xdist worker is one, so two suites of
@@ -36,13 +36,16 @@ BIN = Path(sys.executable).parent
 # 40..51: 14540+I (where a vehicle's API link sends, where MAVSDK listens) is 14580+(I-40), the
 # port instance I-40's own API link binds. So the tests' instances are laid out in windows of 40:
 # block b of slot s is 52 + 40 b + 8 s .. +7, and the instances 40 apart always belong to the same
-# suite (one test at a time) or, in the first window, to nobody (12..51).
+# suite (one test at a time) or, in the first window, to nobody (12..51). The payload link's
+# 14030+I (where the agents listen) is 14280+(I-250), instance I-250's own payload port: the tests'
+# instances end below 250, so their payload ports (14082.. / 14332..) meet no other instance's.
 FIRST_TEST_INSTANCE = 52
 BLOCK = 8                       # instances per test: the largest fleet a default-suite test flies
 SLOTS = 5                       # suites side by side: 5 x 8 = one window of 40
-BLOCKS_PER_SLOT = 5             # windows; blocks are reused in turn (a test's processes stop at its teardown)
+BLOCKS_PER_SLOT = 4             # windows; blocks are reused in turn (a test's processes stop at its teardown)
 WINDOW = SLOTS * BLOCK          # 40: PX4's 14540+I / 14580+I overlap
-assert FIRST_TEST_INSTANCE + WINDOW * BLOCKS_PER_SLOT - 1 <= 253     # 251: the last instance with a system id
+PAYLOAD_OVERLAP = 250           # PX4's 14030+I / 14280+I overlap
+assert FIRST_TEST_INSTANCE + WINDOW * BLOCKS_PER_SLOT - 1 < PAYLOAD_OVERLAP     # 211: the last test instance
 ZENOH_BASE, GCS_BASE, AGENT_BASE = 21000, 25000, 29000     # + 1000 per slot; all below Linux's ephemeral 32768
 
 

@@ -23,7 +23,7 @@ from flightcore.laws.registry import LAW_NAMES
 from flightcore.sensors import PROFILES
 from flightlink import keys
 from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
-from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT, check_port
+from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT, PAYLOAD_REMOTE_BASE, check_port
 from flightlink.px4_streams import MODES
 
 DEFAULT_SCENARIO = "live-circle"
@@ -90,13 +90,17 @@ def add_up(p) -> None:
                    help="vehicles per sitl process (default: 1 up to 4 drones, else one process per core)")
     p.add_argument("--restart-crashed", action="store_true",
                    help="restart a vehicle process that dies in flight and bring its vehicles back into formation")
-    p.add_argument("--agent-port-base", type=int, default=API_REMOTE_BASE, metavar="PORT",
-                   help="agents listen on PORT+I instead of PX4's 14540+I (room for a proxy on 14540+I)")
+    p.add_argument("--agent-port-base", type=int, default=PAYLOAD_REMOTE_BASE, metavar="PORT",
+                   help=f"agents listen on PORT+I (default {PAYLOAD_REMOTE_BASE}+I: the vehicles' payload link, PX4's "
+                        f"onboard companion link, so MAVSDK has {API_REMOTE_BASE}+I; {API_REMOTE_BASE}: the API link; "
+                        "another: a proxy in front of the API link)")
     p.add_argument("--gcs-mode", choices=MODES, metavar="MODE",
                    help="every vehicle's GCS link mode, PX4's `mavlink start -m` (default: normal up to "
                         f"{procs.SMALL_FLEET} drones, else minimal)")
     p.add_argument("--api-mode", choices=MODES, metavar="MODE",
-                   help="every vehicle's API link mode (default onboard; the agents set the rates they read)")
+                   help="every vehicle's API link mode, MAVSDK's (default: onboard up to "
+                        f"{procs.SMALL_FLEET} drones, else minimal); the agents fly the payload link, in onboard, and "
+                        "set the rates they read")
     p.add_argument("--sensors", choices=PROFILES, metavar="PROFILE",
                    help=f"every vehicle's sensors: {', '.join(PROFILES)} (default ideal: the truth); non-ideal: "
                         "each vehicle reports and flies on its estimator's output, its truth in LOGDIR/uav<I>-truth.csv")
@@ -158,8 +162,9 @@ def instance_list(text: str) -> list[int]:
 
 def add_agent(p) -> None:
     add_zenoh_config(p, signing=True)
-    p.add_argument("--port-base", type=int, default=API_REMOTE_BASE, metavar="PORT",
-                   help="listen on PORT+I (default PX4's 14540+I)")
+    p.add_argument("--port-base", type=int, default=PAYLOAD_REMOTE_BASE, metavar="PORT",
+                   help=f"listen on PORT+I (default {PAYLOAD_REMOTE_BASE}+I, where the vehicle's payload link sends; "
+                        f"{API_REMOTE_BASE}: its API link)")
     p.add_argument("--vehicle", type=instance_list, required=True, metavar="I[,I...]",
                    help="the vehicle's instance number; several: their agents share this process's one thread")
     p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
@@ -330,7 +335,7 @@ def run_status(args) -> int:
         print(json.dumps(doc))
         return 0
     print(f"fleet {doc['scenario']} ({doc['phase']}), router {doc['router']}, manager pid {doc['manager_pid']}")
-    print(f"{'vehicle':<8}{'sysid':>6}  {'ports gcs/api':<14}{'mode':<13}{'armed':<6}{'position ENU (m)':<26}"
+    print(f"{'vehicle':<8}{'sysid':>6}  {'ports gcs/api/payload':<22}{'mode':<13}{'armed':<6}{'position ENU (m)':<26}"
           f"{'error (m)':>10}  link  law engine")
     for vid, v in doc["vehicles"].items():
         pos = "-" if v["position_enu_m"] is None else "(" + ", ".join(f"{c:6.2f}" for c in v["position_enu_m"]) + ")"
@@ -338,7 +343,8 @@ def run_status(args) -> int:
         link = v["link"]
         age = link["telemetry_age_s"]
         health = "ok" if link["sitl_alive"] and link["agent_alive"] and age is not None and age < 1 else "LOST"
-        print(f"{vid:<8}{v['sysid']:>6}  {v['ports']['gcs'][0]}/{v['ports']['api'][0]:<8}{v['mode'] or '-':<13}"
+        local = "/".join(str(v["ports"][k][0]) for k in ("gcs", "api", "payload"))
+        print(f"{vid:<8}{v['sysid']:>6}  {local:<22}{v['mode'] or '-':<13}"
               f"{str(v['armed']):<6}{pos:<26}{err:>10}  {health:<4}  {(v.get('engine') or {}).get('agent') or '-'}")
     ls = doc.get("lockstep")
     if ls:

@@ -1,6 +1,7 @@
 """A UDP fault proxy for MAVLink links: drops a fraction of the datagrams and delays the rest by a
 fixed latency plus uniform jitter, independently in each direction. For testing what a lossy radio
-link does to the formation (`fleet up --agent-port-base` moves the agents out of its way).
+link does to the formation (`fleet up --agent-port-base` moves the agents out of its way; on a base
+other than the payload link's 14030 the agents fly the API link, and the vehicles fast-path it).
 
     vehicle API link (14580+I)  <->  proxy on 14540+I  <->  agent on BASE+I
 

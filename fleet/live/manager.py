@@ -29,7 +29,7 @@ from fleet.sim.user_law import law_choices, law_key
 from flightlink import gc_freeze as gcpause
 from flightlink import keys
 from flightlink import requests as rq
-from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT
+from flightlink.ports import GCS_REMOTE_PORT, PAYLOAD_REMOTE_BASE
 from flightlink.replies import AgentReply
 from flightlink.signing import load_key
 from flightlink.wire import SimStatus, WireError
@@ -55,7 +55,7 @@ class FleetSettings:
     resume: dict | None = None             # attach to the vehicles of a manager that died (fleet resume)
     zenoh_config: str | None = None        # a Zenoh config file for every session (auth, TLS, ACL)
     signing_key: str | None = None         # a MAVLink signing key file for every vehicle and agent
-    agent_port_base: int = API_REMOTE_BASE  # agents listen on base+I (another base: room for a proxy)
+    agent_port_base: int = PAYLOAD_REMOTE_BASE  # agents on base+I: payload link (14540: API link; another: a proxy)
     first_instance: int = 0                # vehicles are instances first..first+N-1 (uav<first> leads)
     gcs_port: int = GCS_REMOTE_PORT        # where every vehicle's GCS link sends (PX4's -o 14550)
     gcs_mode: str | None = None            # each link's PX4 mavlink mode (None: procs.sitl_link_modes picks)

@@ -90,7 +90,8 @@ def status(m) -> dict:
     for i, vid in zip(m.instances, m.vids):
         st, sim, p = states.get(vid), m.sim.get(vid), link_ports(i, m.s.gcs_port)
         vehicles[vid] = {
-            "sysid": i + 1, "ports": {"gcs": [p["gcs_local"], p["gcs_remote"]], "api": [p["api_local"], p["api_remote"]]},
+            "sysid": i + 1, "ports": {"gcs": [p["gcs_local"], p["gcs_remote"]], "api": [p["api_local"], p["api_remote"]],
+                                      "payload": [p["payload_local"], p["payload_remote"]]},
             "role": "leader" if vid == fleet.leader else "follower",
             "lost": fleet.lost.get(vid),
             "separation_alarm": ({"with": fleet.separation[vid][0], "distance_m": round(fleet.separation[vid][1], 3)}

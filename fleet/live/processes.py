@@ -75,13 +75,17 @@ SMALL_FLEET = 4        # up to this many vehicles, every link runs PX4 SITL's ow
 def sitl_link_modes(drones: int, gcs_mode: str | None = None, api_mode: str | None = None) -> list[str]:
     """The `sitl` arguments that pick each link's PX4 mavlink mode (`mavlink start -m`) for a fleet.
 
-    Every link streams from boot, as PX4's do, and in a fleet nobody may listen on the GCS port: a
-    small fleet keeps PX4 SITL's NORMAL (50 Hz streams, about 260 messages a second per vehicle), a
-    larger one runs MINIMAL there (about 18), the way PX4 saves a constrained link. A client that
-    wants more asks for it with SET_MESSAGE_INTERVAL, in any mode. The API link stays ONBOARD: its
-    agent sets the rates it reads and turns the rest off (fleet/live/agent/mavlink_io.py)."""
-    gcs = gcs_mode or ("normal" if drones <= SMALL_FLEET else "minimal")
-    return ["--gcs-mode", gcs, "--api-mode", api_mode or "onboard"]
+    Every link streams from boot, as PX4's do, and in a fleet nobody may listen on the GCS port or on
+    the API link's 14540+I (MAVSDK's, kept free for the user: the agents fly the payload link): a
+    small fleet keeps PX4 SITL's NORMAL on the GCS link (50 Hz streams, about 260 messages a second
+    per vehicle) and ONBOARD on the API link (about 370), a larger one runs MINIMAL on both (about
+    18), the way PX4 saves a constrained link. A client that wants more asks for it with
+    SET_MESSAGE_INTERVAL, in any mode. The payload link stays ONBOARD (sitl's default): its agent
+    sets the rates it reads and turns the rest off (fleet/live/agent/mavlink_io.py), as it does on
+    the API link when it flies that one (`fleet up --agent-port-base 14540`)."""
+    small = drones <= SMALL_FLEET
+    gcs = gcs_mode or ("normal" if small else "minimal")
+    return ["--gcs-mode", gcs, "--api-mode", api_mode or ("onboard" if small else "minimal")]
 
 
 def sitl_realism_args(sensors: str | None = None, motor_tau_s: float | None = None,

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from fleet.live import processes as procs
 from fleet.live.errors import FleetError
+from flightlink.ports import agent_link
 
 
 def child_args(m) -> list[str]:
@@ -49,6 +50,7 @@ def start_vehicles(m) -> None:
                                    *(["--lockstep"] if m.s.lockstep else []),
                                    "--zenoh", m.endpoint, "--gcs-port", m.s.gcs_port,
                                    *procs.sitl_link_modes(m.s.drones, m.s.gcs_mode, m.s.api_mode),
+                                   "--agent-link", agent_link(m.s.agent_port_base),
                                    *spawns, *child_args(m),
                                    *procs.sitl_realism_args(m.s.sensors, m.s.motor_tau_s, m.s.log_dir))
         vid = m.vids[first] if count == 1 else f"{m.vids[first]}-{m.vids[first + count - 1]}"

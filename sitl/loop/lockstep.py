@@ -135,8 +135,8 @@ class LockstepLoop:
         wait_start = None
         self._events()
         for u in self.units:          # t = 0: the first frame to the agent, so it learns its vehicle before
-            u.mavlink.send_due((u.mavlink.api,))   # the clock runs (a ground station hears it from the first step)
-            u.mavlink.api_frame_ms = None
+            u.mavlink.send_due((u.mavlink.agent_link,))   # the clock runs (a ground station hears it from the first step)
+            u.mavlink.agent_frame_ms = None
         while not self.stop.is_set():
             t_us = self.t_us
             t_ms = t_us // 1000
@@ -193,13 +193,13 @@ class LockstepLoop:
             c[0] += t2 - t1
             c[2] += t3 - t2
             c[3] += t1 - t0 + pc() - t3
-            frame = u.mavlink.api_frame_ms
+            frame = u.mavlink.agent_frame_ms
             if frame is not None:
                 gate = self.gates[u.vehicle.instance]
                 gate.sent(frame, self.delay_ms)
                 if frame in gate.pending and gate.pending[frame] < self._due_ms:
                     self._due_ms = gate.pending[frame]
-                u.mavlink.api_frame_ms = None
+                u.mavlink.agent_frame_ms = None
         self.steps = n
 
     def _status(self, next_status: float) -> float:

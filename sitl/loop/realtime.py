@@ -363,7 +363,7 @@ class RealTimeLoop:
                 self._changed.append(i)
 
     def _read_in_c(self, reads: list, touched: list) -> None:
-        """Members' API links read in one C call (FastBatch.read); the messages C left, handled."""
+        """Members' agent links read in one C call (FastBatch.read); the messages C left, handled."""
         self._handle_reads(lambda: self.batch.read(reads), touched, reads)
 
     def _handle_reads(self, read, touched: list, share_over: list) -> None:
@@ -372,7 +372,7 @@ class RealTimeLoop:
         t0 = time.perf_counter_ns()
         for i, msgs in read():
             ep = self.units[i].mavlink
-            ep.handle(ep.api, msgs)
+            ep.handle(ep.agent_link, msgs)
             touched.append(i)
         share = (time.perf_counter_ns() - t0) // len(share_over)
         for i in share_over:

@@ -1,4 +1,4 @@
-"""A vehicle's MAVLink side: its GCS and API links, telemetry streams, commands with COMMAND_ACK (navigation ones:
+"""A vehicle's MAVLink side: its GCS, API and payload links (vehicle_links.py), telemetry streams, commands with COMMAND_ACK (navigation ones:
 nav_commands.py), offboard setpoints, MANUAL_CONTROL, parameters, TIMESYNC, PING, FTP NAK, the mission
 protocol (sitl/mav/mission_link.py), STATUSTEXT.
 
@@ -6,9 +6,9 @@ Behaves as PX4 SITL: sysid I+1 / compid 1; commands must target our sysid (0 onl
 setpoints may target 0; messages for other systems are ignored and counted. Each link streams its
 mode's telemetry (flightlink/px4_streams.py, PX4's `mavlink start -m`) from boot to its partner (link.py: the
 default remote, then the first client that talks to it), as PX4's links do; a request is answered
-to whoever sent it. With a signing key both links sign and verify (flightlink/signing.py); refused input never reaches
-the handlers below. Link ids 0 (GCS) and 1 (API) keep the two links' signing streams apart for a
-client that hears both.
+to whoever sent it. With a signing key every link signs and verifies (flightlink/signing.py); refused input never
+reaches the handlers below. `agent_link` (API or payload, `sitl --agent-link`) is the one a formation agent flies
+through: its setpoints and telemetry take the C paths of sitl/native, and lockstep waits on its ODOMETRY frames.
 """
 from __future__ import annotations
 
@@ -18,19 +18,19 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightlink.ports import GCS_REMOTE_PORT, link_ports
+from flightlink.ports import GCS_REMOTE_PORT
 from flightlink.px4_streams import DEFAULT_MODES, Scheduler, mode_rates
 from flightlink.px4modes import CUSTOM_MODE_ENABLED, mode_from_px4
 from sitl.mav import nav_commands as nav
 from sitl.mav import telemetry
 from sitl.mav.deferral import Deferral
 from sitl.mav.failure_injection import inject_failure
-from sitl.mav.link import UdpLink
 from sitl.mav.mission_link import MESSAGES as MISSION_MESSAGES
 from sitl.mav.mission_link import MissionLinks
 from sitl.mav.params import ParamServer, ftp_nak
 from sitl.mav.services import VehicleServices
 from sitl.mav.statustext import chunks, forward
+from sitl.mav.vehicle_links import open_links
 from sitl.native import link_reader as fast_link
 from sitl.native import telemetry as fast_telemetry
 from sitl.vehicle import commander as cm
@@ -63,20 +63,14 @@ class VehicleMavlink:
     def __init__(self, vehicle, bind_host: str = "0.0.0.0", remote_host: str = "127.0.0.1",
                  signing_key: bytes | None = None, gcs_remote_port: int = GCS_REMOTE_PORT,
                  gcs_mode: str = DEFAULT_MODES["gcs"], api_mode: str = DEFAULT_MODES["api"],
-                 log_dir: str | None = None):
+                 log_dir: str | None = None, payload_mode: str = DEFAULT_MODES["payload"], agent_link: str = "payload"):
         self.vehicle = vehicle
-        p = link_ports(vehicle.instance, gcs_remote_port)
-        sysid = vehicle.sysid
-        self.gcs = UdpLink("GCS", (bind_host, p["gcs_local"]), (remote_host, p["gcs_remote"]), sysid,
-                           signing_key=signing_key, link_id=0)
-        try:
-            self.api = UdpLink("API", (bind_host, p["api_local"]), (remote_host, p["api_remote"]), sysid,
-                               signing_key=signing_key, link_id=1)
-        except OSError:
-            self.gcs.close()
-            raise
-        self.links = (self.gcs, self.api)
-        self.modes = {self.gcs: ("gcs", gcs_mode), self.api: ("api", api_mode)}
+        by_name = open_links(vehicle.instance, vehicle.sysid, bind_host, remote_host, signing_key, gcs_remote_port)
+        self.gcs, self.api, self.payload = by_name["gcs"], by_name["api"], by_name["payload"]
+        self.agent_link = by_name[agent_link]
+        self.links = (self.gcs, self.api, self.payload)
+        self.batch_order = (self.agent_link, self.gcs, self.payload if self.agent_link is self.api else self.api)
+        self.modes = {self.gcs: ("gcs", gcs_mode), self.api: ("api", api_mode), self.payload: ("payload", payload_mode)}
         self.schedulers = {link: Scheduler(self.mode_defaults(link)) for link in self.links}
         self.nav_target_next = {link: 0.0 for link in self.links}     # POSITION_TARGET_LOCAL_NED, sim s
         self.params = ParamServer(vehicle)
@@ -87,7 +81,7 @@ class VehicleMavlink:
         self._commander_seen = None
         self.last_setpoint_ms = -1      # time_boot_ms of the newest SET_ATTITUDE_TARGET for us
         self.deferred: Deferral | None = None   # lockstep: setpoints for a later instant (sitl/mav/deferral.py)
-        self.api_frame_ms: int | None = None   # time_boot_ms of ODOMETRY just sent on the API link (lockstep)
+        self.agent_frame_ms: int | None = None   # time_boot_ms of ODOMETRY just sent on agent_link (lockstep)
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
         self.handlers = {
             "COMMAND_LONG": self._command_long, "COMMAND_INT": self._command_int,
@@ -299,14 +293,16 @@ class VehicleMavlink:
         if name.startswith("SR"):      # the rates of a link in its default mode (others: PX4's, fixed)
             for link in self.links:
                 which, mode = self.modes[link]
-                if mode != DEFAULT_MODES[which]:
+                if mode != DEFAULT_MODES[which] or link is self.payload:      # SR0_* / SR1_*: GCS and API only
                     continue
                 for stream, hz in self.mode_defaults(link).items():
                     if hz != self.schedulers[link].rates_hz.get(stream):
                         self.schedulers[link].set_rate(stream, hz, self.vehicle.t)
 
     def _forward_statustext(self, link, msg) -> None:
-        forward(msg, self.vehicle.sysid, link.link is self.api, self.api if link.link is self.gcs else self.gcs)
+        for other in self.links:          # to every other link (PX4 forwards on each link started with -f)
+            if other is not link.link:
+                forward(msg, self.vehicle.sysid, link.link is not self.gcs, other)
 
     def _timesync(self, link, msg) -> None:
         if msg.tc1 == 0:          # a request: answer with our clock (ns) and their stamp
@@ -325,8 +321,8 @@ class VehicleMavlink:
     # -- outbound -------------------------------------------------------------------------------
 
     def earliest_due(self) -> float:
-        gcs, api = self.schedulers[self.gcs], self.schedulers[self.api]
-        return gcs.earliest if gcs.earliest < api.earliest else api.earliest
+        s = self.schedulers
+        return min(s[self.gcs].earliest, s[self.api].earliest, s[self.payload].earliest)
 
     def send_heartbeat_now(self) -> None:
         s = snap.take(self.vehicle)
@@ -345,7 +341,7 @@ class VehicleMavlink:
 
     def send_due(self, links=None) -> None:
         """Telemetry due at the vehicle's sim time, STATUSTEXT queued, parameter burst (on `links`,
-        default both)."""
+        default all)."""
         now = self.vehicle.t
         # Most physics steps have nothing to send: say so in one test (this runs at 1 kHz per vehicle).
         if now < self.next_send_s():
@@ -360,8 +356,8 @@ class VehicleMavlink:
             if names and not link.signed:
                 t_us = fast_telemetry.send(link, self.vehicle, names)
                 if t_us is not None:              # framed in C (sitl/native/telemetry.py)
-                    if link is self.api and "ODOMETRY" in names:
-                        self.api_frame_ms = t_us // 1000
+                    if link is self.agent_link and "ODOMETRY" in names:
+                        self.agent_frame_ms = t_us // 1000
                     continue
             for name in names:     # to the partner, from boot (PX4's send_finish)
                 if s is None:
@@ -369,8 +365,8 @@ class VehicleMavlink:
                 due.append(telemetry.ENCODERS[name](link.tx, s))
             if due:
                 link.send_frames(due)     # one datagram per tick, as PX4 fills its network buffer
-                if link is self.api and "ODOMETRY" in names:
-                    self.api_frame_ms = s.time_boot_ms      # a frame the agent answers (lockstep)
+                if link is self.agent_link and "ODOMETRY" in names:
+                    self.agent_frame_ms = s.time_boot_ms      # a frame the agent answers (lockstep)
         nav.send_nav_target(self, now, links or self.links)
         texts, self.vehicle.texts = self.vehicle.texts, []
         for severity, text in texts:

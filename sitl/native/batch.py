@@ -48,7 +48,7 @@ class _Slot(ctypes.Structure):
                                               "next_due", "touchdown", "consumed_mah", "current_a", "idle_current_a",
                                               "hover_current_a", "hover_thrust_n")] + [
         ("steps", ctypes.c_int64)] + [(name, ctypes.c_int32) for name in ("active", "event", "charged", "pad")] + [
-        ("telemetry", MemberTelemetry), ("gcs", MemberTelemetry)] + [
+        ("telemetry", MemberTelemetry), ("gcs", MemberTelemetry), ("third", MemberTelemetry)] + [
         (name, ctypes.c_int32) for name in ("read", "read_ok", "read_fd", "read_sysid", "read_port")] + [
         ("read_ip", ctypes.c_uint32), ("fed_datagrams", ctypes.c_int64), ("fed_frames", ctypes.c_int64),
         ("fed_last_ms", ctypes.c_double), ("fed_heard_s", ctypes.c_double), ("read_ns", ctypes.c_int64)]
@@ -102,7 +102,7 @@ class FastBatch:
         self.outside = list(range(n))    # the indices the process loop steps itself
         self._ns = self._slot_steps = 0  # the batch's time and slot-steps, for each vehicle's share
         self.links = BatchLinks(endpoints) if endpoints is not None else None
-        if self.links is not None:      # the members' API links read in C (vehicle_batch_read)
+        if self.links is not None:      # the members' agent links read in C (vehicle_batch_read)
             self._read = lib.vehicle_batch_read
             self._read.restype = ctypes.c_int
             buffer = lib.udp_buffer
@@ -112,11 +112,11 @@ class FastBatch:
             self._scratch.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, UDP_MAX_DATAGRAMS)
             self._read_refs = (ctypes.c_void_p(ctypes.addressof(self._scratch)),
                                ctypes.c_void_p(ctypes.addressof(self._kind)))
-            self._gcs_fd = [ep.gcs.fileno() for ep in endpoints]
+            self._other_fds = [{link.fileno() for link in ep.links if link is not ep.agent_link} for ep in endpoints]
         for s in self._slots:
             s.fed_last_ms = -1.0
         self.leaves = 0                  # how many times a member left (its fast path ended, or went stale)
-        self.reads = 0                   # members' API links read by vehicle_batch_read
+        self.reads = 0                   # members' agent links read by vehicle_batch_read
         self._pullers = [functools.partial(self.pull, i) for i in range(n)]
 
     # -- membership ---------------------------------------------------------------------------------
@@ -171,11 +171,11 @@ class FastBatch:
             self.links.pull(i, s, self._ticks[i])
 
     def reads_in_c(self, i: int, readable) -> bool:
-        """Member i's sockets in `readable` are its API link alone, and C may read it."""
-        return self.links is not None and self._slots[i].read_ok and self._gcs_fd[i] not in readable
+        """Member i's sockets in `readable` are its agent link alone, and C may read it."""
+        return self.links is not None and self._slots[i].read_ok and self._other_fds[i].isdisjoint(readable)
 
     def read(self, indices) -> list:
-        """The API links of members `indices` (reads_in_c) read in one C call, setpoints into their
+        """The agent links of members `indices` (reads_in_c) read in one C call, setpoints into their
         fits (vehicle_batch_read); the members with messages for Python, as (i, messages) in order,
         each pulled (their handlers run next)."""
         slots = self._slots
@@ -190,7 +190,7 @@ class FastBatch:
         out = []
         while i >= 0:
             self.pull(i)
-            out.append((i, rest_messages(self._scratch, self._buffers, self.links.endpoints[i].api)))
+            out.append((i, rest_messages(self._scratch, self._buffers, self.links.endpoints[i].agent_link)))
             i = self._read(self._refs[0], self._refs[1], i + 1, *self._read_refs)
         return out
 
@@ -266,9 +266,9 @@ class FastBatch:
 
     def loop_setup(self, epoll_fd: int, alert) -> None:
         """The loop's epoll (flightlink/ready_sockets.py) and the Zenoh planes' alert (a c_int32) for run()."""
-        api = {self.links.endpoints[i].api.fileno(): i for i in range(len(self.vehicles))}
-        table = self._fd_slot = (ctypes.c_int32 * (max(api) + 1))(*([-1] * (max(api) + 1)))
-        for fd, i in api.items():
+        agent = {self.links.endpoints[i].agent_link.fileno(): i for i in range(len(self.vehicles))}
+        table = self._fd_slot = (ctypes.c_int32 * (max(agent) + 1))(*([-1] * (max(agent) + 1)))
+        for fd, i in agent.items():
             table[fd] = i
         self._alert = alert
         L = self._loop = _Loop()

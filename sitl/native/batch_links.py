@@ -1,5 +1,5 @@
 """A batch member's links in the batch step's C: their telemetry streams sent (batch_telemetry.h)
-and the API link's setpoints read (vehicle_kernel.c vehicle_batch_read), with no Python call per tick.
+and the agent link's setpoints read (vehicle_kernel.c vehicle_batch_read), with no Python call per tick.
 
 Sending. On a tick when only ODOMETRY and HIGHRES_IMU are due, VehicleMavlink.send_due
 (sitl/mav/endpoint.py) would frame them in C (sitl/native/telemetry.py) and send one datagram:
@@ -9,13 +9,14 @@ cost a Snapshot and an encoder each in Python. Here each link's streams that C f
 over to the member's slot, each with its own rate and phase (push, after every Python touch); the
 slot's next_due becomes the instant anything else is due, so the batch raises EV_DUE only for that.
 
-Reading. A member whose only readable socket is its API link is read in C (link_read.h, what
+Reading. A member whose only readable socket is its agent link (VehicleMavlink.agent_link: the payload or
+API link, whichever the formation agent flies through) is read in C (link_read.h, what
 sitl/native/link_reader.py LinkReader.read does), the partner's setpoints straight into the fit; what
 Vehicle.took_setpoints and UdpLink.heard_partner would do after each read is counted in the slot.
 
 Before Python looks at the member again (a message for a handler, a command, its telemetry due, a
 status, leaving), pull takes it all back: the streams' phase, the link's seq, the counts,
-api_frame_ms, and the setpoints' effects on the vehicle, link and endpoint. The streams are
+agent_frame_ms, and the setpoints' effects on the vehicle, link and endpoint. The streams are
 Python's again until the next push. A member C cannot serve is as before.
 """
 from __future__ import annotations
@@ -41,14 +42,15 @@ class MemberTelemetry(ctypes.Structure):           # batch_telemetry.h's MemberT
 
 
 class BatchLinks:
-    """The hand-over of each batch member's links (index i: endpoints[i], the vehicle's): the API
-    link's streams in the slot's `telemetry`, the GCS link's in its `gcs`."""
+    """The hand-over of each batch member's links (index i: endpoints[i], the vehicle's), in the
+    endpoint's batch_order: the agent link's streams in the slot's `telemetry`, the GCS link's in its
+    `gcs`, the third link's (the API or the payload link, whichever the agent does not fly) in `third`."""
 
     def __init__(self, endpoints: list):
         self.endpoints = list(endpoints)
         n = len(self.endpoints)
-        self._names: list = [[(), ()] for _ in range(n)]     # what member i's two slots send, while on
-        self._held: list = [[None, None] for _ in range(n)]   # (what _static wrote a slot for, ok, C constants)
+        self._names: list = [[(), (), ()] for _ in range(n)]     # what member i's three slots send, while on
+        self._held: list = [[None, None, None] for _ in range(n)]   # (what _static wrote a slot for, ok, C constants)
 
     def push(self, i: int, slot, hand_over: bool = True) -> float:
         """After Python touched member i: the streams C may send into its slots; the slot's next_due
@@ -57,13 +59,14 @@ class BatchLinks:
         ep = self.endpoints[i]
         due = ep.next_send_s()
         if not hand_over or due == -math.inf or ep.deferred is not None:
-            slot.telemetry.on = slot.gcs.on = 0
+            slot.telemetry.on = slot.gcs.on = slot.third.on = 0
             return due
-        api = self._plan(i, 0, slot.telemetry, ep, ep.api)
-        gcs = self._plan(i, 1, slot.gcs, ep, ep.gcs)
-        if not api and not gcs:
+        links = ep.batch_order
+        plans = [self._plan(i, which, m, ep, link)
+                 for which, (m, link) in enumerate(zip((slot.telemetry, slot.gcs, slot.third), links))]
+        if not any(plans):
             return due
-        return min(ep.schedulers[ep.api].earliest_except(api), ep.schedulers[ep.gcs].earliest_except(gcs),
+        return min(*(ep.schedulers[link].earliest_except(names) for link, names in zip(links, plans)),
                    ep.missions.next_due())      # the mission protocol's 1 Hz and re-requests run in Python
 
     def _plan(self, i: int, which: int, m: MemberTelemetry, ep, link) -> tuple:
@@ -104,10 +107,10 @@ class BatchLinks:
         return ok
 
     def read_setup(self, i: int, slot, vehicle, tick) -> None:
-        """Whether member i's API link may be read in C (LinkReader.read's test: a partner, unsigned,
+        """Whether member i's agent link may be read in C (LinkReader.read's test: a partner, unsigned,
         not deferred, the fit in the kernel), and the slot's socket, system id and partner for it."""
         ep = self.endpoints[i]
-        link = ep.api
+        link = ep.agent_link
         ok = link.peer_seen and not link.signed and ep.deferred is None and vehicle.kernel_fit() is tick
         ip, port = address(*link.remote) if ok else (0, -1)
         slot.read_ok = ok and port >= 0
@@ -120,14 +123,14 @@ class BatchLinks:
         if slot.fed_frames:
             self._fed(i, slot, tick)
         ep = self.endpoints[i]
-        for which, m in enumerate((slot.telemetry, slot.gcs)):
+        for which, m in enumerate((slot.telemetry, slot.gcs, slot.third)):
             if not m.on:
                 continue
             m.on = 0
             slot.next_due = min(slot.next_due, m.next)
             if not m.datagrams:
                 continue
-            link, names = (ep.api, ep.gcs)[which], self._names[i][which]
+            link, names = ep.batch_order[which], self._names[i][which]
             ep.schedulers[link].take_ks(names, m.k)
             link.mav.seq = m.seq
             c = link.counters
@@ -137,15 +140,15 @@ class BatchLinks:
             if which == 0 and "ODOMETRY" in names:
                 t_us = m.last_t_us[names.index("ODOMETRY")]
                 if t_us >= 0:
-                    ep.api_frame_ms = t_us // 1000
+                    ep.agent_frame_ms = t_us // 1000
             m.sent_frames = m.failed_frames = m.datagrams = 0
 
     def _fed(self, i: int, slot, tick) -> None:
         """fast_link.py LinkReader.read's effects of the setpoints the batch's reads took."""
         ep = self.endpoints[i]
         frames = slot.fed_frames
-        ep.api.heard_partner(slot.fed_datagrams, frames)
-        ep.api.peer_heard = slot.fed_heard_s              # when they came, not now
+        ep.agent_link.heard_partner(slot.fed_datagrams, frames)
+        ep.agent_link.peer_heard = slot.fed_heard_s              # when they came, not now
         ep.last_setpoint_ms = max(ep.last_setpoint_ms, int(slot.fed_last_ms))
         ep.vehicle.batch_fed(frames, tick, slot.last_offboard_s)
         slot.fed_datagrams = slot.fed_frames = 0

@@ -219,7 +219,7 @@ typedef struct {
     double consumed_mah, current_a, idle_current_a, hover_current_a, hover_thrust_n;   /* the battery */
     int64_t steps;
     int32_t active, event, charged, pad;
-    MemberTelemetry telemetry, gcs;                   /* the API and the GCS link's (batch_telemetry.h) */
+    MemberTelemetry telemetry, gcs, third;            /* the agent's, the GCS and the third link's (batch_telemetry.h) */
     /* vehicle_batch_read: read (set by Python for this call), what link_reader needs, and what it
      * took since Python's pull: datagrams, frames, the newest time_boot_ms, when (CLOCK_MONOTONIC) */
     int32_t read, read_ok, read_fd, read_sysid, read_port;
@@ -273,15 +273,17 @@ int vehicle_fast_batch(FastSlot *slots, const BatchControl *ctl, int32_t *events
             s->active = 0;
             ev |= EV_GROUND;
         }
-        MemberTelemetry *api = &s->telemetry, *gcs = &s->gcs;
+        MemberTelemetry *api = &s->telemetry, *gcs = &s->gcs, *third = &s->third;
         int api_due = api->on && s->t >= api->next, gcs_due = gcs->on && s->t >= gcs->next;
-        if (s->t >= s->next_due || ((api_due || gcs_due) && (ev & EV_GROUND))) {
+        int third_due = third->on && s->t >= third->next;
+        if (s->t >= s->next_due || ((api_due || gcs_due || third_due) && (ev & EV_GROUND))) {
             ev |= EV_DUE;                                   /* Python sends all that is due */
-        } else if (api_due || gcs_due) {
+        } else if (api_due || gcs_due || third_due) {
             double v[STREAM_VALUES];
-            int done = 0;                                   /* the values, once for both links */
+            int done = 0;                                   /* the values, once for every link */
             if (api_due && !member_telemetry(api, s->io, s->fit, s->t, v, &done)) ev |= EV_DUE;
             if (gcs_due && !member_telemetry(gcs, s->io, s->fit, s->t, v, &done)) ev |= EV_DUE;
+            if (third_due && !member_telemetry(third, s->io, s->fit, s->t, v, &done)) ev |= EV_DUE;
         }
         s->event = ev;
         if (ev) events[k++] = i;

@@ -17,6 +17,7 @@ from sitl.vehicle.vehicle import Vehicle
 N = 3
 WALL_CLOCK = {"SYSTEM_TIME"}
 GCS_MODES = ("normal", "minimal", "normal")     # PX4 SITL's 50 Hz set, a fleet's (sitl_link_modes)
+THIRD_MODE = "minimal"          # the link no agent flies (here the payload link), as a big fleet runs it (sitl_link_modes)
 
 
 class Fleet:
@@ -27,7 +28,8 @@ class Fleet:
         self.units = []
         for k in range(N):
             v = Vehicle(first + k, cfg, (2.0 * k, 0.0, 0.0), 0.2 * k, engine="c")
-            ep = VehicleMavlink(v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, gcs_mode=GCS_MODES[k])
+            ep = VehicleMavlink(v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, gcs_mode=GCS_MODES[k],
+                                payload_mode=THIRD_MODE, agent_link="api")   # its agents fly the API link
             self.units.append(Unit(v, ep))
         self.loop = RealTimeLoop(self.units, rate_hz)
         if not batched:
@@ -125,9 +127,10 @@ class Fleet:
 
 def observed(u: Unit):
     v, ep = u.vehicle, u.mavlink
-    api, gcs = ep.schedulers[ep.api], ep.schedulers[ep.gcs]
-    return (v.t, v.plant_state, v.reference, v.thrust_cmd_n, v.battery, v.commander.mode, v.thrust_sp_n,
+    api, gcs, third = ep.schedulers[ep.api], ep.schedulers[ep.gcs], ep.schedulers[ep.payload]
+    return (dict(third.next_due), third.earliest, ep.payload.mav.seq, ep.payload.counters["tx_messages"],
+            v.t, v.plant_state, v.reference, v.thrust_cmd_n, v.battery, v.commander.mode, v.thrust_sp_n,
             v.last_offboard_s, v.counters["setpoints_accepted"], ep.api.mav.seq, ep.api.counters["tx_messages"],
             ep.api.counters["tx_errors"], ep.gcs.mav.seq, ep.gcs.counters["tx_messages"],
             ep.gcs.counters["tx_errors"], dict(api.next_due), api.earliest, dict(gcs.next_due), gcs.earliest,
-            ep.api_frame_ms, ep.last_setpoint_ms, ep.api.counters["rx_packets"], ep.api.counters["rx_messages"])
+            ep.agent_frame_ms, ep.last_setpoint_ms, ep.api.counters["rx_packets"], ep.api.counters["rx_messages"])

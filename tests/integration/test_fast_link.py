@@ -28,7 +28,7 @@ class Side:
 
     def __init__(self, instance: int, cfg, reader, gcs_port: int):
         self.v = Vehicle(instance, cfg, (0.0, 0.0, 0.0), 0.4, engine="c")
-        self.ep = VehicleMavlink(self.v, bind_host="127.0.0.1", gcs_remote_port=gcs_port)
+        self.ep = VehicleMavlink(self.v, bind_host="127.0.0.1", gcs_remote_port=gcs_port, agent_link="api")
         self.reader = reader
         self.agent, self.stranger = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
         for s in (self.agent, self.stranger):

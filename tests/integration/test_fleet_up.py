@@ -171,7 +171,8 @@ def test_detached_fleet_with_agent_processes_status_and_down(cli_env, detached_f
     for k, vid in enumerate(vids):
         v, i = doc["vehicles"][vid], ports.instance(k)
         assert v["sysid"] == i + 1, v
-        assert v["ports"] == {"gcs": [18570 + i, ports.gcs_port], "api": [14580 + i, 14540 + i]}, v
+        assert v["ports"] == {"gcs": [18570 + i, ports.gcs_port], "api": [14580 + i, 14540 + i],
+                              "payload": [14280 + i, 14030 + i]}, v
         assert v["mode"] == "OFFBOARD" and v["armed"] is True and v["link"]["sitl_alive"], v
     errors = wait_for("every follower within 5 cm of its slot", lambda: (lambda d: d if all(
         d["vehicles"][x]["formation_error_m"] is not None and d["vehicles"][x]["formation_error_m"] < 0.05

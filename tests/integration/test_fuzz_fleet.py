@@ -1,6 +1,6 @@
 """A live 3-drone fleet under hostile input for 15 s (FUZZ_SECONDS=60 makes it a minute; the test
 marked `long` always runs a minute): random and mutated MAVLink at every vehicle port (each vehicle's
-GCS 18570+I and API 14580+I link, as `fleet status` lists them) and malformed payloads on every
+GCS 18570+I, API 14580+I and payload 14280+I link, where its agent flies, as `fleet status` lists them) and malformed payloads on every
 Zenoh key the fleet reads (states, wind, sim status, the agents', offsets', formation and status
 queryables).
 
@@ -43,7 +43,7 @@ from pathlib import Path
 
 import pytest
 
-from flightlink.ports import API_LOCAL_BASE, API_REMOTE_BASE, GCS_LOCAL_BASE
+from flightlink.ports import API_LOCAL_BASE, API_REMOTE_BASE, GCS_LOCAL_BASE, PAYLOAD_LOCAL_BASE, PAYLOAD_REMOTE_BASE
 from fuzzing.mavlink_inputs import MavFuzzer
 from fuzzing.probes import _agent_statuses, _cli, _converged, _json_of, _log_text, _state_template
 from fuzzing.verdicts import (
@@ -108,10 +108,11 @@ def fleet(detached_fleet, cli_env, tmp_path):
         v = st["vehicles"][vid]
         sysids[vid] = v["sysid"]
         inst = int(vid[3:])
-        want = {"gcs": [GCS_LOCAL_BASE + inst, ports.gcs_port], "api": [API_LOCAL_BASE + inst, API_REMOTE_BASE + inst]}
+        want = {"gcs": [GCS_LOCAL_BASE + inst, ports.gcs_port], "api": [API_LOCAL_BASE + inst, API_REMOTE_BASE + inst],
+                "payload": [PAYLOAD_LOCAL_BASE + inst, PAYLOAD_REMOTE_BASE + inst]}
         assert v["sysid"] == inst + 1 and {k: v["ports"][k] for k in want} == want, \
             f"{vid}: system id {v['sysid']}, ports {v['ports']} (expected {inst + 1}, {want})"
-        for link in ("gcs", "api"):
+        for link in ("gcs", "api", "payload"):      # the payload link: the agent's
             mav_ports.append((vid, v["sysid"], link, v["ports"][link][0]))
     roles = {}
     for p in st["processes"]:

@@ -11,6 +11,7 @@ wall-clock numbers are timeouts, and the one lower bound (the 5 s takeover) only
 import socket
 import subprocess
 import time
+from dataclasses import replace
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -224,9 +225,13 @@ def test_minimal_mode_and_message_intervals(spawn, ports):
 def test_mode_tables_fleet_choice_and_a_bad_mode(cli_env):
     """The SR parameters are PX4 SITL's defaults: ONBOARD on the API link, NORMAL plus
     px4-rc.mavlink's `mavlink stream -r 50` on the GCS link; `fleet up` keeps them for small fleets
-    and runs MINIMAL on big fleets' GCS links; an unknown mode is one line, exit 2."""
+    and runs MINIMAL on big fleets' GCS and API links (the agents fly the payload link); the payload
+    link's ONBOARD is PX4's table, not SR1_*; an unknown mode is one line, exit 2."""
     rates = VehicleConfig().streams
     assert default_rates(rates, "api") == mode_rates("onboard", rates, "gcs")
+    slow_api = replace(rates, api_attitude_hz=7.0)      # an SR1_ATT of 7 Hz
+    assert mode_rates("onboard", slow_api, "payload")["ATTITUDE"] == 100.0       # PX4's ONBOARD table
+    assert mode_rates("onboard", slow_api, "api")["ATTITUDE"] == 7.0
     normal = mode_rates("normal", rates, "api")
     overridden = {k for k, v in default_rates(rates, "gcs").items() if v != normal[k]}
     assert overridden == {"ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
@@ -235,10 +240,10 @@ def test_mode_tables_fleet_choice_and_a_bad_mode(cli_env):
     assert mode_rates("minimal", rates, "gcs") == {**dict.fromkeys(normal, 0.0), "HEARTBEAT": 1.0,
                                                    **MODE_RATES["minimal"]}
     assert mode_rates("custom", rates, "api") == {**dict.fromkeys(normal, 0.0), "HEARTBEAT": 1.0}
-    assert DEFAULT_MODES == {"gcs": "normal", "api": "onboard"}
+    assert DEFAULT_MODES == {"gcs": "normal", "api": "onboard", "payload": "onboard"}
     assert sitl_link_modes(3) == ["--gcs-mode", "normal", "--api-mode", "onboard"]
-    assert sitl_link_modes(30) == ["--gcs-mode", "minimal", "--api-mode", "onboard"]
-    assert sitl_link_modes(30, "normal", "minimal") == ["--gcs-mode", "normal", "--api-mode", "minimal"]
+    assert sitl_link_modes(30) == ["--gcs-mode", "minimal", "--api-mode", "minimal"]
+    assert sitl_link_modes(30, "normal", "onboard") == ["--gcs-mode", "normal", "--api-mode", "onboard"]
     r = subprocess.run(["sitl", "--gcs-mode", "loud"], capture_output=True, text=True, env=cli_env, timeout=60)
     assert r.returncode == 2 and "--gcs-mode" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr

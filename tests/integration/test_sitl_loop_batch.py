@@ -7,9 +7,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.mavlink_io import UNUSED_STREAMS
 from flightlink.native import build as native_build
+from flightlink.px4_streams import MODE_RATES
 from flightlink.px4modes import Mode
 from sitl.native.step import SOURCE
-from sitl_loop_helpers import Fleet, N, observed
+from sitl_loop_helpers import THIRD_MODE, Fleet, N, observed
 
 pytestmark = pytest.mark.native
 STEPS = 3000
@@ -105,6 +106,12 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
         gcs_sent = [u.mavlink.gcs.counters["tx_telemetry_datagrams_in_c"] for u in batched]
         print("GCS datagrams sent from the batch step", gcs_sent, "of", attitude, "with ATTITUDE")
         assert gcs_sent[0] > 0.7 * attitude[0] and gcs_sent[1] > 0.5 * attitude[1], (gcs_sent, attitude)
+        third_hz = MODE_RATES[THIRD_MODE]["ATTITUDE"]       # the third link's C-framed stream (payload, MINIMAL)
+        third_ticks = int(batched[0].vehicle.t * third_hz)
+        third_sent = [u.mavlink.payload.counters["tx_telemetry_datagrams_in_c"] for u in batched]
+        print("payload-link datagrams sent from the batch step", third_sent, "of", third_ticks, "ATTITUDE ticks")
+        # (MINIMAL's 1 Hz VFR_HUD and 0.5 Hz GPS_RAW_INT are Python's, on ATTITUDE's ticks: those go from Python)
+        assert third_sent[0] > 0.6 * third_ticks, (third_sent, third_ticks)
         assert any(t == "PARAM_VALUE" for _, t, _, _ in heard[0])
         for k, name in ((0, "ATTITUDE_TARGET"), (0, "VFR_HUD"), (1, "GLOBAL_POSITION_INT"), (2, "LOCAL_POSITION_NED")):
             assert any(t == name for _, t, _, _ in heard[k]), (k, name)

@@ -1,9 +1,11 @@
-"""The agent's MAVLink side: it listens on UDP 14540+I as MAVSDK would, reads its vehicle's
-telemetry, sends setpoints and commands back to the vehicle's API link, and writes a tlog.
+"""The agent's MAVLink side: it listens on UDP 14030+I, where its vehicle's payload link (PX4's
+onboard companion link) sends, reads its vehicle's telemetry, sends setpoints and commands back to
+that link, and writes a tlog. MAVSDK keeps the API link's 14540+I; `port_base` 14540 flies the API
+link instead, as MAVSDK would.
 
 It sets the rate of every stream it reads (ODOMETRY and HIGHRES_IMU at --rate) and turns off the
 ones it does not with SET_MESSAGE_INTERVAL, as PX4 companions do, so it flies the same whatever
-mode the vehicle's API link starts in (`sitl --api-mode`, PX4's `mavlink start -m`).
+mode the vehicle's link starts in (`sitl --payload-mode` / `--api-mode`, PX4's `mavlink start -m`).
 
 With a signing key (the vehicle's, `sitl --signing-key`) it signs what it sends and accepts only
 validly signed messages, HEARTBEAT included: it knows its vehicle, so it needs no unsigned
@@ -23,7 +25,7 @@ from fleet.live.agent.native.telemetry import REFUSED, SENT, TelemetryReader
 from flightlink import param_encoding, signing
 from flightlink.fastframe import FastFrames
 from flightlink.fastpack import FastMav
-from flightlink.ports import API_LOCAL_BASE, API_REMOTE_BASE
+from flightlink.ports import PAYLOAD_REMOTE_BASE, agent_call_port
 from flightlink.px4modes import decode_custom_mode
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
@@ -52,17 +54,18 @@ TELEMETRY_READER = TelemetryReader([
 
 class VehicleLink:
     def __init__(self, instance: int, rate_hz: float, gravity: float, bind_host: str = "127.0.0.1",
-                 tlog_path=None, signing_key: bytes | None = None, port_base: int = API_REMOTE_BASE):
+                 tlog_path=None, signing_key: bytes | None = None, port_base: int = PAYLOAD_REMOTE_BASE):
         self.instance, self.sysid, self.rate_hz, self.gravity = instance, instance + 1, rate_hz, gravity
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        # PX4's scheme: listen on 14540+I. From I = 40 on, 14540+I is instance I-40's own API port
-        # (14580+I-40), so those agents call the vehicle instead (from an ephemeral port, to 14580+I):
-        # MAVSDK's udpout mode. The vehicle takes the first client that talks to it as its partner
+        # PX4's scheme: listen where the link sends, 14030+I (payload) or 14540+I (API). Where that is
+        # another instance's own port of the link (API from I = 40 on, payload from I = 250 on:
+        # flightlink/ports.py agent_call_port), the agent calls the vehicle instead (from an ephemeral
+        # port): MAVSDK's udpout mode. The vehicle takes the first client that talks to it as its partner
         # (PX4's rule), and another one's HEARTBEAT once that one has been silent 5 s (sitl/mav/link.py).
         # Another port base (a fault proxy in between) listens on port_base+I and waits for the vehicle.
-        calls = port_base == API_REMOTE_BASE and API_REMOTE_BASE + instance >= API_LOCAL_BASE
-        port = 0 if calls else port_base + instance
+        call_port = agent_call_port(port_base, instance)
+        port = 0 if call_port is not None else port_base + instance
         try:
             self.sock.bind((bind_host, port))
         except OSError as exc:
@@ -76,7 +79,7 @@ class VehicleLink:
         if self.signed:
             signing.enable(self.mav, signing_key, link_id=0, allow_unsigned=())
         self.tx = FastMav(self.mav)     # the 100 Hz setpoints without pymavlink's objects (fastpack.py)
-        self.peer = (bind_host, API_LOCAL_BASE + instance) if calls else None
+        self.peer = (bind_host, call_port) if call_port is not None else None
         self.heartbeat = None
         self._mode_of = (None, "UNKNOWN")             # (heartbeat, its mode name)
         self.acks: dict[int, int] = {}

@@ -30,7 +30,7 @@ from flightcore.laws.stt_dob import DobGains
 from flightcore.vehicle_params import MAX_THRUST_N, ModelParams
 from flightlink import requests as rq
 from flightlink.keys import vid as vid_of
-from flightlink.ports import API_REMOTE_BASE
+from flightlink.ports import PAYLOAD_REMOTE_BASE
 from flightlink.replies import AgentMetricsReply, AgentReply, AgentStatusReply
 from flightlink.requests import RequestError, decode_agent_request
 from flightlink.wire import WireError, decode_json_object, encode_json, encode_state
@@ -39,10 +39,11 @@ from flightlink.wire import WireError, decode_json_object, encode_json, encode_s
 class Agent:
     def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
                  model: ModelParams | None = None, hub: "AgentHub | None" = None,
-                 signing_key: bytes | None = None, port_base: int = API_REMOTE_BASE, law="stt",
+                 signing_key: bytes | None = None, port_base: int = PAYLOAD_REMOTE_BASE, law="stt",
                  motor_tau_s: float = 0.0, lockstep: bool = False, law_params=None, engine="auto"):
         """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None;
-        port_base: the agent listens on port_base+I (PX4's 14540+I unless a proxy sits in between);
+        port_base: the agent listens on port_base+I (the vehicle's payload link sends to 14030+I, its API
+        link to 14540+I; another base: a proxy sits in between);
         law: the followers' law (a registry name, or a user law with its law_params, AgentCore; engine
         "python": no C); motor_tau_s: the vehicle's rotor lag, which stt-dob's observer models
         (DobGains.actuator_tau_s); lockstep: answer every frame on the fleet's lockstep clock."""
