@@ -8,6 +8,7 @@ rates are measured on the vehicle's own stamps, waits are on conditions with gen
 import errno
 import socket
 
+import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from harness import fleet_status
@@ -96,12 +97,14 @@ def test_fleet_up_leaves_14540_to_the_user_and_its_agents_hold_14030(cli_env, de
         user.close()
 
 
-def test_fleet_up_on_the_api_link_as_before(cli_env, detached_fleet):
+@pytest.mark.parametrize("clock", [(), ("--lockstep",)], ids=["real time", "lockstep"])
+def test_fleet_up_on_the_api_link_as_before(cli_env, detached_fleet, clock):
     """GIVEN `fleet up --drones 2 --agent-port-base 14540` (the agents on the API link, as before the
-         payload link; the test's instances are >= 40, so they call 14580+I: MAVSDK's udpout)
+         payload link; the test's instances are >= 40, so they call 14580+I: MAVSDK's udpout), in real
+         time and in lockstep (whose clock waits on the API link's frames: `sitl --agent-link api`)
     THEN the fleet flies in formation, and the payload link's remote 14030+I is nobody's"""
     ports = detached_fleet.ports
-    ep = detached_fleet("--agent-port-base", 14540, drones=2)
+    ep = detached_fleet("--agent-port-base", 14540, *clock, drones=2)
     follower = ports.vid(1)
 
     def error_m():

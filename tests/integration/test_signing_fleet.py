@@ -21,7 +21,7 @@ def test_a_signed_fleet_flies_and_only_the_key_commands_it(detached_fleet, keys,
     WHEN the fleet flies, and `gcs hold` is sent to a follower without the key, with a wrong key,
          then with the key
     THEN every vehicle signs (its log says so, its HEARTBEATs verify with the key), the agents'
-         setpoints are all signed (nothing refused on any API link) and the formation settles; the
+         setpoints are all signed (nothing refused on a payload or API link) and the formation settles; the
          unsigned and wrongly signed commands are refused and counted, the vehicle flies on in
          OFFBOARD and gcs says no vehicle answered; with the key it ACKs and holds."""
     ep = detached_fleet("--signing-key", keys[0], drones=3)
@@ -70,7 +70,9 @@ def test_a_signed_fleet_flies_and_only_the_key_commands_it(detached_fleet, keys,
         status = SimStatus(session)
         for vid in vids:
             c = status.wait(vid, "signed setpoints accepted", lambda c: c["setpoints_accepted"] > 100)
-            assert c["api_rx_unsigned_refused"] == 0 and c["api_rx_badsig_refused"] == 0, (vid, c)
+            for link in ("payload", "api"):          # the agents fly the payload link
+                assert c[f"{link}_rx_unsigned_refused"] == 0 and c[f"{link}_rx_badsig_refused"] == 0, (vid, c)
+            assert c["payload_rx_messages"] > 100, (vid, c)
             assert c["setpoints_rejected"] == 0, (vid, c)
         wait_vehicles("every vehicle OFFBOARD, the followers settled", lambda v: all(
             x["mode"] == "OFFBOARD" for x in v.values()) and all(

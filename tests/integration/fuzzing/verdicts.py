@@ -28,7 +28,7 @@ def _exceptions(log: str, limit: int = 12) -> list[str]:
 # -- the verdicts: pure functions of what was recorded, so each can be checked on made-up records ------
 
 # counters of a vehicle's sim status that the fuzz must make grow: else it did not reach the vehicle
-FUZZ_REACHED = ("gcs_rx_bad", "api_rx_bad", "setpoints_rejected", "wind_rejected")
+FUZZ_REACHED = ("gcs_rx_bad", "api_rx_bad", "payload_rx_bad", "setpoints_rejected", "wind_rejected")
 
 
 def counter_deltas(first, last) -> dict:
