@@ -5,6 +5,7 @@ that link, so MAVSDK's 14540+I (the API link's remote) is the user's while `flee
 Real `sitl` and `fleet up` processes, real UDP on loopback, the test's own instances (`ports`);
 rates are measured on the vehicle's own stamps, waits are on conditions with generous timeouts.
 """
+import asyncio
 import errno
 import socket
 
@@ -95,6 +96,36 @@ def test_fleet_up_leaves_14540_to_the_user_and_its_agents_hold_14030(cli_env, de
         assert result == mavlink.MAV_RESULT_ACCEPTED, result
     finally:
         user.close()
+
+
+def test_an_unmodified_mavsdk_script_watches_the_leader_while_the_fleet_flies(cli_env, detached_fleet):
+    """GIVEN `fleet up --drones 2` flying in formation (default agent ports)
+    WHEN MAVSDK connects as its examples do, `udpin://...:14540+I` on the leader's instance
+    THEN it discovers the leader and reads it armed, OFFBOARD, in the air, at a position
+         that moves (the fleet flies it: MAVSDK only listens and asks)."""
+    pytest.importorskip("mavsdk")
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.plugins.telemetry.telemetry import FlightMode
+
+    from mavsdk_helpers import autopilot, poll_until
+
+    ports = detached_fleet.ports
+    inst = ports.instance(0)
+    assert not _held(14540 + inst), f"UDP {14540 + inst} is taken before the fleet starts"
+    detached_fleet(drones=2)
+
+    async def watch():
+        async with autopilot(inst) as system:
+            tel = TelemetryAsync(system)
+            await poll_until("armed", tel.armed, bool)
+            await poll_until("OFFBOARD", tel.flight_mode, lambda mode: mode == FlightMode.OFFBOARD)
+            await poll_until("in the air", tel.in_air, bool)
+            first = await tel.position()
+            moved = await poll_until("the leader moving", tel.position, lambda p: abs(
+                p.latitude_deg - first.latitude_deg) + abs(p.longitude_deg - first.longitude_deg) > 2e-6)
+            return first, moved
+    first, moved = asyncio.run(asyncio.wait_for(watch(), 120))
+    assert first.relative_altitude_m > 0.5 and moved.relative_altitude_m > 0.5, (first, moved)
 
 
 @pytest.mark.parametrize("clock", [(), ("--lockstep",)], ids=["real time", "lockstep"])
