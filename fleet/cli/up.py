@@ -343,7 +343,7 @@ def run_status(args) -> int:
         link = v["link"]
         age = link["telemetry_age_s"]
         health = "ok" if link["sitl_alive"] and link["agent_alive"] and age is not None and age < 1 else "LOST"
-        local = "/".join(str(v["ports"][k][0]) for k in ("gcs", "api", "payload"))
+        local = "/".join(str(v["ports"].get(k, ["-"])[0]) for k in ("gcs", "api", "payload"))
         print(f"{vid:<8}{v['sysid']:>6}  {local:<22}{v['mode'] or '-':<13}"
               f"{str(v['armed']):<6}{pos:<26}{err:>10}  {health:<4}  {(v.get('engine') or {}).get('agent') or '-'}")
     ls = doc.get("lockstep")
