@@ -7,12 +7,16 @@ On MAVLink: world NED, body FRD, quaternions (w, x, y, z) rotating FRD vectors i
 
     (N, E, D) = (y, x, -z)         vectors FLU -> FRD: (x, -y, -z)
     roll_FRD = phi,  pitch_FRD = -theta,  yaw_NED = pi/2 - psi   (tests pin these)
+
+A formation's heading frame ([formation] frame = "heading"): FLU turned by the leader's yaw only,
+x forward along its heading, y left, z up (heading_offset below).
 """
 from __future__ import annotations
 
 import math
 
 from flightcore.backend import wrap_pi
+from flightcore.flat import Flat
 
 HALF_SQRT2 = math.sqrt(0.5)
 # q_NED<-ENU: the rotation by pi about (1, 1, 0)/sqrt(2) that maps (x, y, z) to (y, x, -z).
@@ -79,6 +83,58 @@ def euler_rates_from_body_rates(phi, theta, p, q, r):
     return (p + sf * tt * q + cf * tt * r,
             cf * q - sf * r,
             (sf * q + cf * r) / ct)
+
+
+# -- the formation's heading frame ----------------------------------------------------------------
+# Formation-frame equation: d = Rz(psi) d_h, with S = [[0,-1,0],[1,0,0],[0,0,0]] (Rz' = psi' S Rz; S and
+# Rz commute, S^3 = -S, S^4 = -S^2). With w = psi' and u = Rz v, the k-th derivative of Rz applied to v:
+#   Rz' v    = w S u
+#   Rz'' v   = w' S u + w^2 S^2 u
+#   Rz''' v  = (w'' - w^3) S u + 3 w w' S^2 u
+#   Rz'''' v = (w''' - 6 w^2 w') S u + (4 w w'' + 3 w'^2 - w^4) S^2 u
+# and by Leibniz d^(n) = sum_k C(n, k) Rz^(k) d_h^(n-k): d' = w S d + Rz d_h', d'' = (w' S + w^2 S^2) d
+# + 2 w S Rz d_h' + Rz d_h'', ...: the world offset Flat that the law's (12), (27) take.
+
+def _rz(psi, v):
+    c, s = math.cos(psi), math.sin(psi)
+    return (c * v[0] - s * v[1], s * v[0] + c * v[1], float(v[2]))
+
+
+def _rz_derivatives(yaw, v) -> tuple:
+    """(Rz v, Rz' v, Rz'' v, Rz''' v, Rz'''' v) for yaw = (psi, psi', psi'', psi''', psi'''')."""
+    psi, w, w1, w2, w3 = (tuple(yaw) + (0.0,) * 5)[:5]
+    u = _rz(psi, v)
+    su, s2u = (-u[1], u[0], 0.0), (-u[0], -u[1], 0.0)
+    coef = ((w, 0.0), (w1, w * w), (w2 - w ** 3, 3.0 * w * w1),
+            (w3 - 6.0 * w * w * w1, 4.0 * w * w2 + 3.0 * w1 * w1 - w ** 4))
+    return (u,) + tuple(tuple(a * su[i] + b * s2u[i] for i in range(3)) for a, b in coef)
+
+
+_BINOMIAL = ((1,), (1, 1), (1, 2, 1), (1, 3, 3, 1), (1, 4, 6, 4, 1))
+
+
+def heading_offset(d_h: Flat, yaw) -> Flat:
+    """A heading-frame offset d_h(t) (FLU turned by the leader's yaw: x forward, y left, z up; with
+    its derivatives) -> the world ENU offset d = Rz(psi) d_h and its derivatives up to snap.
+    yaw = (psi, psi', psi'', psi''', psi''''), ENU from East anticlockwise; those not given are 0."""
+    parts = [_rz_derivatives(yaw, v) for v in d_h]      # parts[j][k] = Rz^(k) d_h^(j)
+    out = []
+    for n in range(5):
+        terms = [(_BINOMIAL[n][k], parts[n - k][k]) for k in range(n + 1)]
+        out.append(tuple(sum(c * t[i] for c, t in terms) for i in range(3)))
+    return Flat(*out)
+
+
+def world_to_heading(d: Flat, yaw) -> Flat:
+    """heading_offset's inverse up to acceleration (jerk and snap left 0), yaw = (psi, psi', psi''):
+    d_h = Rz^T d, d_h' = Rz^T (d' - w S d), d_h'' = Rz^T (d'' - w' S d - 2 w S d' + w^2 S^2 d)."""
+    psi, w, w1 = (tuple(yaw) + (0.0,) * 3)[:3]
+    s = lambda v: (-v[1], v[0], 0.0)
+    p, v, a = d.pos, d.vel, d.acc
+    sp, sv, s2p = s(p), s(v), s(s(p))
+    vel = tuple(v[i] - w * sp[i] for i in range(3))
+    acc = tuple(a[i] - w1 * sp[i] - 2.0 * w * sv[i] + w * w * s2p[i] for i in range(3))
+    return Flat(_rz(-psi, p), _rz(-psi, vel), _rz(-psi, acc))
 
 
 # -- quaternions (w, x, y, z), Hamilton product --------------------------------------------------

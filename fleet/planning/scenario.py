@@ -13,6 +13,7 @@
     direction = "ccw"                # seen from above (optional)
     [formation]
     offsets = [[1.0, 1.0, 0.2], [-1.0, -1.0, 0.4]]   # d_i (m) of followers uav1, uav2, ...
+    frame = "world"                  # or "heading": d_i in FLU turned by the leader's yaw (optional)
     [[disturbance]]                  # optional, repeatable
     at = 3.0                         # s
     duration = 0.5                   # s
@@ -33,6 +34,11 @@
     k5 = 0.5                         # checked against its declaration when the law is loaded
 
 Any error is one line naming the file and the key.
+
+Formation frames: with frame = "world" (the default, the paper's) d_i is ENU. With "heading", d_i
+is d_h in the leader's heading frame (x forward along its yaw psi, y left, z up) and a follower
+tracks d = Rz(psi) d_h, its derivatives from psi's (flightcore/frames.py heading_offset). In
+`fleet sim` the leader's yaw is the yaw reference yaw_deg; live, its measured yaw and yaw rate.
 """
 from __future__ import annotations
 
@@ -48,6 +54,8 @@ from fleet.planning.user_trajectory import is_user_kind, user_trajectory
 from fleet.planning.wind import wind_from_table
 from flightcore.dynamics.motors import MotorParams
 from flightcore.errors import ConfigError
+from flightcore.flat import Flat
+from flightcore.frames import heading_offset
 from flightcore.gains import BacksteppingGains, PidGains
 from flightcore.laws.registry import LAW_NAMES
 from flightcore.laws.stt_dob import DobGains
@@ -56,6 +64,7 @@ from flightcore.sensors.params import SensorParams, load_sensor_params
 from flightcore.vehicle_params import AttitudeGains, MixerParams, ModelParams
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
+FORMATION_FRAMES = ("world", "heading")
 
 
 @dataclass(frozen=True)
@@ -101,6 +110,15 @@ class Scenario:
     motors: MotorParams = field(default_factory=MotorParams)     # [vehicle.motors]: rotor-speed lag
     sensors: SensorParams = field(default_factory=SensorParams)  # [vehicle.sensors]: profile, noise, seed
     law_params: dict = field(default_factory=dict)   # [laws.<name>.params] as written: user law name -> table
+    frame: str = "world"                  # [formation] frame: "world" (d_i ENU) or "heading" (d_i FLU about psi)
+
+    @property
+    def world_offsets(self) -> tuple:
+        """The d_i in ENU with the leader at the yaw reference (what `fleet sim` flies, and where
+        followers spawn): Rz(yaw) d_h in the heading frame, the offsets as written in the world's."""
+        if self.frame == "world":
+            return self.offsets
+        return tuple(heading_offset(Flat(d), (self.yaw_rad,)).pos for d in self.offsets)
 
     @property
     def follower_ids(self) -> list[str]:
@@ -258,6 +276,9 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
     if not isinstance(raw, list):
         raise ConfigError(f"{source}.formation.offsets: expected a list of [dx, dy, dz]")
     offsets = tuple(_vector3(o, f"{source}.formation.offsets[{i}]") for i, o in enumerate(raw))
+    frame = formation.pop("frame", "world")
+    if frame not in FORMATION_FRAMES:
+        raise ConfigError(f"{source}.formation.frame: expected \"world\" or \"heading\", got {frame!r}")
     limits = load_group(FormationLimits, formation, f"{source}.formation")
     world = _table(doc, "world", source)
     _only(world, {"ground"}, f"{source}.world")
@@ -285,7 +306,7 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
         description=description, trajectory_table=dict(trajectory_table), limits=limits,
         wind=wind_from_table(doc.get("wind"), f"{source}.wind"),
         dob=_dob(doc.get("dob"), motors, f"{source}.dob"),
-        law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"))
+        law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"), frame=frame)
 
 
 def _law_tables(laws: dict, where: str) -> dict:

@@ -114,7 +114,7 @@ def fly_batch(scenarios: list[Scenario], law: str, final_window_s: float, recove
     yaw_p = np.array([s.yaw_rad for s in scenarios])
     yaw_f = np.tile(yaw_p, n_f)
     # columns: vehicle v of point p is column v * n_p + p (leaders first, then follower 1 of every point, ...)
-    offsets = np.array([[s.offsets[f][a] for f in range(n_f) for s in scenarios] for a in range(3)])
+    offsets = np.array([[s.world_offsets[f][a] for f in range(n_f) for s in scenarios] for a in range(3)])
     offset = Flat(tuple(offsets))
     chi = np.zeros((12, n_v * n_p))
     starts = np.array([s.start for s in scenarios], dtype=float).T

@@ -183,7 +183,7 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     dt, gains, att = scenario.dt_s, scenario.gains, scenario.attitude
     steps = int(round(scenario.duration_s / dt))
     yaw_ref = (scenario.yaw_rad, 0.0, 0.0)
-    offsets = [Flat(tuple(d)) for d in scenario.offsets]
+    offsets = [Flat(tuple(d)) for d in scenario.world_offsets]   # the heading frame at the yaw reference
     n = 1 + len(offsets)
     states = [initial_state(scenario.start) for _ in range(n)]
     try:
@@ -247,6 +247,7 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
         raise fault.at(t) from None
     if progress is not None:
         progress(1.0)
-    return Run(law_name, np.array(times), np.array(rows, dtype=float), np.array(scenario.offsets, dtype=float).reshape(-1, 3),
+    offsets_enu = np.array(scenario.world_offsets, dtype=float).reshape(-1, 3)    # what the followers flew
+    return Run(law_name, np.array(times), np.array(rows, dtype=float), offsets_enu,
                diverged_at is not None, diverged_at, np.array(refs), diverged_reason=why,
                estimates=onboard.estimates())

@@ -58,6 +58,8 @@ def test_good_file_parses(tmp_path):
     ('kind = "ascending_circle"', 'kind = "spiral"', "trajectory.kind: expected one of"),
     ('vehicles = "followers"', "vehicles = [7]", "disturbance[0].vehicles: uav7 is not in this scenario"),
     ("duration = 0.5\nforce", "duration = 0.0\nforce", "disturbance[0].duration: must be positive"),
+    ("[formation]", '[formation]\nframe = "body"', 'formation.frame: expected "world" or "heading", got \'body\''),
+    ("[formation]", "[formation]\nframe = 1", 'formation.frame: expected "world" or "heading", got 1'),
 ])
 def test_bad_values_name_file_and_key(tmp_path, old, new, where):
     assert old in GOOD
@@ -66,6 +68,17 @@ def test_bad_values_name_file_and_key(tmp_path, old, new, where):
         load_scenario(path)
     msg = str(exc.value)
     assert msg.startswith(path) and where in msg and "\n" not in msg
+
+
+def test_the_formation_frame_is_world_by_default_and_heading_turns_the_offsets_by_the_yaw(tmp_path):
+    """GIVEN yaw_deg = 90 WHEN frame = "heading" THEN a forward slot (1, 1, 0.2) (1 m ahead, 1 m left)
+    flies at Rz(90 deg) d_h = (-1, 1, 0.2) in ENU; in the world frame the offsets are as written."""
+    world = load_scenario(write(tmp_path, "yaw_deg = 90.0\n" + GOOD))
+    assert world.frame == "world" and world.world_offsets == world.offsets
+    heading = load_scenario(write(tmp_path, "yaw_deg = 90.0\n" + GOOD.replace("[formation]", '[formation]\nframe = "heading"')))
+    assert heading.frame == "heading" and heading.offsets == world.offsets
+    assert heading.world_offsets[0] == pytest.approx((-1.0, 1.0, 0.2), abs=1e-12)
+    assert heading.world_offsets[1] == pytest.approx((1.0, -1.0, 0.4), abs=1e-12)
 
 
 def test_parameter_overrides_are_range_checked(tmp_path):
