@@ -34,6 +34,7 @@ MAX_SPACING_M = 100.0
 DEFAULT_SPACING_M = 1.5          # presets, and the grid that seats followers beyond a scenario's offsets
 MAX_TEXT = 200                   # a STATUSTEXT request (the vehicle sends the first 50 characters)
 PRESETS = ("line", "wedge", "triangle", "square", "circle")
+FRAMES = ("world", "heading")    # a formation's frame: d_i in ENU, or in FLU turned by the leader's yaw
 TRAJECTORY_KINDS = ("circle", "hover", "goto")
 
 
@@ -178,19 +179,27 @@ class ConfigureLeader:
 
 @dataclass(frozen=True)
 class ConfigureFollower:
-    """Follow `leader` at offset_m (p = p_leader - d)."""
+    """Follow `leader` at offset_m (p = p_leader - d), d in `frame`: "world" (ENU), or "heading"
+    (FLU turned by the leader's yaw: d = Rz(psi) d_h); this and later SetOffsets are in that frame."""
     OP: ClassVar[str] = "configure"
     leader: str
     offset_m: tuple
     yaw_rad: float = 0.0
+    frame: str = "world"           # absent from older managers' requests: the world frame
 
     def __post_init__(self):
         _vehicle(self.leader, "leader")
         object.__setattr__(self, "offset_m", _vector(self.offset_m, "offset_m", MAX_OFFSET_M))
         object.__setattr__(self, "yaw_rad", _finite(self.yaw_rad, "yaw_rad"))
+        if not isinstance(self.frame, str) or self.frame not in FRAMES:
+            raise RequestError(f"frame: expected {' or '.join(FRAMES)}")
 
     def wire(self) -> dict:
-        return {"role": "follower", **_wire(self)}
+        """The world frame is left off the wire: the request agents have always read."""
+        out = {"role": "follower", **_wire(self)}
+        if self.frame == "world":
+            del out["frame"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -277,7 +286,8 @@ def decode_agent_request(d: dict) -> AgentRequest:
                 return ConfigureLeader(d.get("trajectory"), d.get("duration_s"), d.get("lift_m", (0.0, 0.0, 0.0)),
                                        d.get("yaw_rad", 0.0))
             if d.get("role") == "follower":
-                return ConfigureFollower(d.get("leader"), d.get("offset_m"), d.get("yaw_rad", 0.0))
+                return ConfigureFollower(d.get("leader"), d.get("offset_m"), d.get("yaw_rad", 0.0),
+                                         d.get("frame", "world"))
             raise RequestError("role: expected leader or follower")
         if op == "takeoff":
             return Takeoff(d.get("altitude_m"))

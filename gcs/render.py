@@ -15,7 +15,7 @@ def status_doc(manager_status: dict) -> dict:
                     "separation_alarm": v.get("separation_alarm"), "lost": v.get("lost"),
                     "link": {"healthy": healthy, **link}}
     return {"vehicles": out, "phase": manager_status.get("phase"), "scenario": manager_status.get("scenario"),
-            "leader": manager_status.get("leader")}
+            "leader": manager_status.get("leader"), "frame": manager_status.get("frame", "world")}
 
 
 def _vec(v, fmt="{:6.2f}") -> str:
@@ -23,7 +23,8 @@ def _vec(v, fmt="{:6.2f}") -> str:
 
 
 def status_table(doc: dict) -> str:
-    lines = [f"fleet {doc.get('scenario')} ({doc.get('phase')}), leader {doc.get('leader')}",
+    lines = [f"fleet {doc.get('scenario')} ({doc.get('phase')}), leader {doc.get('leader')}, "
+             f"offsets in the {doc.get('frame', 'world')} frame",
              f"{'vehicle':<8}{'mode':<13}{'armed':<7}{'position ENU (m)':<24}{'offset (m)':<22}"
              f"{'error (m)':>10}  {'wind (m/s)':<20}link"]
     for vid, v in doc["vehicles"].items():

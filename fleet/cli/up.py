@@ -329,7 +329,8 @@ def run_status(args) -> int:
     if args.json:
         print(json.dumps(doc))
         return 0
-    print(f"fleet {doc['scenario']} ({doc['phase']}), router {doc['router']}, manager pid {doc['manager_pid']}")
+    print(f"fleet {doc['scenario']} ({doc['phase']}), router {doc['router']}, manager pid {doc['manager_pid']}, "
+          f"offsets in the {doc.get('frame', 'world')} frame")
     print(f"{'vehicle':<8}{'sysid':>6}  {'ports gcs/api':<14}{'mode':<13}{'armed':<6}{'position ENU (m)':<26}"
           f"{'error (m)':>10}  link  law engine")
     for vid, v in doc["vehicles"].items():

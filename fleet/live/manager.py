@@ -83,7 +83,7 @@ class Manager:
         offsets = formation.follower_offsets(sc.offsets, s.drones - 1)
         self.fleet = FleetState.initial(self.vids, offsets)   # who leads, slots, lost, alarms: the one owner
         self.lift = formation.lift(sc.start, offsets, s.min_altitude_m)
-        self.spawns = formation.spawn_points(sc.start, offsets)
+        self.spawns = formation.spawn_points(sc.start, formation.enu_offsets(offsets, sc.frame, sc.yaw_rad))
         self.altitudes = formation.slot_altitudes(sc.start, offsets, self.lift)   # the first takeoff's
         self.children: list[procs.Child] = []
         self.agents = []
@@ -246,7 +246,7 @@ class Manager:
             if i == 0:
                 r = self.call(vid, rq.ConfigureLeader(sc.trajectory_table, sc.duration_s, self.lift, sc.yaw_rad))
             else:
-                r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad))
+                r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad, sc.frame))
             self._ok(r)
         self.phase = "takeoff"
         statuses = self._statuses()

@@ -115,5 +115,5 @@ def status(m) -> dict:
     processes += [{"role": c.role, "pid": c.pid, "vehicle": v} for c in m.children for v in c.vehicles]
     processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in m.agents]
     return {"manager_pid": me, "router": m.endpoint, "phase": m.phase, "scenario": m.s.scenario.name,
-            "leader": fleet.leader, "log_dir": m.s.log_dir, "vehicles": vehicles, "processes": processes,
+            "leader": fleet.leader, "frame": m.s.scenario.frame, "log_dir": m.s.log_dir, "vehicles": vehicles, "processes": processes,
             "lockstep": m.clock.status() if m.clock is not None else None}

@@ -7,6 +7,8 @@
   live flight lifts the whole formation until its lowest slot is at `min_altitude_m`.
 * Spawn: every vehicle starts on the ground under its slot at the trajectory's start (the leader
   under the start point); when two slots share x, y the later one moves 1 m east until free.
+* Frames: slots are in the formation's frame ([formation] frame); presets, separation checks and
+  slot assignment work there unchanged (Rz(psi) keeps distances), spawns take them in ENU (enu_offsets).
 """
 from __future__ import annotations
 
@@ -14,6 +16,8 @@ import functools
 import math
 from dataclasses import dataclass
 
+from flightcore.flat import Flat
+from flightcore.frames import heading_offset
 from flightcore.paramspec import param
 from flightlink.requests import DEFAULT_SPACING_M, PRESETS
 
@@ -35,6 +39,14 @@ def follower_offsets(offsets, n_followers: int, spacing: float = GRID_SPACING_M)
                 out.append(cell)
         rings += 1
     return out
+
+
+def enu_offsets(offsets, frame: str, yaw_rad: float) -> list[tuple]:
+    """The slots in ENU with the leader at yaw_rad: in the heading frame Rz(yaw) d_h (flightcore/frames.py
+    heading_offset; the formation-frame equation), in the world frame the offsets as they are."""
+    if frame == "world":
+        return [tuple(d) for d in offsets]
+    return [heading_offset(Flat(tuple(d)), (yaw_rad,)).pos for d in offsets]
 
 
 def lift(start, offsets, min_altitude_m: float = MIN_ALTITUDE_M) -> tuple:

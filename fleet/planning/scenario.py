@@ -48,14 +48,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.planning.formation import FormationLimits
+from fleet.planning.formation import FormationLimits, enu_offsets
 from fleet.planning.trajectories import AscendingCircle, FigureEight, Hover, Waypoints
 from fleet.planning.user_trajectory import is_user_kind, user_trajectory
 from fleet.planning.wind import wind_from_table
 from flightcore.dynamics.motors import MotorParams
 from flightcore.errors import ConfigError
-from flightcore.flat import Flat
-from flightcore.frames import heading_offset
 from flightcore.gains import BacksteppingGains, PidGains
 from flightcore.laws.registry import LAW_NAMES
 from flightcore.laws.stt_dob import DobGains
@@ -116,9 +114,7 @@ class Scenario:
     def world_offsets(self) -> tuple:
         """The d_i in ENU with the leader at the yaw reference (what `fleet sim` flies, and where
         followers spawn): Rz(yaw) d_h in the heading frame, the offsets as written in the world's."""
-        if self.frame == "world":
-            return self.offsets
-        return tuple(heading_offset(Flat(d), (self.yaw_rad,)).pos for d in self.offsets)
+        return tuple(enu_offsets(self.offsets, self.frame, self.yaw_rad))
 
     @property
     def follower_ids(self) -> list[str]:

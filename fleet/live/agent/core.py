@@ -5,6 +5,10 @@ leader's state. The same laws as `fleet sim`, through the registry's state-in/st
 
 Roles: the leader tracks the trajectory (d = 0); a follower tracks the leader's state received
 over Zenoh with its offset d_i(t) (minimum-jerk transitions, derivatives fed to (12), (27)).
+Frames: d_i(t) is kept in the formation's frame; in the heading frame the law gets the world
+offset Rz(psi) d_h (flightcore/frames.py heading_offset) from the leader's yaw psi and yaw rate
+psi' (its Euler rate, from the body rates in its state), psi'' and up taken as 0 (its state carries
+no angular acceleration). Heading-frame followers fly the Python path (the C cycle knows d in ENU).
 Phases: idle (no setpoints) -> formup (offboard, moving into the slot) -> fly (leader on the
 trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost).
 Times: the law works at its vehicle's instant (OwnEstimate.stamp_at: behind the wall clock while the
@@ -20,6 +24,7 @@ from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat, own_no
 from fleet.live.agent.native.stt import native_stt
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_choices, law_key
+from flightcore import frames
 from flightcore.dynamics.model import Coefficients
 from flightcore.flat import REST, Flat
 from flightcore.gains import BacksteppingGains, PidGains
@@ -77,6 +82,7 @@ class AgentCore:
     pid: PidGains = field(default_factory=PidGains)
     law_params: dict = field(default_factory=dict)   # a user law's [laws.<name>.params] (its scenario's)
     engine_choice: str = "auto"            # "auto": the built-in STT in C where it builds; "python": never
+    frame: str = "world"                   # follower: d_i's frame, "world" (ENU) or "heading" (FLU about psi_l)
 
     def __post_init__(self):
         self.c = Coefficients.from_params(self.model)
@@ -96,13 +102,22 @@ class AgentCore:
         # a follower's whole step in one C call (the same floats as the Python one below), for stt
         self.native_follow = native.follow if native is not None and self.law_name == "stt" else None
         self.native_params = tuple(native.params) if native is not None else None   # fast_follower.py's
-        # what its followers' law runs (fleet status): C only for the built-in STT, every user law in Python
-        self.engine = "c" if native is not None and self.law_name == "stt" else "python"
         self.law_fault: str | None = None      # the user law's last failure (one line), when it put us in hold
         self._law_fault_told: str | None = None
         self.last_frd: tuple | None = None     # the last command's attitude setpoint in PX4's frames, if made
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
+
+    @property
+    def in_c(self) -> bool:
+        """A follower's step runs in C: the built-in STT in the world frame (the C step takes d in ENU;
+        the heading frame's d = Rz(psi_l) d_h is made here in Python, as user laws fly)."""
+        return self.native_follow is not None and self.frame == "world"
+
+    @property
+    def engine(self) -> str:
+        """What its followers' law runs (fleet status): C only for the built-in STT in the world frame."""
+        return "c" if self.in_c else "python"
 
     def new_law_fault(self) -> str | None:
         """The user law's failure once, when it is new (the agent tells it: stderr, its events)."""
@@ -138,9 +153,10 @@ class AgentCore:
         if self.phase in ("formup", "fly") and self.own is not None:
             self.hold_here()
 
-    def configure_follower(self, leader: str, offset) -> None:
+    def configure_follower(self, leader: str, offset, frame: str = "world") -> None:
         self._hold_if_flying()
         self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
+        self.frame = frame
         self.offset_path = None
 
     def start_point(self) -> tuple:
@@ -233,6 +249,8 @@ class AgentCore:
             start = tuple(lv - ov for lv, ov in zip(ls.pos_enu_m, (chi[0], chi[2], chi[4])))
             rate = tuple(lv - ov for lv, ov in zip(ls.vel_enu_m_s, (chi[1], chi[3], chi[5])))
             acc = tuple(lv - ov for lv, ov in zip(ls.acc_enu_m_s2, self.own.acc))
+            if self.frame == "heading":      # the measured d in the leader's heading frame, with its rates
+                start, rate, acc = frames.world_to_heading(Flat(start, rate, acc), leader_yaw(ls))[:3]
             path = Settle.from_motion(start, rate, acc, offset, t0, FORMUP_SPEED_M_S)
             if duration_s is not None and duration_s > path.duration:
                 path = Settle(path.p0, path.v0, path.a0, path.pf, t0, duration_s)
@@ -245,7 +263,7 @@ class AgentCore:
         return duration_s
 
     def current_offset(self, t_vehicle: float) -> Flat:
-        """d(t) at our vehicle's instant t_vehicle (vehicle_now)."""
+        """d(t) at our vehicle's instant t_vehicle (vehicle_now), in the formation's frame."""
         if self.offset_path is None:
             return Flat(self.slot_offset or (0.0, 0.0, 0.0))
         return self.offset_path.sample(t_vehicle)
@@ -307,7 +325,9 @@ class AgentCore:
             ls = self.leader_state
             lt = min(max(-MAX_LEADER_AHEAD_S, t_vehicle - ls.stamp_unix_s), LEADER_EXTRAPOLATION_S)
             offset = self.current_offset(t_vehicle)     # d(t) at the instant the states are brought to
-            if self.native_follow is not None:
+            if self.frame == "heading":                 # d = Rz(psi_l) d_h, the leader's yaw brought there too
+                offset = frames.heading_offset(offset, leader_yaw(ls, lt))
+            if self.in_c:
                 f = self.native_follow(self.own.chi, self.own.acc, jerk, tau, (ls.pos_enu_m, ls.vel_enu_m_s,
                                        ls.acc_enu_m_s2, ls.jerk_enu_m_s3, ls.snap_enu_m_s4), lt, offset, yaw)
                 cmd, self.last_reference_pos, self.last_frd = f.command, f.reference_pos, f[2:]
@@ -334,3 +354,11 @@ class AgentCore:
         self.last_command = cmd
         self.last_error_m = cmd.e1
         return cmd
+
+
+def leader_yaw(state, lt: float = 0.0) -> tuple:
+    """(psi, psi') of the leader lt seconds past its sample: psi' is the Euler rate of its body rates
+    (T of (3), flightcore/frames.py); psi'' is not measured and taken as 0, so psi moves along psi'."""
+    phi, theta, psi = state.euler_enu_rad
+    psi_rate = frames.euler_rates_from_body_rates(phi, theta, *state.rates_flu_rad_s)[2]
+    return (psi + psi_rate * lt, psi_rate)

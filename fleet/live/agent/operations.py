@@ -30,7 +30,7 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
             core.yaw_rad = req.yaw_rad
             return {"ok": True}
         case rq.ConfigureFollower():
-            core.configure_follower(req.leader, req.offset_m)
+            core.configure_follower(req.leader, req.offset_m, req.frame)
             if agent.lockstep is not None and req.leader != agent.bus.leader:
                 agent.lockstep.reset_leader()
             agent.bus.follow(req.leader)

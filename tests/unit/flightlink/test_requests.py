@@ -13,6 +13,7 @@ AGENT_REQUESTS = [
     rq.Status(), rq.Reset(), rq.Formup(), rq.Fly(), rq.Hold(), rq.Resume(), rq.Land(),
     rq.ConfigureLeader(LEADER_TABLE, 20.0, (0.0, 0.0, 2.0), 0.5),
     rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0),
+    rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.5, "heading"),
     rq.Takeoff(2.4), rq.SetOffset((1.0, -1.0, 0.2), 3.0), rq.SetOffset((1.0, -1.0, 0.2)),
     rq.StatusText("Separation: uav2 0.42 m", 2),
     rq.ChangeTrajectory(rq.TrajectoryChange("circle", 3.0, 12.0, 0.1)),
@@ -33,6 +34,9 @@ def test_every_agent_request_survives_the_wire(req):
 def test_the_wire_shape_is_what_agents_have_always_read():
     assert rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4))) == {
         "op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1.0, 1.0, 0.4], "yaw_rad": 0.0}
+    assert rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0, "heading"))["frame"] == "heading"
+    assert rq.decode_agent_request({"op": "configure", "role": "follower", "leader": "uav0",
+                                    "offset_m": [1, 1, 0]}).frame == "world"      # an older manager's request
     assert rq.agent_wire(rq.ChangeTrajectory(rq.TrajectoryChange("circle", 2.0, 10.0))) == {
         "op": "trajectory", "kind": "circle", "params": {"radius": 2.0, "period": 10.0, "climb_rate": 0.0},
         "blend_s": 3.0}
@@ -47,6 +51,10 @@ BAD_AGENT = [
     ({"op": "configure", "role": "follower", "leader": "bob", "offset_m": [1, 1, 0]}, "leader: expected a vehicle id"),
     ({"op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1, 1]}, "offset_m: expected three"),
     ({"op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1e4, 0, 0]}, "within +-1000"),
+    ({"op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1, 1, 0], "frame": "body"},
+     "frame: expected world or heading"),
+    ({"op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1, 1, 0], "frame": ["world"]},
+     "frame: expected world or heading"),
     ({"op": "configure", "role": "leader", "trajectory": [], "duration_s": 1}, "trajectory: expected a table"),
     ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 0}, "duration_s: expected a number in (0"),
     ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 5, "yaw_rad": "x"}, "yaw_rad"),

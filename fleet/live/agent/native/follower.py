@@ -4,7 +4,7 @@ that took the rest. Here a telemetry datagram costs one C call and the Zenoh put
 encoded, and a leader sample one C call for every follower it moves.
 
 The agent stays the one that decides. It enters (`enter`) when nothing but the steady cycle can
-happen: a follower in formup or fly, its leader fresh, its offset d_i(t) at rest, its link up and
+happen: a follower in formup or fly in the world frame, its leader fresh, its offset d_i(t) at rest, its link up and
 unsigned, no logs, not in lockstep. Anything else (a HEARTBEAT or any other message for Python, a
 query, the leader lost, the timer's heartbeat, a sample too old) makes it `leave` first: the slot's
 results are taken back into the agent's objects (core.own, last_command, the link's seq and
@@ -70,6 +70,8 @@ class FastFollower:
         agent = self.agent
         core, link = agent.core, agent.link
         if self.holds or core.role != "follower" or core.phase not in ("formup", "fly") or core.own is None:
+            return False
+        if not core.in_c:                     # the heading frame: d = Rz(psi_l) d_h is Python's (core.py)
             return False
         if not core.leader_fresh(now) or link.peer is None or address(*link.peer)[1] < 0:
             return False
