@@ -3,7 +3,8 @@
 `uav<I>.csv`, one row per setpoint an agent sends: its clocks (wall, the vehicle's sim time, the
 mission time), phase and role, its own state (ENU m, m/s; Euler angles and rates, rad, rad/s), the
 reference angles and thrust it commanded, its reference position, the formation error e = (p_l -
-p) - d, the offset d(t), and the leader sample's age at the instant the setpoint is for (ms).
+p) - d, the offset d(t) in ENU (a heading-frame follower's: the Rz(psi_l) d_h it flew), and the
+leader sample's age at the instant the setpoint is for (ms).
 """
 from __future__ import annotations
 

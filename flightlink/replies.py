@@ -65,8 +65,9 @@ class OffsetReply(TypedDict, total=False):
     ok: bool
     error: str | None
     vehicle: str
-    offset_m: list                # the slot d_i
+    offset_m: list                # the slot d_i, in `frame`
     current_m: list               # d(t) now (during a transition, on its way to the slot)
+    frame: str                    # the formation's: "world" (ENU) or "heading" (FLU about the leader's yaw)
 
 
 class FormationReply(TypedDict, total=False):
@@ -74,11 +75,12 @@ class FormationReply(TypedDict, total=False):
     ok: bool
     error: str | None
     leader: str
-    offsets: dict                 # follower -> d_i, m
+    offsets: dict                 # follower -> d_i, m, in `frame`
     trajectory: dict
     min_separation_m: float
     max_offset_m: float
     phase: str
+    frame: str                    # the formation's: "world" (ENU) or "heading" (FLU about the leader's yaw)
 
 
 class LeaderReply(TypedDict, total=False):

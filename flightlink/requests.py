@@ -29,6 +29,7 @@ MAX_PERIOD_S = 3600.0
 MAX_CLIMB_RATE_M_S = 10.0
 MAX_POINT_M = 1e5                # a hover / goto point, from the origin
 MAX_BLEND_S = 60.0               # old -> new leader reference
+MAX_YAW_RATE_RAD_S = 2 * math.pi  # a leader's turning yaw reference (a turn a second)
 DEFAULT_BLEND_S = 3.0
 MAX_SPACING_M = 100.0
 DEFAULT_SPACING_M = 1.5          # presets, and the grid that seats followers beyond a scenario's offsets
@@ -159,12 +160,14 @@ class Land:
 
 @dataclass(frozen=True)
 class ConfigureLeader:
-    """Fly `trajectory` (a scenario's [trajectory] table) for duration_s, lifted by lift_m."""
+    """Fly `trajectory` (a scenario's [trajectory] table) for duration_s, lifted by lift_m, the yaw
+    reference yaw_rad turning at yaw_rate_rad_s from the mission's start."""
     OP: ClassVar[str] = "configure"
     trajectory: dict
     duration_s: float
     lift_m: tuple = (0.0, 0.0, 0.0)
     yaw_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0    # absent from older managers' requests: a fixed yaw
 
     def __post_init__(self):
         if not isinstance(self.trajectory, dict):
@@ -172,9 +175,14 @@ class ConfigureLeader:
         object.__setattr__(self, "duration_s", _number(self.duration_s, "duration_s", 0.0, MAX_MISSION_S))
         object.__setattr__(self, "lift_m", _vector(self.lift_m, "lift_m", MAX_OFFSET_M))
         object.__setattr__(self, "yaw_rad", _finite(self.yaw_rad, "yaw_rad"))
+        object.__setattr__(self, "yaw_rate_rad_s", _finite(self.yaw_rate_rad_s, "yaw_rate_rad_s", MAX_YAW_RATE_RAD_S))
 
     def wire(self) -> dict:
-        return {"role": "leader", **_wire(self)}
+        """A fixed yaw is left off the wire: the request agents have always read."""
+        out = {"role": "leader", **_wire(self)}
+        if self.yaw_rate_rad_s == 0.0:
+            del out["yaw_rate_rad_s"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -284,7 +292,7 @@ def decode_agent_request(d: dict) -> AgentRequest:
         if op == "configure":
             if d.get("role") == "leader":
                 return ConfigureLeader(d.get("trajectory"), d.get("duration_s"), d.get("lift_m", (0.0, 0.0, 0.0)),
-                                       d.get("yaw_rad", 0.0))
+                                       d.get("yaw_rad", 0.0), d.get("yaw_rate_rad_s", 0.0))
             if d.get("role") == "follower":
                 return ConfigureFollower(d.get("leader"), d.get("offset_m"), d.get("yaw_rad", 0.0),
                                          d.get("frame", "world"))

@@ -1,7 +1,7 @@
 """`gcs`: the operator's CLI for a flying fleet.
 
   gcs status [--watch] [--json]
-  gcs offset get [VEHICLE] | gcs offset set VEHICLE DX DY DZ [--duration S]
+  gcs offset get [VEHICLE] | gcs offset set VEHICLE DX DY DZ [--duration S]   (the formation's frame)
   gcs formation preset line|wedge|triangle|square|circle [--spacing M] | gcs formation show
   gcs wind pulse VEHICLE|all --force FX,FY,FZ --duration S
   gcs wind set VEHICLE|all --velocity VX,VY,VZ [--gust-amplitude A --gust-period T]
@@ -176,8 +176,8 @@ def cmd_offset(args, bus) -> int:
         bad = [d for d in docs.values() if not d.get("ok")]
         if bad:
             return emit(args, bad[0], "")
-        text = "\n".join(f"{v}: offset {d['offset_m']} m (now {[round(c, 3) for c in d['current_m']]})"
-                         for v, d in docs.items())
+        text = "\n".join(f"{v}: offset {d['offset_m']} m (now {[round(c, 3) for c in d['current_m']]}), "
+                         f"{d.get('frame', 'world')} frame" for v, d in docs.items())
         return emit(args, {"ok": True, "offsets": {v: d["offset_m"] for v, d in docs.items()}}, text)
     vid, req = offset_request(args)
     doc = bus.query(keys.offset(vid), wire(req), timeout=5.0)
@@ -189,7 +189,8 @@ def cmd_formation(args, bus) -> int:
     if args.action == "show":
         doc = bus.query(keys.FORMATION, wire(rq.FormationShow()))
         text = "\n".join([f"leader {doc.get('leader')}, trajectory {doc.get('trajectory')}, "
-                          f"minimum separation {doc.get('min_separation_m')} m"] +
+                          f"minimum separation {doc.get('min_separation_m')} m, "
+                          f"offsets in the {doc.get('frame', 'world')} frame"] +
                          [f"{v}: d = {d}" for v, d in doc.get("offsets", {}).items()])
         return emit(args, doc, text)
     doc = bus.query(keys.FORMATION, wire(preset_request(args)), timeout=10.0)

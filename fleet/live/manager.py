@@ -244,7 +244,8 @@ class Manager:
         gcpause.settle()                         # every agent is set up (flightlink/gc_freeze.py)
         for i, vid in enumerate(self.vids):
             if i == 0:
-                r = self.call(vid, rq.ConfigureLeader(sc.trajectory_table, sc.duration_s, self.lift, sc.yaw_rad))
+                r = self.call(vid, rq.ConfigureLeader(sc.trajectory_table, sc.duration_s, self.lift, sc.yaw_rad,
+                                                      sc.yaw_rate_rad_s))
             else:
                 r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad, sc.frame))
             self._ok(r)

@@ -2,7 +2,7 @@
 trajectory, status. Queries arrive on Zenoh queryables and are served from the manager's loop;
 the requests are defined, with their limits, in flightlink/requests.py:
 
-    fleet/<vid>/offset      {}                                  -> the follower's offset
+    fleet/<vid>/offset      {}                                  -> the follower's offset (formation's frame)
                             {"op": "set", "offset_m": [..], "duration_s": s}
     fleet/formation         {} | {"op": "show"}                 -> leader, offsets, trajectory, limits
                             {"op": "preset", "name": "wedge", "spacing_m": 1.5}
@@ -86,7 +86,7 @@ class OperatorDesk:
         match rq.decode_offset_request(req):
             case rq.OffsetGet():
                 return {"ok": True, "vehicle": vid, "offset_m": list(fleet.slot(vid)),
-                        "current_m": list(self._current(vid))}
+                        "current_m": list(self._current(vid)), "frame": self.m.s.scenario.frame}
             case rq.OffsetSet(offset_m=new, duration_s=duration):
                 return self._move({vid: new}, duration)
 
@@ -119,7 +119,7 @@ class OperatorDesk:
                 return {"ok": True, "leader": fleet.leader,
                         "offsets": {v: list(d) for v, d in fleet.follower_slots().items()},
                         "trajectory": self.trajectory, "min_separation_m": lim.min_separation_m,
-                        "max_offset_m": lim.max_offset_m, "phase": self.m.phase}
+                        "max_offset_m": lim.max_offset_m, "phase": self.m.phase, "frame": self.m.s.scenario.frame}
             case rq.SetLeader(vehicle=vid):
                 return recovery.set_leader(self.m, vid)
             case rq.Preset(name=name, spacing_m=spacing):

@@ -3,6 +3,8 @@
     duration = 10.0                  # s
     dt = 0.001                       # s, physics and control step (optional)
     yaw_deg = 0.0                    # yaw reference, ENU (from East, anticlockwise) (optional)
+    yaw_rate_deg_s = 0.0             # the leader's yaw reference turns at this rate from the mission's start
+                                     # (yaw_deg + rate t; followers hold yaw_deg) (optional)
     [trajectory]
     kind = "ascending_circle"        # or "hover", "waypoints", "figure_eight", or code of your own:
                                      # "FILE.py:ATTR", "module:ATTR" (fleet/planning/user_trajectory.py)
@@ -38,7 +40,8 @@ Any error is one line naming the file and the key.
 Formation frames: with frame = "world" (the default, the paper's) d_i is ENU. With "heading", d_i
 is d_h in the leader's heading frame (x forward along its yaw psi, y left, z up) and a follower
 tracks d = Rz(psi) d_h, its derivatives from psi's (flightcore/frames.py heading_offset). In
-`fleet sim` the leader's yaw is the yaw reference yaw_deg; live, its measured yaw and yaw rate.
+`fleet sim` the leader's yaw is its yaw reference (yaw_deg + yaw_rate_deg_s t); live, its measured
+yaw and yaw rate.
 """
 from __future__ import annotations
 
@@ -109,11 +112,16 @@ class Scenario:
     sensors: SensorParams = field(default_factory=SensorParams)  # [vehicle.sensors]: profile, noise, seed
     law_params: dict = field(default_factory=dict)   # [laws.<name>.params] as written: user law name -> table
     frame: str = "world"                  # [formation] frame: "world" (d_i ENU) or "heading" (d_i FLU about psi)
+    yaw_rate_rad_s: float = 0.0           # the leader's yaw reference turns at this rate from the start
+
+    def leader_yaw(self, t: float) -> tuple:
+        """The leader's yaw reference (psi, psi', psi'') at mission time t."""
+        return (self.yaw_rad + self.yaw_rate_rad_s * t, self.yaw_rate_rad_s, 0.0)
 
     @property
     def world_offsets(self) -> tuple:
-        """The d_i in ENU with the leader at the yaw reference (what `fleet sim` flies, and where
-        followers spawn): Rz(yaw) d_h in the heading frame, the offsets as written in the world's."""
+        """The d_i in ENU with the leader at the yaw reference's start (where followers spawn, what
+        `fleet sim` flies while it does not turn): Rz(yaw) d_h in the heading frame, else as written."""
         return tuple(enu_offsets(self.offsets, self.frame, self.yaw_rad))
 
     @property
@@ -249,7 +257,7 @@ def _disturbances(items: Any, n_vehicles: int, where: str) -> tuple:
 def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = None) -> Scenario:
     """Validate a parsed TOML document; `source` (the file) prefixes every error. A user trajectory's
     file is relative to `base_dir` (default: the scenario file's folder)."""
-    top = {"duration", "dt", "yaw_deg", "description", "trajectory", "formation", "disturbance",
+    top = {"duration", "dt", "yaw_deg", "yaw_rate_deg_s", "description", "trajectory", "formation", "disturbance",
            "world", "vehicle", "gains", "pid", "wind", "dob", "laws"}
     _only(doc, top, source)
     duration = _number(doc, "duration", source, positive=True)
@@ -290,6 +298,7 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
     return Scenario(
         name=name, source=source, duration_s=duration, dt_s=dt,
         yaw_rad=math.radians(_number(doc, "yaw_deg", source, default=0.0)),
+        yaw_rate_rad_s=math.radians(_number(doc, "yaw_rate_deg_s", source, default=0.0)),
         trajectory=trajectory, start=start, offsets=offsets,
         disturbances=_disturbances(doc.get("disturbance"), 1 + len(offsets), f"{source}.disturbance"),
         ground=ground,

@@ -48,6 +48,8 @@ def unbatchable(sc: Scenario) -> str | None:
         return "motor lag"
     if not sc.sensors.ideal:
         return "sensors and estimator (fleet/sim/onboard.py)"
+    if sc.yaw_rate_rad_s != 0.0:
+        return "a turning yaw reference (and heading-frame slots turning with it)"
     return None
 
 

@@ -24,6 +24,7 @@ from flightcore.control.attitude import attitude_control
 from flightcore.control.refderiv import EstimatorState, add_sample, estimate
 from flightcore.dynamics.plant import Plant, PlantState, plant_step
 from flightcore.flat import REST, Flat
+from flightcore.frames import heading_offset
 from flightcore.laws.registry import Law, leader_law_name, make_law
 
 DIVERGENCE_RADIUS_M = 1000.0
@@ -39,8 +40,9 @@ LOG_COLUMNS = ("x", "vx", "y", "vy", "z", "vz", "phi", "phi_rate", "theta", "the
 class Run:
     """Time series of one run: t (K,), logs (K, n_vehicles, len(LOG_COLUMNS)), offsets (n_f, 3).
 
-    `errors` (K, n_f, 3), when set, are the formation errors as logged (a live run, whose offsets may
-    vary in time); otherwise they are computed from the positions and the constant offsets.
+    `errors` (K, n_f, 3), when set, are the formation errors as logged (a live run, or heading-frame
+    offsets turning with the leader's yaw, whose offsets vary in time); otherwise they are computed
+    from the positions and the constant offsets (in ENU).
     """
 
     law: str
@@ -182,8 +184,10 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     law_name = law_key(law_name)
     dt, gains, att = scenario.dt_s, scenario.gains, scenario.attitude
     steps = int(round(scenario.duration_s / dt))
-    yaw_ref = (scenario.yaw_rad, 0.0, 0.0)
+    yaw_ref = (scenario.yaw_rad, 0.0, 0.0)           # the followers'; the leader's turns at yaw_rate_rad_s
     offsets = [Flat(tuple(d)) for d in scenario.world_offsets]   # the heading frame at the yaw reference
+    turning = scenario.frame == "heading" and scenario.yaw_rate_rad_s != 0.0
+    flown = []                                       # the world offsets d(t) of each step, when they turn
     n = 1 + len(offsets)
     states = [initial_state(scenario.start) for _ in range(n)]
     try:
@@ -205,8 +209,12 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
             ref = scenario.trajectory.sample(t)
             seen = onboard.see(k, t, states)    # each vehicle's OwnState: its estimate, or the truth (ideal sensors)
             leader = seen[0]
+            lead_yaw = scenario.leader_yaw(t)
+            if turning:                         # d = Rz(psi_l) d_h with psi_l the leader's yaw reference
+                offsets = [heading_offset(Flat(tuple(d)), lead_yaw) for d in scenario.offsets]
+                flown.append([o.pos for o in offsets])
             def lead(ref=ref, own=leader):
-                lead_state[0], lcmd = lead_law.step(lead_state[0], ref, REST, own, yaw_ref, dt * setpoint_period_steps)
+                lead_state[0], lcmd = lead_law.step(lead_state[0], ref, REST, own, lead_yaw, dt * setpoint_period_steps)
                 return lcmd
             cmd = links[0].command(k, t, lead)
             leader_seen = Flat((leader.chi[0], leader.chi[2], leader.chi[4]), (leader.chi[1], leader.chi[3], leader.chi[5]),
@@ -248,6 +256,11 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     if progress is not None:
         progress(1.0)
     offsets_enu = np.array(scenario.world_offsets, dtype=float).reshape(-1, 3)    # what the followers flew
-    return Run(law_name, np.array(times), np.array(rows, dtype=float), offsets_enu,
-               diverged_at is not None, diverged_at, np.array(refs), diverged_reason=why,
+    logs = np.array(rows, dtype=float)
+    errors = None
+    if turning:                                 # e = (p_l - p_f) - d(t) against the turning offsets
+        p = logs[:, :, [0, 2, 4]]
+        errors = (p[:, :1, :] - p[:, 1:, :]) - np.array(flown[:len(logs)], dtype=float).reshape(len(logs), -1, 3)
+    return Run(law_name, np.array(times), logs, offsets_enu,
+               diverged_at is not None, diverged_at, np.array(refs), errors=errors, diverged_reason=why,
                estimates=onboard.estimates())

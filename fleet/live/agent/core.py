@@ -58,6 +58,7 @@ class AgentCore:
     gains: BacksteppingGains = field(default_factory=BacksteppingGains)
     model: ModelParams = field(default_factory=ModelParams)
     yaw_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0            # leader: its yaw reference turns at this rate while flying the mission
     role: str = "idle"                     # "leader" | "follower" | "idle"
     phase: str = "idle"                    # "idle" | "formup" | "fly" | "hold"
     leader: str | None = None              # follower: the leader's vid
@@ -77,6 +78,7 @@ class AgentCore:
     flew: bool = False                     # follower: it flew the mission (phase fly) since it formed up
     resume_fly: bool = False               # follower: re-forming after a leader hiccup, to fly on once there
     last_reference_pos: tuple | None = None
+    last_offset_enu: tuple | None = None   # follower: the world offset d its last command flew (logs)
     law: object = "stt"                    # the followers' law: a LAW_NAMES name or a user law (ExternalLaw)
     dob: DobGains = field(default_factory=DobGains)
     pid: PidGains = field(default_factory=PidGains)
@@ -107,6 +109,8 @@ class AgentCore:
         self.last_frd: tuple | None = None     # the last command's attitude setpoint in PX4's frames, if made
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
+        self.yaw_held: float | None = None     # leader: the turning yaw reference's last angle
+        self.yaw_base = self.yaw_rad           # leader: where it starts turning at the mission's (re)start
 
     @property
     def in_c(self) -> bool:
@@ -146,7 +150,7 @@ class AgentCore:
         """The leader flies `trajectory` (mission time) displaced by `lift`, in absolute ENU.
         A vehicle reconfigured in flight holds where it is until told to form up and fly."""
         self._hold_if_flying()
-        self.role, self.leader = "leader", None
+        self.role, self.leader, self.yaw_held = "leader", None, None
         self.trajectory = Lifted(trajectory, tuple(lift))
 
     def _hold_if_flying(self) -> None:
@@ -156,7 +160,7 @@ class AgentCore:
     def configure_follower(self, leader: str, offset, frame: str = "world") -> None:
         self._hold_if_flying()
         self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
-        self.frame = frame
+        self.frame, self.yaw_held = frame, None
         self.offset_path = None
 
     def start_point(self) -> tuple:
@@ -202,6 +206,7 @@ class AgentCore:
         initial speed: the step cost the leader 0.6 m and its followers 0.28 m on `live-circle`."""
         if self.role == "leader":
             self.mission_t0_sim = self.own.sim_time_s
+            self.yaw_base = self.yaw_rad if self.yaw_held is None else self.yaw_held
             base = self.trajectory.inner if isinstance(self.trajectory, RampedStart) else self.trajectory
             self.trajectory = RampedStart(base, START_RAMP_S)     # a second fly (resume) does not nest ramps
         self.phase, self.flew = "fly", True
@@ -302,6 +307,16 @@ class AgentCore:
 
     # -- the law -------------------------------------------------------------------------------------
 
+    def yaw_reference(self, t_sim: float) -> tuple:
+        """(psi, psi', psi'') to fly at the vehicle's sim time t_sim: a leader flying its mission turns
+        from yaw_rad at yaw_rate_rad_s (the scenario's yaw_deg + yaw_rate_deg_s t, as `fleet sim`);
+        otherwise the yaw it had last, held (a hold after the turn keeps the heading reached, a resume
+        turns on from there)."""
+        if self.yaw_rate_rad_s and self.role == "leader" and self.phase == "fly" and self.mission_t0_sim is not None:
+            self.yaw_held = self.yaw_base + self.yaw_rate_rad_s * (t_sim - self.mission_t0_sim)
+            return (self.yaw_held, self.yaw_rate_rad_s, 0.0)
+        return (self.yaw_rad if self.yaw_held is None else self.yaw_held, 0.0, 0.0)
+
     def _reference_at(self, t_sim: float) -> Flat:
         if self.phase == "fly" and self.role == "leader" and self.mission_t0_sim is not None:
             return self.trajectory.sample(t_sim - self.mission_t0_sim)
@@ -319,7 +334,7 @@ class AgentCore:
         t_vehicle = self.own.stamp_at(now_wall)      # the vehicle's time now (behind the wall while it catches up)
         tau = max(0.0, t_vehicle - self.own.stamp_unix_s)     # OwnEstimate.tau_at(now_wall)
         jerk = self.last_command.jerk_cmd if self.last_command else (0.0, 0.0, 0.0)
-        yaw = (self.yaw_rad, 0.0, 0.0)
+        yaw = self.yaw_reference(self.own.sim_time_s + tau)
         self.last_frd = None
         if self.role == "follower" and self.phase in ("formup", "fly"):
             ls = self.leader_state
@@ -327,6 +342,7 @@ class AgentCore:
             offset = self.current_offset(t_vehicle)     # d(t) at the instant the states are brought to
             if self.frame == "heading":                 # d = Rz(psi_l) d_h, the leader's yaw brought there too
                 offset = frames.heading_offset(offset, leader_yaw(ls, lt))
+            self.last_offset_enu = offset.pos
             if self.in_c:
                 f = self.native_follow(self.own.chi, self.own.acc, jerk, tau, (ls.pos_enu_m, ls.vel_enu_m_s,
                                        ls.acc_enu_m_s2, ls.jerk_enu_m_s3, ls.snap_enu_m_s4), lt, offset, yaw)

@@ -27,7 +27,7 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
             agent.bus.follow(None)
             if agent.lockstep is not None:
                 agent.lockstep.reset_leader()
-            core.yaw_rad = req.yaw_rad
+            core.yaw_rad, core.yaw_rate_rad_s = req.yaw_rad, req.yaw_rate_rad_s
             return {"ok": True}
         case rq.ConfigureFollower():
             core.configure_follower(req.leader, req.offset_m, req.frame)

@@ -239,6 +239,8 @@ class Agent:
         sim = core.own.sim_time_s + tau
         mission = sim - core.mission_t0_sim if core.mission_t0_sim is not None else NAN
         d = core.current_offset(core.vehicle_now(now)).pos if core.role == "follower" else (NAN, NAN, NAN)
+        if core.role == "follower" and core.frame == "heading":    # the log's d is ENU: the one flown last
+            d = core.last_offset_enu or (NAN, NAN, NAN)
         lat = core.last_latency_s * 1000 if core.last_latency_s is not None else NAN
         wall = now if self.lockstep is None else time.time()     # lockstep's now is sim time
         self.log.writerow([f"{wall:.6f}", f"{sim:.6f}", f"{mission:.6f}", core.phase, core.role]

@@ -56,3 +56,28 @@ def test_the_batch_engine_flies_the_heading_frame_as_the_simulation_does():
     assert a.keys() == b.keys() and "followers.uav1.final_rms_m" in a
     for key, value in a.items():
         assert value == pytest.approx(b[key], abs=1e-9), key
+
+
+
+def test_slots_turn_with_a_turning_leader_yaw_reference():
+    """GIVEN a leader on a 2 m circle (10 s a turn) whose yaw reference turns at 36 deg/s (its track's
+    rate) and followers 2 m behind and 1.5 m right of it in the heading frame (heading-circle) WHEN
+    simulated for 8 s
+    THEN the leader's yaw is the reference (288 deg), each follower sits at p_l - Rz(psi_l) d_h (1 mm at
+    the end, 2 cm over the last 4 s, with its yaw rate's d', d'' fed forward), metres from p_l - d_h;
+    the batch engine, which has no turning yaw, names why it leaves the scenario to this one."""
+    sc = dataclasses.replace(load_scenario("heading-circle"), duration_s=8.0)
+    assert sc.frame == "heading" and sc.offsets == ((2.0, 0.0, 0.0), (0.0, -1.5, 0.0))
+    assert sc.yaw_rate_rad_s == pytest.approx(math.radians(36.0))
+    run = simulate(sc, "stt")
+    assert math.degrees(run.logs[-1, 0, 10]) == pytest.approx(288.0, abs=0.01)
+    p = run.positions()
+    for k in (len(run.t) // 2, -1):
+        psi = math.radians(36.0) * run.t[k]
+        for i, d_h in enumerate(sc.offsets):
+            err = np.linalg.norm(p[k, 0] - p[k, i + 1] - rotated(d_h, psi))
+            assert err < (0.001 if k == -1 else 0.02), (run.t[k], i, err)
+            assert np.linalg.norm(p[k, 0] - p[k, i + 1] - np.array(d_h)) > 1.0
+    late = np.linalg.norm(run.formation_errors()[run.t >= 4.0], axis=2)
+    assert late.max() < 0.02
+    assert unbatchable(sc) == "a turning yaw reference (and heading-frame slots turning with it)"

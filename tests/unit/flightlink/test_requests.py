@@ -12,6 +12,7 @@ LEADER_TABLE = {"kind": "ascending_circle", "radius_m": 2.0, "period_s": 10.0}
 AGENT_REQUESTS = [
     rq.Status(), rq.Reset(), rq.Formup(), rq.Fly(), rq.Hold(), rq.Resume(), rq.Land(),
     rq.ConfigureLeader(LEADER_TABLE, 20.0, (0.0, 0.0, 2.0), 0.5),
+    rq.ConfigureLeader(LEADER_TABLE, 20.0, (0.0, 0.0, 2.0), 0.5, -0.6),
     rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0),
     rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.5, "heading"),
     rq.Takeoff(2.4), rq.SetOffset((1.0, -1.0, 0.2), 3.0), rq.SetOffset((1.0, -1.0, 0.2)),
@@ -35,6 +36,8 @@ def test_the_wire_shape_is_what_agents_have_always_read():
     assert rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4))) == {
         "op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1.0, 1.0, 0.4], "yaw_rad": 0.0}
     assert rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0, "heading"))["frame"] == "heading"
+    assert "yaw_rate_rad_s" not in rq.agent_wire(rq.ConfigureLeader(LEADER_TABLE, 20.0))
+    assert rq.agent_wire(rq.ConfigureLeader(LEADER_TABLE, 20.0, yaw_rate_rad_s=0.3))["yaw_rate_rad_s"] == 0.3
     assert rq.decode_agent_request({"op": "configure", "role": "follower", "leader": "uav0",
                                     "offset_m": [1, 1, 0]}).frame == "world"      # an older manager's request
     assert rq.agent_wire(rq.ChangeTrajectory(rq.TrajectoryChange("circle", 2.0, 10.0))) == {
@@ -58,6 +61,8 @@ BAD_AGENT = [
     ({"op": "configure", "role": "leader", "trajectory": [], "duration_s": 1}, "trajectory: expected a table"),
     ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 0}, "duration_s: expected a number in (0"),
     ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 5, "yaw_rad": "x"}, "yaw_rad"),
+    ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 5, "yaw_rate_rad_s": 7},
+     "yaw_rate_rad_s: expected a finite number within +-6.28319"),
     ({"op": "takeoff", "altitude_m": 0.4}, "altitude_m: expected a number in [0.5, 500]"),
     ({"op": "takeoff", "altitude_m": True}, "altitude_m"),
     ({"op": "offset", "offset_m": [0, 0, math.nan]}, "offset_m"),

@@ -100,3 +100,28 @@ def test_forming_up_from_the_slot_starts_the_heading_offset_where_the_follower_i
     assert core.phase == "formup"
     assert path.p0 == pytest.approx(D_H, abs=1e-12) and path.v0 == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
     assert path.a0 == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+
+
+def test_a_leaders_yaw_reference_turns_from_the_missions_start_and_holds_where_it_got():
+    """GIVEN a leader configured with yaw 30 deg turning at 0.5 rad/s WHEN it forms up, flies from sim
+    time 100 s, commands at 102 s, holds, and resumes at 110 s THEN its yaw reference is 30 deg with no
+    rate before the mission, 30 deg + 1 rad (rate 0.5) at 102 s and in its command's attitude, that
+    angle held in the hold, and turning on from it after the resume."""
+    from fleet.planning.trajectories import Hover
+    core = AgentCore("uav0")
+    core.configure_leader(Hover((0.0, 0.0, 3.0)))
+    core.yaw_rad, core.yaw_rate_rad_s = math.radians(30.0), 0.5
+    chi = (0.0, 0.0, 0.0, 0.0, 3.0, 0.0) + (0.0,) * 6
+    core.own = OwnEstimate(19.999, 100.0, chi, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 20.0)
+    core.formup(20.0)
+    assert core.yaw_reference(100.0) == (math.radians(30.0), 0.0, 0.0)
+    core.fly()
+    assert core.yaw_reference(102.0) == pytest.approx((math.radians(30.0) + 1.0, 0.5, 0.0))
+    core.own = core.own._replace(sim_time_s=102.0)
+    cmd = core.command(20.0)       # for 1 ms past its sample (stamped 19.999 s): sim time 102.001 s
+    assert cmd.attitude.angles[2] == pytest.approx(math.radians(30.0) + 1.0 + 0.5 * 0.001, abs=1e-9)
+    core.hold_here()
+    assert core.yaw_reference(105.0) == (cmd.attitude.angles[2], 0.0, 0.0)          # the last angle flown
+    core.own = core.own._replace(sim_time_s=110.0)
+    core.fly()
+    assert core.yaw_reference(111.0) == pytest.approx((cmd.attitude.angles[2] + 0.5, 0.5, 0.0))
