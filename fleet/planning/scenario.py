@@ -63,6 +63,7 @@ from flightcore.laws.stt_dob import DobGains
 from flightcore.paramspec import load_group, read_toml
 from flightcore.sensors.params import SensorParams, load_sensor_params
 from flightcore.vehicle_params import AttitudeGains, MixerParams, ModelParams
+from flightlink.requests import MAX_YAW_RATE_RAD_S
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 FORMATION_FRAMES = ("world", "heading")
@@ -298,7 +299,7 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
     return Scenario(
         name=name, source=source, duration_s=duration, dt_s=dt,
         yaw_rad=math.radians(_number(doc, "yaw_deg", source, default=0.0)),
-        yaw_rate_rad_s=math.radians(_number(doc, "yaw_rate_deg_s", source, default=0.0)),
+        yaw_rate_rad_s=math.radians(_yaw_rate_deg_s(doc, source)),
         trajectory=trajectory, start=start, offsets=offsets,
         disturbances=_disturbances(doc.get("disturbance"), 1 + len(offsets), f"{source}.disturbance"),
         ground=ground,
@@ -312,6 +313,17 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
         wind=wind_from_table(doc.get("wind"), f"{source}.wind"),
         dob=_dob(doc.get("dob"), motors, f"{source}.dob"),
         law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"), frame=frame)
+
+
+MAX_YAW_RATE_DEG_S = round(math.degrees(MAX_YAW_RATE_RAD_S), 9)    # the request's limit: a turn a second
+
+
+def _yaw_rate_deg_s(doc: dict, source: str) -> float:
+    rate = _number(doc, "yaw_rate_deg_s", source, default=0.0)
+    if abs(rate) > MAX_YAW_RATE_DEG_S:
+        raise ConfigError(f"{source}.yaw_rate_deg_s: {rate!r} is outside [-{MAX_YAW_RATE_DEG_S:g}, "
+                          f"{MAX_YAW_RATE_DEG_S:g}] deg/s")
+    return rate
 
 
 def _law_tables(laws: dict, where: str) -> dict:

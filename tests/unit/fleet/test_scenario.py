@@ -60,6 +60,8 @@ def test_good_file_parses(tmp_path):
     ("duration = 0.5\nforce", "duration = 0.0\nforce", "disturbance[0].duration: must be positive"),
     ("[formation]", '[formation]\nframe = "body"', 'formation.frame: expected "world" or "heading", got \'body\''),
     ("[formation]", "[formation]\nframe = 1", 'formation.frame: expected "world" or "heading", got 1'),
+    ("duration = 10.0", "duration = 10.0\nyaw_rate_deg_s = 400.0", "yaw_rate_deg_s: 400.0 is outside [-360, 360]"),
+    ("duration = 10.0", 'duration = 10.0\nyaw_rate_deg_s = "fast"', "yaw_rate_deg_s: expected a number"),
 ])
 def test_bad_values_name_file_and_key(tmp_path, old, new, where):
     assert old in GOOD
