@@ -1,14 +1,12 @@
-"""Every control request, defined once: the manager's requests to an agent (`fleet/<vid>/agent`)
-and the operator's to the manager (`fleet/<vid>/offset`, `fleet/formation`); their replies are in
-flightlink/replies.py.
+"""Every control request, defined once: the manager's requests to an agent (`fleet/<vid>/agent`) and
+the operator's to the manager (`fleet/<vid>/offset`, `fleet/formation`); replies: flightlink/replies.py.
 
-One validation and one set of limits, shared by `gcs` (before anything is sent), the manager and
-the agents (when a request arrives): each request is a frozen dataclass that checks itself when it
-is built, and `decode_*` builds one from a wire object or raises RequestError naming the field. On
-the wire a request is a JSON object with "op" and the schema version of flightlink/wire.py; units
-are in the field names. The contextual checks (an offset's distance to the other slots, a point's
-distance to the leader) stay with whoever knows the context (fleet/planning/formation.py, the
-operator desk).
+One validation and one set of limits, shared by `gcs` (before anything is sent), the manager and the
+agents (when a request arrives): each request is a frozen dataclass that checks itself when built, and
+`decode_*` builds one from a wire object or raises RequestError naming the field. On the wire: a JSON
+object with "op" and the schema version of flightlink/wire.py; units in the field names. Contextual
+checks (an offset's distance to the other slots, a point's to the leader) stay with whoever knows the
+context (fleet/planning/formation.py, the operator desk).
 """
 from __future__ import annotations
 
@@ -29,11 +27,13 @@ MAX_PERIOD_S = 3600.0
 MAX_CLIMB_RATE_M_S = 10.0
 MAX_POINT_M = 1e5                # a hover / goto point, from the origin
 MAX_BLEND_S = 60.0               # old -> new leader reference
+MAX_YAW_RATE_RAD_S = 2 * math.pi  # a leader's turning yaw reference (a turn a second)
 DEFAULT_BLEND_S = 3.0
 MAX_SPACING_M = 100.0
 DEFAULT_SPACING_M = 1.5          # presets, and the grid that seats followers beyond a scenario's offsets
 MAX_TEXT = 200                   # a STATUSTEXT request (the vehicle sends the first 50 characters)
 PRESETS = ("line", "wedge", "triangle", "square", "circle")
+FRAMES = ("world", "heading")    # a formation's frame: d_i in ENU, or in FLU turned by the leader's yaw
 TRAJECTORY_KINDS = ("circle", "hover", "goto")
 
 
@@ -158,19 +158,19 @@ class Land:
 
 @dataclass(frozen=True)
 class Release:
-    """The leader's vehicle to its operator (`fleet up --leader external`): it holds (AUTO.LOITER)
-    until a PX4 tool flies it; the agent sends no setpoint and publishes what the vehicle does."""
+    """The leader's vehicle to its operator (`fleet up --leader external`): Hold, no more setpoints."""
     OP: ClassVar[str] = "release"
 
 
 @dataclass(frozen=True)
 class ConfigureLeader:
-    """Fly `trajectory` (a scenario's [trajectory] table) for duration_s, lifted by lift_m."""
+    """Fly `trajectory` (a [trajectory] table) for duration_s, lifted by lift_m, yaw_rad turning at yaw_rate_rad_s."""
     OP: ClassVar[str] = "configure"
     trajectory: dict
     duration_s: float
     lift_m: tuple = (0.0, 0.0, 0.0)
     yaw_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0    # absent from older managers' requests: a fixed yaw
 
     def __post_init__(self):
         if not isinstance(self.trajectory, dict):
@@ -178,26 +178,38 @@ class ConfigureLeader:
         object.__setattr__(self, "duration_s", _number(self.duration_s, "duration_s", 0.0, MAX_MISSION_S))
         object.__setattr__(self, "lift_m", _vector(self.lift_m, "lift_m", MAX_OFFSET_M))
         object.__setattr__(self, "yaw_rad", _finite(self.yaw_rad, "yaw_rad"))
+        object.__setattr__(self, "yaw_rate_rad_s", _finite(self.yaw_rate_rad_s, "yaw_rate_rad_s", MAX_YAW_RATE_RAD_S))
 
     def wire(self) -> dict:
-        return {"role": "leader", **_wire(self)}
+        """A fixed yaw is left off the wire: the request agents have always read."""
+        out = {"role": "leader", **_wire(self)}
+        if self.yaw_rate_rad_s == 0.0:
+            del out["yaw_rate_rad_s"]
+        return out
 
 
 @dataclass(frozen=True)
 class ConfigureFollower:
-    """Follow `leader` at offset_m (p = p_leader - d)."""
+    """Follow `leader` at offset_m (p = p_leader - d), d (and later SetOffsets) in `frame` (FRAMES)."""
     OP: ClassVar[str] = "configure"
     leader: str
     offset_m: tuple
     yaw_rad: float = 0.0
+    frame: str = "world"           # absent from older managers' requests: the world frame
 
     def __post_init__(self):
         _vehicle(self.leader, "leader")
         object.__setattr__(self, "offset_m", _vector(self.offset_m, "offset_m", MAX_OFFSET_M))
         object.__setattr__(self, "yaw_rad", _finite(self.yaw_rad, "yaw_rad"))
+        if not isinstance(self.frame, str) or self.frame not in FRAMES:
+            raise RequestError(f"frame: expected {' or '.join(FRAMES)}")
 
     def wire(self) -> dict:
-        return {"role": "follower", **_wire(self)}
+        """The world frame is left off the wire: the request agents have always read."""
+        out = {"role": "follower", **_wire(self)}
+        if self.frame == "world":
+            del out["frame"]
+        return out
 
 
 @dataclass(frozen=True)
@@ -282,9 +294,10 @@ def decode_agent_request(d: dict) -> AgentRequest:
         if op == "configure":
             if d.get("role") == "leader":
                 return ConfigureLeader(d.get("trajectory"), d.get("duration_s"), d.get("lift_m", (0.0, 0.0, 0.0)),
-                                       d.get("yaw_rad", 0.0))
+                                       d.get("yaw_rad", 0.0), d.get("yaw_rate_rad_s", 0.0))
             if d.get("role") == "follower":
-                return ConfigureFollower(d.get("leader"), d.get("offset_m"), d.get("yaw_rad", 0.0))
+                return ConfigureFollower(d.get("leader"), d.get("offset_m"), d.get("yaw_rad", 0.0),
+                                         d.get("frame", "world"))
             raise RequestError("role: expected leader or follower")
         if op == "takeoff":
             return Takeoff(d.get("altitude_m"))

@@ -85,7 +85,7 @@ class Manager:
         offsets = formation.follower_offsets(sc.offsets, s.drones - 1)
         self.fleet = FleetState.initial(self.vids, offsets)   # who leads, slots, lost, alarms: the one owner
         self.lift = formation.lift(sc.start, offsets, s.min_altitude_m)
-        self.spawns = formation.spawn_points(sc.start, offsets)
+        self.spawns = formation.spawn_points(sc.start, formation.enu_offsets(offsets, sc.frame, sc.yaw_rad))
         self.altitudes = formation.slot_altitudes(sc.start, offsets, self.lift)   # the first takeoff's
         self.children: list[procs.Child] = []
         self.agents = []
@@ -249,9 +249,10 @@ class Manager:
         for i, vid in enumerate(self.vids):
             if i == 0:
                 table = ext.leader_trajectory(sc) if external else sc.trajectory_table
-                r = self.call(vid, rq.ConfigureLeader(table, sc.duration_s, self.lift, sc.yaw_rad))
+                r = self.call(vid, rq.ConfigureLeader(table, sc.duration_s, self.lift, sc.yaw_rad,
+                                                      0.0 if external else sc.yaw_rate_rad_s))
             else:
-                r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad))
+                r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad, sc.frame))
             self._ok(r)
         self.phase = "takeoff"
         statuses = self._statuses()

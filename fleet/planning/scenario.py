@@ -3,6 +3,8 @@
     duration = 10.0                  # s
     dt = 0.001                       # s, physics and control step (optional)
     yaw_deg = 0.0                    # yaw reference, ENU (from East, anticlockwise) (optional)
+    yaw_rate_deg_s = 0.0             # the leader's yaw reference turns at this rate from the mission's start
+                                     # (yaw_deg + rate t; followers hold yaw_deg) (optional)
     [trajectory]
     kind = "ascending_circle"        # or "hover", "waypoints", "figure_eight", or code of your own:
                                      # "FILE.py:ATTR", "module:ATTR" (fleet/planning/user_trajectory.py)
@@ -13,6 +15,7 @@
     direction = "ccw"                # seen from above (optional)
     [formation]
     offsets = [[1.0, 1.0, 0.2], [-1.0, -1.0, 0.4]]   # d_i (m) of followers uav1, uav2, ...
+    frame = "world"                  # or "heading": d_i in FLU turned by the leader's yaw (optional)
     [[disturbance]]                  # optional, repeatable
     at = 3.0                         # s
     duration = 0.5                   # s
@@ -33,6 +36,12 @@
     k5 = 0.5                         # checked against its declaration when the law is loaded
 
 Any error is one line naming the file and the key.
+
+Formation frames: with frame = "world" (the default, the paper's) d_i is ENU. With "heading", d_i
+is d_h in the leader's heading frame (x forward along its yaw psi, y left, z up) and a follower
+tracks d = Rz(psi) d_h, its derivatives from psi's (flightcore/frames.py heading_offset). In
+`fleet sim` the leader's yaw is its yaw reference (yaw_deg + yaw_rate_deg_s t); live, its measured
+yaw and yaw rate.
 """
 from __future__ import annotations
 
@@ -42,7 +51,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fleet.planning.formation import FormationLimits
+from fleet.planning.formation import FormationLimits, enu_offsets
 from fleet.planning.trajectories import AscendingCircle, FigureEight, Hover, Waypoints
 from fleet.planning.user_trajectory import is_user_kind, user_trajectory
 from fleet.planning.wind import wind_from_table
@@ -54,8 +63,10 @@ from flightcore.laws.stt_dob import DobGains
 from flightcore.paramspec import load_group, read_toml
 from flightcore.sensors.params import SensorParams, load_sensor_params
 from flightcore.vehicle_params import AttitudeGains, MixerParams, ModelParams
+from flightlink.requests import MAX_YAW_RATE_RAD_S
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
+FORMATION_FRAMES = ("world", "heading")
 
 
 @dataclass(frozen=True)
@@ -101,6 +112,18 @@ class Scenario:
     motors: MotorParams = field(default_factory=MotorParams)     # [vehicle.motors]: rotor-speed lag
     sensors: SensorParams = field(default_factory=SensorParams)  # [vehicle.sensors]: profile, noise, seed
     law_params: dict = field(default_factory=dict)   # [laws.<name>.params] as written: user law name -> table
+    frame: str = "world"                  # [formation] frame: "world" (d_i ENU) or "heading" (d_i FLU about psi)
+    yaw_rate_rad_s: float = 0.0           # the leader's yaw reference turns at this rate from the start
+
+    def leader_yaw(self, t: float) -> tuple:
+        """The leader's yaw reference (psi, psi', psi'') at mission time t."""
+        return (self.yaw_rad + self.yaw_rate_rad_s * t, self.yaw_rate_rad_s, 0.0)
+
+    @property
+    def world_offsets(self) -> tuple:
+        """The d_i in ENU with the leader at the yaw reference's start (where followers spawn, what
+        `fleet sim` flies while it does not turn): Rz(yaw) d_h in the heading frame, else as written."""
+        return tuple(enu_offsets(self.offsets, self.frame, self.yaw_rad))
 
     @property
     def follower_ids(self) -> list[str]:
@@ -235,7 +258,7 @@ def _disturbances(items: Any, n_vehicles: int, where: str) -> tuple:
 def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = None) -> Scenario:
     """Validate a parsed TOML document; `source` (the file) prefixes every error. A user trajectory's
     file is relative to `base_dir` (default: the scenario file's folder)."""
-    top = {"duration", "dt", "yaw_deg", "description", "trajectory", "formation", "disturbance",
+    top = {"duration", "dt", "yaw_deg", "yaw_rate_deg_s", "description", "trajectory", "formation", "disturbance",
            "world", "vehicle", "gains", "pid", "wind", "dob", "laws"}
     _only(doc, top, source)
     duration = _number(doc, "duration", source, positive=True)
@@ -258,6 +281,9 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
     if not isinstance(raw, list):
         raise ConfigError(f"{source}.formation.offsets: expected a list of [dx, dy, dz]")
     offsets = tuple(_vector3(o, f"{source}.formation.offsets[{i}]") for i, o in enumerate(raw))
+    frame = formation.pop("frame", "world")
+    if frame not in FORMATION_FRAMES:
+        raise ConfigError(f"{source}.formation.frame: expected \"world\" or \"heading\", got {frame!r}")
     limits = load_group(FormationLimits, formation, f"{source}.formation")
     world = _table(doc, "world", source)
     _only(world, {"ground"}, f"{source}.world")
@@ -273,6 +299,7 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
     return Scenario(
         name=name, source=source, duration_s=duration, dt_s=dt,
         yaw_rad=math.radians(_number(doc, "yaw_deg", source, default=0.0)),
+        yaw_rate_rad_s=math.radians(_yaw_rate_deg_s(doc, source)),
         trajectory=trajectory, start=start, offsets=offsets,
         disturbances=_disturbances(doc.get("disturbance"), 1 + len(offsets), f"{source}.disturbance"),
         ground=ground,
@@ -285,7 +312,18 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
         description=description, trajectory_table=dict(trajectory_table), limits=limits,
         wind=wind_from_table(doc.get("wind"), f"{source}.wind"),
         dob=_dob(doc.get("dob"), motors, f"{source}.dob"),
-        law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"))
+        law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"), frame=frame)
+
+
+MAX_YAW_RATE_DEG_S = round(math.degrees(MAX_YAW_RATE_RAD_S), 9)    # the request's limit: a turn a second
+
+
+def _yaw_rate_deg_s(doc: dict, source: str) -> float:
+    rate = _number(doc, "yaw_rate_deg_s", source, default=0.0)
+    if abs(rate) > MAX_YAW_RATE_DEG_S:
+        raise ConfigError(f"{source}.yaw_rate_deg_s: {rate!r} is outside [-{MAX_YAW_RATE_DEG_S:g}, "
+                          f"{MAX_YAW_RATE_DEG_S:g}] deg/s")
+    return rate
 
 
 def _law_tables(laws: dict, where: str) -> dict:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -18,41 +19,62 @@ M_PER_DEG_LAT = 111320.0
 
 
 class GroundStation:
+    """Each request from a fresh socket, as `gcs` sends them: the vehicle makes a sender its GCS link's
+    partner and streams to it, and a socket kept open would read a backlog of old telemetry."""
+
     def __init__(self, instance: int):
         self.instance = instance
-        self.m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{GCS_LOCAL_BASE + instance}", source_system=255,
-                                            source_component=190)
-        self.m.mav.heartbeat_send(6, 8, 0, 0, 0)
+        self.m = None
+
+    def _open(self):
+        if self.m is not None:
+            self.m.close()
+        self.m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{GCS_LOCAL_BASE + self.instance}",
+                                            source_system=255, source_component=190)
 
     def close(self) -> None:
-        self.m.close()
+        if self.m is not None:
+            self.m.close()
 
     def position(self, timeout: float = 10.0):
-        self.m.mav.command_long_send(self.instance + 1, 1, MAV_CMD_REQUEST_MESSAGE, 0, GLOBAL_POSITION_INT,
-                                     0, 0, 0, 0, 0, 0)
-        g = self.m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=timeout)
-        assert g is not None, f"no GLOBAL_POSITION_INT from instance {self.instance}"
-        return g.lat / 1e7, g.lon / 1e7, g.alt / 1e3
+        """GLOBAL_POSITION_INT, asked for (REQUEST_MESSAGE) every 0.5 s until one comes."""
+        self._open()
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.m.mav.command_long_send(self.instance + 1, 1, MAV_CMD_REQUEST_MESSAGE, 0, GLOBAL_POSITION_INT,
+                                         0, 0, 0, 0, 0, 0)
+            g = self.m.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.5)
+            if g is not None:
+                return g.lat / 1e7, g.lon / 1e7, g.alt / 1e3
+        raise AssertionError(f"no GLOBAL_POSITION_INT from instance {self.instance} in {timeout:g} s")
 
-    def _ack(self, command: int, timeout: float = 5.0) -> int | None:
-        while True:
-            a = self.m.recv_match(type="COMMAND_ACK", blocking=True, timeout=timeout)
-            if a is None or a.command == command:
-                return None if a is None else a.result
+    def _command(self, send, command: int, timeout: float = 10.0) -> int | None:
+        """send() every 0.5 s until its COMMAND_ACK, as MAVSDK and QGroundControl retry (this socket
+        is the link's partner, its streams may crowd a datagram out on a loaded host)."""
+        self._open()
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            send()
+            resend = time.monotonic() + 0.5
+            while time.monotonic() < resend:
+                a = self.m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
+                if a is not None and a.command == command:
+                    return a.result
+        return None
 
     def goto_offset(self, north_m: float, east_m: float, up_m: float) -> int | None:
         """DO_REPOSITION (COMMAND_INT, AMSL) to here + (north, east, up), as MAVSDK's goto_location."""
         lat, lon, alt = self.position()
         lat2 = lat + north_m / M_PER_DEG_LAT
         lon2 = lon + east_m / (M_PER_DEG_LAT * math.cos(math.radians(lat)))
-        self.m.mav.command_int_send(self.instance + 1, 1, 0, MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, math.nan,
-                                    int(lat2 * 1e7), int(lon2 * 1e7), alt + up_m)
-        return self._ack(MAV_CMD_DO_REPOSITION)
+        return self._command(lambda: self.m.mav.command_int_send(
+            self.instance + 1, 1, 0, MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, math.nan,
+            int(lat2 * 1e7), int(lon2 * 1e7), alt + up_m), MAV_CMD_DO_REPOSITION)
 
     def land(self) -> int | None:
         nan = math.nan
-        self.m.mav.command_long_send(self.instance + 1, 1, MAV_CMD_NAV_LAND, 0, 0, 0, 0, nan, nan, nan, nan)
-        return self._ack(MAV_CMD_NAV_LAND)
+        return self._command(lambda: self.m.mav.command_long_send(
+            self.instance + 1, 1, MAV_CMD_NAV_LAND, 0, 0, 0, 0, nan, nan, nan, nan), MAV_CMD_NAV_LAND)
 
 
 def rows(path: Path, phases=("fly", "external")) -> dict:

@@ -38,10 +38,11 @@ def test_followers_hold_the_formation_on_a_leader_flown_by_a_ground_station(cli_
             assert gs.goto_offset(20.0, 10.0, 3.0) == 0
             wait_for("the leader at the goto's target", lambda: _moved(gs, start) > 21.0, 120)
             time.sleep(2.0)
-            assert gs.land() == 0
+            landed = gs.land()
         finally:
             gs.close()
         r, _ = fleet.result(timeout=300)
+    assert landed == 0, r.stdout + r.stderr
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     assert "the leader is landing (AUTO.LAND); the followers land beside it" in out, out

@@ -27,10 +27,10 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
             agent.bus.follow(None)
             if agent.lockstep is not None:
                 agent.lockstep.reset_leader()
-            core.yaw_rad = req.yaw_rad
+            core.yaw_rad, core.yaw_rate_rad_s = req.yaw_rad, req.yaw_rate_rad_s
             return {"ok": True}
         case rq.ConfigureFollower():
-            core.configure_follower(req.leader, req.offset_m)
+            core.configure_follower(req.leader, req.offset_m, req.frame)
             if agent.lockstep is not None and req.leader != agent.bus.leader:
                 agent.lockstep.reset_leader()
             agent.bus.follow(req.leader)
