@@ -200,7 +200,9 @@ class VehicleMavlink:
         if not self._for_us(msg, allow_broadcast=broadcast_ok):
             return
         self.counters["commands"] += 1
-        key = (msg.get_srcSystem(), msg.get_srcComponent(), command,
+        # a retry comes from the same socket: the same command from another (a second `gcs mission start`
+        # after a pause, a new process) is a new command and runs again
+        key = (getattr(link, "addr", None), msg.get_srcSystem(), msg.get_srcComponent(), command,
                tuple(None if isinstance(p, float) and math.isnan(p) else p for p in params))
         now = time.monotonic()
         cached = self.recent_commands.get(key)

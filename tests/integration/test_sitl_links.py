@@ -7,10 +7,15 @@ GCS link sends to the test's `ports.gcs_port`, never to 14550. What the vehicle 
 in its own time, the stamps its telemetry carries (tests/mavclient.py): a slow or frozen host
 changes how long a test takes, never what it sees. Wall-clock numbers below are timeouts only.
 """
+import socket
+import time
+
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl_helpers import HOLD_MODE, MS, RATE_TOL, assert_rates
+
+NAN = float("nan")
 
 
 def test_discovery_heartbeat_and_identity(vehicle):
@@ -64,6 +69,30 @@ def test_message_intervals_requests_and_unsupported(vehicle):
     c.sync()                             # every STATUSTEXT sent before has arrived
     assert sum("Armed by external command" in t for t in c.texts) == 1, c.texts
     assert sum("Takeoff to" in t for t in c.texts) == 1, c.texts
+    # the same command, same ids, from another socket is a new command (a second `gcs takeoff`): it runs
+    assert _from_another_socket(c, c.mav.command_long_encode(inst + 1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0,
+                                                             NAN, NAN, NAN, NAN)) == 0
+    c.sync()
+    assert sum("Takeoff to" in t for t in c.texts) == 2, c.texts
+
+
+def _from_another_socket(c, msg, timeout: float = 10.0) -> int | None:
+    """msg, packed with c's system and component ids, sent from a new socket to c's link; the ACK's result."""
+    mav = mavlink.MAVLink(None, srcSystem=c.mav.srcSystem, srcComponent=c.mav.srcComponent)
+    mav.robust_parsing = True
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.settimeout(0.2)
+        end = time.monotonic() + timeout
+        sock.sendto(msg.pack(mav), c.peer)
+        while time.monotonic() < end:
+            try:
+                data = sock.recv(65536)
+            except socket.timeout:
+                continue
+            for m in mav.parse_buffer(data) or []:
+                if m.get_type() == "COMMAND_ACK":
+                    return m.result
+    return None
 
 
 def test_timesync_ping_ftp_nak_and_mission_count(vehicle):
