@@ -1,7 +1,7 @@
 """`gcs mission upload [VEHICLE] PLAN | download [VEHICLE] [--type T] | clear [VEHICLE] [--type T] |
 start [VEHICLE] | pause [VEHICLE]`: a QGroundControl .plan's mission, geofence and rally points (or
 a QGC WPL 110 .waypoints file's mission) to a vehicle over its GCS link with PX4's mission protocol
-(gcs/mission_transfer.py), what it stores read back, or cleared; the stored mission started
+(flightlink/mission_client.py), what it stores read back, or cleared; the stored mission started
 (AUTO.MISSION) or paused (AUTO.LOITER) with the commands gcs/flight_cli.py sends. No VEHICLE: the
 formation's leader, asked of the fleet manager; otherwise no Zenoh."""
 from __future__ import annotations
@@ -36,8 +36,8 @@ def add_mission_parser(sub, common) -> None:
 def cmd_mission(args) -> int:
     from flightcore.mission.waypoints_file import read_mission_file
     from flightlink import keys
+    from flightlink import mission_client as mt
     from flightlink.signing import load_key
-    from gcs import mission_transfer as mt
     from gcs.vehicle_arg import looks_like_vehicle, named_or_leader, vehicle_id
     prog = f"gcs mission {args.action}"
     if args.action == "upload" and args.plan is None and args.vehicle is not None \

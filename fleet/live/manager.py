@@ -23,6 +23,7 @@ from fleet.live import processes as procs
 from fleet.live.errors import FleetError
 from fleet.live.fleet_state import FleetState
 from fleet.live.latest_states import LatestStates
+from fleet.live.mission_keeper import MissionKeeper
 from fleet.live.operator import OperatorDesk
 from fleet.planning import formation
 from fleet.planning.scenario import Scenario
@@ -99,6 +100,7 @@ class Manager:
         self._entities = []
         self._latest: LatestStates | None = None
         self.clock = None                          # the lockstep clock (fleet/live/clock.py), or None
+        self.keeper = None                         # external leader: its mission, kept (mission_keeper.py)
 
     # -- plumbing -----------------------------------------------------------------------------
 
@@ -278,6 +280,7 @@ class Manager:
                  + (f" for {s.duration_s:g} s" if s.duration_s else " (Ctrl-C to land)"))
         if external:
             self.say(ext.handover_line(self.fleet.leader, keys.instance_of(self.fleet.leader), s.gcs_port))
+            self.keeper = MissionKeeper(self)         # the operator's mission, for a successor
         next_line, next_check = time.monotonic(), self.elapsed()
         self.supervisor = recovery.Supervisor(self)
         while not self.stop.is_set():
@@ -374,6 +377,8 @@ class Manager:
         return code
 
     def shutdown(self) -> None:
+        if self.keeper is not None:
+            self.keeper.close()
         if self.clock is not None:
             self.clock.close()
         if self.desk is not None:

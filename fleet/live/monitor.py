@@ -117,5 +117,15 @@ def status(m) -> dict:
     processes += [{"role": "agent", "pid": me, "vehicle": a.vid} for a in m.agents]
     return {"manager_pid": me, "router": m.endpoint, "phase": m.phase, "scenario": m.s.scenario.name,
             "leader": fleet.leader, "leader_mode": m.s.leader_mode, "frame": m.s.scenario.frame,
+            "kept_mission": kept_mission(getattr(m, "keeper", None)),
             "log_dir": m.s.log_dir, "vehicles": vehicles, "processes": processes,
             "lockstep": m.clock.status() if m.clock is not None else None}
+
+
+def kept_mission(keeper) -> dict | None:
+    """An external leader's mission as the manager last read it (fleet/live/mission_keeper.py)."""
+    kept = keeper.kept if keeper is not None else None
+    if kept is None:
+        return None
+    return {"leader": kept.leader, "items": len(kept.items), "current": kept.current, "mode": kept.mode,
+            "reads": keeper.reads, "failures": keeper.failures}

@@ -142,7 +142,8 @@ def set_leader(m, new: str) -> LeaderReply:
     if not r.get("ok"):
         return r
     m.call(new, rq.Formup())
-    m.call(new, rq.Fly())
+    external = m.s.leader_mode == "external"
+    m.call(new, rq.Release() if external else rq.Fly())     # an external leader's successor is the operator's too
     old = m.fleet.leader
     for vid in fleet.vids:
         if vid == new:
@@ -157,4 +158,7 @@ def set_leader(m, new: str) -> LeaderReply:
     m.fleet = fleet
     m.desk.trajectory = {"kind": "hover", "point": list(st.pos_enu_m)}
     m.say(f"fleet: {new} leads now" + (f" ({old} was lost)" if old in fleet.lost else ""))
+    carried = m.keeper.hand_over(new) if external and m.keeper is not None else None
+    if carried:
+        m.say(f"fleet: {new} carries on {old}'s flight: {carried}")
     return {"ok": True, "leader": new, "offsets": {v: list(d) for v, d in fleet.follower_slots().items()}}

@@ -78,3 +78,77 @@ def _handed_over(fleet, env, ports) -> bool:
 def _moved(gs, start) -> float:
     lat, lon, _ = gs.position()
     return math.hypot((lat - start[0]) * 111320.0, (lon - start[1]) * 111320.0 * math.cos(math.radians(lat)))
+
+
+def _plan(path, home_lat: float, home_lon: float, points_en, up_m: float) -> None:
+    """A QGroundControl .plan of waypoints (east, north) m from home at up_m above it."""
+    items = []
+    for k, (e, n) in enumerate(points_en):
+        lat = home_lat + n / 111320.0
+        lon = home_lon + e / (111320.0 * math.cos(math.radians(home_lat)))
+        items.append({"type": "SimpleItem", "autoContinue": True, "command": 16, "doJumpId": k + 1, "frame": 3,
+                      "params": [0, 0, 0, None, lat, lon, up_m]})
+    path.write_text(json.dumps({"fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
+                                "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 15,
+                                            "hoverSpeed": 5, "plannedHomePosition": [home_lat, home_lon, 488],
+                                            "items": items},
+                                "geoFence": {"version": 2, "polygons": [], "circles": []},
+                                "rallyPoints": {"version": 2, "points": []}}))
+
+
+def _status(env, ports) -> dict | None:
+    r = subprocess.run(["fleet", "status", "--json", "--zenoh", ports.router], capture_output=True, text=True,
+                       env=env, timeout=30)
+    return json.loads(r.stdout) if r.returncode == 0 else None
+
+
+def test_a_new_leader_carries_on_the_external_leaders_mission_from_its_item(cli_env, tmp_path, ports):
+    """GIVEN `fleet up --drones 3 --leader external --lockstep`, the leader flying a QGroundControl .plan
+    of four waypoints (uploaded and started with `gcs mission`), past its second item
+    WHEN `gcs leader set` makes a follower the leader mid-mission
+    THEN the manager gives the new leader the mission it kept (read from the old one over its payload
+    link) from the item the old one was flying, in AUTO.MISSION: the new leader flies on to the
+    last waypoint, the old one and the other follower form up around it; landing it lands the fleet."""
+    from concurrent.futures import ThreadPoolExecutor
+    logs, plan = tmp_path / "logs", tmp_path / "square.plan"
+    lead, nxt = ports.vid(0), ports.vid(1)
+    args = ["fleet", "up", "--drones", "3", "--leader", "external", "--lockstep", "--speed", "max",
+            "--duration", "300", "--log-dir", logs, *ports.fleet_args()]
+    with ThreadPoolExecutor(1) as pool:
+        fleet = pool.submit(run_fleet, args, cli_env, 500, ports.router)
+        wait_for("the fleet to hand the leader over", lambda: _handed_over(fleet, cli_env, ports), 240, poll_s=1.0)
+        gs = GroundStation(ports.instance(0))
+        lat, lon, _ = gs.position()
+        gs.close()
+        p0 = _status(cli_env, ports)["vehicles"][lead]["position_enu_m"]     # hovering: where (lat, lon) is
+        corners = [(0.0, 15.0), (15.0, 15.0), (15.0, 0.0), (25.0, -10.0)]  # (east, north) from there
+        _plan(plan, lat, lon, corners, 6.0)
+        for cmd in (["mission", "upload", lead, str(plan)], ["mission", "start", lead]):
+            r = subprocess.run(["gcs", *cmd], capture_output=True, text=True, env=cli_env, timeout=60)
+            assert r.returncode == 0, r.stdout + r.stderr
+        kept = wait_for("the manager to keep the mission past its second item", lambda: (
+            (d := _status(cli_env, ports)) and (k := d["kept_mission"]) and k["mode"] == "AUTO.MISSION"
+            and k["current"] is not None and k["current"] >= 2 and k), 180, poll_s=0.5)
+        assert kept["items"] == 4 and kept["leader"] == lead
+        r = subprocess.run(["gcs", "leader", "set", nxt, "--zenoh", ports.router], capture_output=True, text=True,
+                           env=cli_env, timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
+        wait_for(f"{nxt} in AUTO.MISSION", lambda: (d := _status(cli_env, ports)) and
+                 d["vehicles"][nxt]["mode"] == "AUTO.MISSION", 60)
+        last = (p0[0] + corners[-1][0], p0[1] + corners[-1][1])
+        wait_for(f"{nxt} at the last waypoint", lambda: (d := _status(cli_env, ports)) and math.dist(
+            d["vehicles"][nxt]["position_enu_m"][:2], last) < 1.5, 180, poll_s=0.5)
+        followers = _status(cli_env, ports)["vehicles"]
+        gs = GroundStation(ports.instance(1))
+        try:
+            assert gs.land() == 0
+        finally:
+            gs.close()
+        r, _ = fleet.result(timeout=300)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0 and not r.leftovers, out
+    assert f"fleet: {nxt} leads now" in out and f"fleet: {nxt} carries on {lead}'s flight: the mission from item" \
+        in out and "AUTO.MISSION ACCEPTED" in out, out
+    for vid in (lead, ports.vid(2)):             # both followers formed up around the new leader
+        assert followers[vid]["role"] == "follower" and followers[vid]["formation_error_m"] is not None
+        assert followers[vid]["formation_error_m"] < 0.05, followers[vid]

@@ -1,7 +1,10 @@
 """The client side of the MAVLink mission protocol, as a ground station runs it against PX4: upload
 (MISSION_COUNT, each requested item as MISSION_ITEM_INT, the final MISSION_ACK), download
 (MISSION_REQUEST_LIST, MISSION_REQUEST_INT per item, MISSION_ACK) and MISSION_CLEAR_ALL, to one
-vehicle's GCS link (UDP 18570+I) from an ephemeral port, as gcs/vehicle_commands.py sends commands.
+vehicle's GCS link (UDP 18570+I) from an ephemeral port, as gcs/vehicle_commands.py sends commands;
+and the commands a ground station flies a mission with (MISSION_SET_CURRENT, a mode). `gcs mission`
+runs it, and the fleet manager, which keeps an external leader's mission for its successor
+(fleet/live/mission_keeper.py).
 
 A lost message is sent again, as QGroundControl does: the COUNT (or REQUEST_LIST, CLEAR_ALL)
 until the vehicle answers, each item request of a download after REQUEST_RETRY_S; the vehicle
@@ -14,7 +17,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightcore.mission.items import MissionItem
+from flightcore.mission.items import MISSION, MissionItem
 from flightlink import signing
 from flightlink.ports import GCS_LOCAL_BASE
 
@@ -27,8 +30,11 @@ RESULTS = {getattr(mavlink, n): n[len("MAV_MISSION_"):] for n in dir(mavlink)
 class MissionLink:
     """One vehicle's GCS link, seen from an ephemeral UDP port."""
 
-    def __init__(self, instance: int, host: str = "127.0.0.1", signing_key: bytes | None = None):
-        self.sysid, self.addr = instance + 1, (host, GCS_LOCAL_BASE + instance)
+    def __init__(self, instance: int, host: str = "127.0.0.1", signing_key: bytes | None = None,
+                 local_base: int = GCS_LOCAL_BASE):
+        """local_base: the link's base port (the GCS link's; PAYLOAD_LOCAL_BASE: the onboard payload
+        link, whose partner, the vehicle's agent, such requests never displace)."""
+        self.sysid, self.addr = instance + 1, (host, local_base + instance)
         self.mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
         self.mav.robust_parsing = True
         if signing_key is not None:
@@ -123,6 +129,37 @@ def clear(link: MissionLink, mission_type: int, timeout: float = 5.0) -> int | N
     ack = _answer(link, lambda: link.mav.mission_clear_all_encode(link.sysid, 1, mission_type), "MISSION_ACK",
                   lambda m: m.mission_type == mission_type, timeout)
     return None if ack is None else ack.type
+
+
+def as_items(msgs) -> list[MissionItem]:
+    """Downloaded MISSION_ITEM_INTs as the MissionItems an upload sends."""
+    return [MissionItem(m.seq, m.frame, m.command, m.param1, m.param2, m.param3, m.param4, m.x, m.y, m.z,
+                        m.autocontinue, m.mission_type) for m in msgs]
+
+
+def current_seq(msgs) -> int | None:
+    """The item a download marks current (PX4 sets `current` on the active mission's current item)."""
+    return next((m.seq for m in msgs if m.current), None)
+
+
+def set_current(link: MissionLink, seq: int, timeout: float = 5.0) -> bool:
+    """MISSION_SET_CURRENT, until a download marks seq current. PX4 answers it with a MISSION_CURRENT
+    to its link's partner only (mavlink_mission.cpp send()), so the sender reads the mission back."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        link.send(link.mav.mission_set_current_encode(link.sysid, 1, seq))
+        got = download(link, MISSION, timeout=max(0.5, end - time.monotonic()))
+        if got is not None and current_seq(got) == seq:
+            return True
+    return False
+
+
+def command(link: MissionLink, cmd: int, *params, timeout: float = 5.0) -> int | None:
+    """COMMAND_LONG cmd (seven params, missing ones 0) until its COMMAND_ACK: the result, or None."""
+    p = list(params) + [0.0] * (7 - len(params))
+    ack = _answer(link, lambda: link.mav.command_long_encode(link.sysid, 1, cmd, 0, *p), "COMMAND_ACK",
+                  lambda m: m.command == cmd, timeout)
+    return None if ack is None else ack.result
 
 
 def result_name(result: int | None) -> str:

@@ -1,0 +1,92 @@
+"""An external leader's mission, kept for its successor (`fleet up --leader external`).
+
+The operator uploads a mission to the leader with their own tool (QGroundControl, MAVSDK, `gcs
+mission upload`), straight to the vehicle: the manager never sees it go by. So while the leader is
+its operator's, the manager reads it back every KEEP_PERIOD_S over the leader's payload link (PX4's
+mission protocol from an ephemeral port, flightlink/mission_client.py), in a thread of its own: the
+items, the item marked current, and the leader's mode. When a follower takes the lead (`gcs leader
+set`, or the leader lost), `hand_over` gives it the same mission from that item on and puts it in
+AUTO.MISSION if the old leader was flying it (PX4's mission resumes at the current item), or in
+AUTO.RTL if it was returning: RTL goes home, the new leader's own. The payload link's partner is
+the vehicle's agent, so these requests (answered to their sender) never take a ground station's
+link: on the GCS link, asking before QGroundControl spoke would have made the manager its partner.
+"""
+from __future__ import annotations
+
+import threading
+from typing import NamedTuple
+
+from flightcore.mission.items import MISSION
+from flightlink import keys
+from flightlink import mission_client as mc
+from flightlink.ports import PAYLOAD_LOCAL_BASE
+from flightlink.px4modes import Mode
+
+KEEP_PERIOD_S = 2.0
+MAV_CMD_DO_SET_MODE = 176
+MODE_FLAG_CUSTOM = 1
+
+
+class KeptMission(NamedTuple):
+    leader: str
+    items: tuple            # MissionItem, as stored
+    current: int | None     # the item marked current when read
+    mode: str | None        # the leader's mode then (PX4's name)
+
+
+class MissionKeeper:
+    def __init__(self, manager, period_s: float = KEEP_PERIOD_S):
+        self.m, self.period_s = manager, period_s
+        self.kept: KeptMission | None = None
+        self.reads = self.failures = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="mission-keeper", daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=self.period_s + 12.0)
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.period_s):
+            leader = self.m.fleet.leader
+            if leader in self.m.fleet.lost:
+                continue                       # what it flew last is what its successor flies
+            state = self.m.states.get(leader)
+            link = mc.MissionLink(keys.instance_of(leader), signing_key=self.m.signing_key, local_base=PAYLOAD_LOCAL_BASE)
+            try:
+                got = mc.download(link, MISSION, timeout=3.0)
+            finally:
+                link.close()
+            if got is None:
+                self.failures += 1
+                continue
+            self.reads += 1
+            if self.m.fleet.leader == leader:  # not handed over meanwhile
+                self.kept = KeptMission(leader, tuple(mc.as_items(got)), mc.current_seq(got),
+                                        state.mode if state is not None else None)
+
+    def hand_over(self, new: str) -> str | None:
+        """The kept mission to `new`, which now leads: what it was told, or None (nothing to carry on)."""
+        kept = self.kept
+        if kept is None or kept.leader == new or kept.mode not in ("AUTO.MISSION", "AUTO.RTL"):
+            return None
+        link = mc.MissionLink(keys.instance_of(new), signing_key=self.m.signing_key, local_base=PAYLOAD_LOCAL_BASE)
+        try:
+            if kept.mode == "AUTO.RTL":
+                r = mc.command(link, MAV_CMD_DO_SET_MODE, MODE_FLAG_CUSTOM, *Mode.RTL.value)
+                return f"returning home: AUTO.RTL {_result(r)}"
+            r = mc.upload(link, kept.items, MISSION)
+            if r != 0:
+                return f"mission upload {mc.result_name(r)}"
+            seq = kept.current if kept.current is not None else 0
+            if not mc.set_current(link, seq):
+                return f"mission uploaded; MISSION_SET_CURRENT {seq} not answered"
+            r = mc.command(link, MAV_CMD_DO_SET_MODE, MODE_FLAG_CUSTOM, *Mode.MISSION.value)
+            return f"the mission from item {seq} ({len(kept.items)} items): AUTO.MISSION {_result(r)}"
+        finally:
+            link.close()
+
+
+def _result(r: int | None) -> str:
+    return {None: "not answered", 0: "ACCEPTED"}.get(r, f"refused ({r})")
