@@ -55,6 +55,7 @@ nav:
       - Reproduce the paper's figures: tutorials/paper-figures.md
       - Fly from QGroundControl, MAVProxy or MAVSDK: tutorials/clients.md
       - Fly missions and flight modes from gcs: tutorials/missions.md
+      - Fly the leader with QGroundControl or MAVSDK: tutorials/fly-the-leader.md
       - A sweep on Dask: tutorials/sweep.md
       - Your own law and trajectory: tutorials/your-own-law.md
       - Two machines: tutorials/two-machines.md
