@@ -162,8 +162,9 @@ def run_live_sweep(args) -> int:
         rows.append(doc)
         if not args.json:
             c = doc["cost_us_per_drone_per_sim_s"]
-            print(f"N = {n:>3}: rtf min {doc['rtf_min']}, setpoints min {doc['setpoint_rate_hz_min']} Hz, latency p99 "
-                  f"{doc['latency_ms_p99']} ms, CPU % {doc['cpu_percent']}, {sum(c.values()) / 1000:.1f} ms CPU per "
+            print(f"N = {n:>3}: rtf min {doc['rtf_min']}, setpoints min {doc['setpoint_rate_hz_min']} Hz, latency p50 "
+                  f"{doc['latency_ms_p50']} p99 {doc['latency_ms_p99']} ms, CPU % {doc['cpu_percent']}, "
+                  f"{sum(c.values()) / 1000:.1f} ms CPU per "
                   f"drone per sim s  [probe {probe / 1e6:.2f} M drone-steps/s]", flush=True)
     knee = next((d["drones"] for d in rows if d["rtf_min"] is None or d["rtf_min"] < KNEE_RTF
                  or (d["setpoint_rate_hz_min"] or 0) < KNEE_RATE_HZ), None)
