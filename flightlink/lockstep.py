@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-DEFAULT_LINK_DELAY_MS = 2      # real time, leader sample -> follower setpoint p50, 2-core VM (docs/performance.md)
+DEFAULT_LINK_DELAY_MS = 1      # real time, leader sample -> follower setpoint p50 0.6-0.8 ms: the nearest step
 GRANT_REPEAT_S = 0.05          # the clock republishes its grant this often (wall) while it holds
 STUCK_AFTER_S = 2.0            # a participant waited on this long (wall) is named in `fleet status`
 SETPOINT_WAIT_S = 0.5          # a setpoint announced by FrameDone but not read by then is lost (UDP)

@@ -70,7 +70,7 @@ class FleetSettings:
     formed_tol_m: float = monitor.FORMED_M  # formup ends when every error is below this
     lockstep: bool = False                 # one simulation clock for the fleet (flightlink/lockstep.py)
     speed: float = 0.0                     # lockstep: x wall clock, 0 = max
-    link_delay_ms: int = 2                 # lockstep: the modelled leader-sample-to-setpoint delay
+    link_delay_ms: int = 1                 # lockstep: the modelled leader-sample-to-setpoint delay
     leader_mode: str = "scenario"          # "external": the leader to its operator once formed (external_leader.py)
 
 

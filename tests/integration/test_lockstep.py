@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 
 from faults_helpers import sitl_pid, status, stop_fleet
+from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
 from harness import FleetProcesses, run_fleet
 from waiting import wait_for
 
@@ -108,7 +109,7 @@ def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_th
         print(f"{vid}: lockstep final rms {f['final_rms_m'] * 1000:.2f} mm, fleet sim {sim_rms * 1000:.3f} mm")
         assert f["final_rms_m"] <= max(2 * sim_rms, 0.01), f"{vid}: {f['final_rms_m']} m"
     fleet_json = json.loads((runs[0] / "fleet.json").read_text())
-    assert fleet_json["lockstep"] == {"speed": "max", "link_delay_ms": 2}, fleet_json
+    assert fleet_json["lockstep"] == {"speed": "max", "link_delay_ms": DEFAULT_LINK_DELAY_MS}, fleet_json
 
 
 def test_a_dead_follower_does_not_hang_a_lockstep_fleet_and_a_stuck_one_is_named(cli_env, tmp_path, ports):
@@ -124,7 +125,7 @@ def test_a_dead_follower_does_not_hang_a_lockstep_fleet_and_a_stuck_one_is_named
     try:
         doc = wait_for("the fleet to fly", lambda: (d := _status_or_none(ep)) and d.get("phase") == "fly" and d,
                        150)
-        assert doc["lockstep"]["speed"] == 3.0 and doc["lockstep"]["link_delay_ms"] == 2, doc["lockstep"]
+        assert doc["lockstep"]["speed"] == 3.0 and doc["lockstep"]["link_delay_ms"] == DEFAULT_LINK_DELAY_MS, doc["lockstep"]
         victim = ports.vid(2)
         pid = sitl_pid(doc, victim)
         os.kill(pid, signal.SIGSTOP)
