@@ -11,7 +11,11 @@ jerk, so its agent derives them from what it measures, every telemetry sample:
 
 The rotation terms use the measured rates w at the sample, so the bulk of the jerk (a thrust
 vector turning) has no lag. Only f_B' (thrust and drag changing), w' and f_B'' are differenced
-between consecutive samples. PX4's jerk-limited trajectories (flightcore/planning/)
+between consecutive samples, and only from a clean accelerometer: PX4 SIH's (about 1.4 m/s^2 a
+sample, flightcore/sensors/params.py) differenced at 100 Hz is ~140 m/s^3 of jerk noise and still
+~10 m/s^3 low-passed at 0.1 s, far above a mission's jerk, and a follower flying on it diverged.
+From a noisy one (`differenced=False`) the rotation terms alone are kept, whose noise is the gyro's
+times the thrust (~0.4 m/s^3). PX4's jerk-limited trajectories (flightcore/planning/)
 step their jerk, so the true snap is a train of impulses the attitude loop smooths: the snap
 estimate is low-passed (SNAP_TAU_S), the documented trade between a lagged and a spiky
 feed-forward (docs/tutorials/fly-the-leader.md).
@@ -52,14 +56,14 @@ def _rotate_back(r, v):
 
 
 def step(previous: DerivativeState | None, t_s: float, angles: tuple, acc_enu: tuple, rates_flu: tuple,
-         gravity: float) -> tuple[DerivativeState, tuple, tuple]:
+         gravity: float, differenced: bool = True) -> tuple[DerivativeState, tuple, tuple]:
     """One telemetry sample (time, Euler angles phi, theta, psi, ENU acceleration, FLU body rates)
-    -> (state, jerk ENU, snap ENU)."""
+    -> (state, jerk ENU, snap ENU); differenced False: f_B', f_B'' and w' taken as 0."""
     r = frames.rotation_matrix(*angles)
     f_b = _rotate_back(r, (acc_enu[0], acc_enu[1], acc_enu[2] + gravity))     # f_B = R^T (a + g e3)
     w = tuple(rates_flu)
     dt = t_s - previous.t_s if previous is not None else 0.0
-    if previous is None or not 0.0 < dt <= MAX_GAP_S:
+    if previous is None or not 0.0 < dt <= MAX_GAP_S or not differenced:
         f_rate, f_acc, w_rate, snap_prev, alpha = ZERO, ZERO, ZERO, ZERO, 1.0
     else:
         f_rate = tuple((f_b[i] - previous.force_body[i]) / dt for i in range(3))      # f_B'
@@ -72,5 +76,5 @@ def step(previous: DerivativeState | None, t_s: float, angles: tuple, acc_enu: t
     wxwxf, dwxf, wxdf = _cross(w, wxf), _cross(w_rate, f_b), _cross(w, f_rate)
     snap_raw = _rotate(r, tuple(wxwxf[i] + dwxf[i] + 2.0 * wxdf[i] + f_acc[i] for i in range(3)))
     snap = tuple(snap_prev[i] + alpha * (snap_raw[i] - snap_prev[i]) for i in range(3))
-    rated = previous is not None and 0.0 < dt <= MAX_GAP_S
+    rated = previous is not None and 0.0 < dt <= MAX_GAP_S and differenced
     return DerivativeState(t_s, f_b, f_rate, w, snap, rated), _rotate(r, jerk_b), snap

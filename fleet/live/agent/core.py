@@ -113,6 +113,7 @@ class AgentCore:
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
         self.derivatives = None                # external leader: leader_derivatives' state
+        self.accel_noisy = False               # its vehicle's accelerometer is noisy (SIM_ACC_NOISE > 0)
         self.yaw_held: float | None = None     # leader: the turning yaw reference's last angle
         self.yaw_base = self.yaw_rad           # leader: where it starts turning at the mission's (re)start
 
@@ -226,7 +227,8 @@ class AgentCore:
         """(jerk, snap) ENU of our vehicle at sample est, from its measurements (external leader)."""
         c = est.chi
         self.derivatives, jerk, snap = leader_derivatives.step(
-            self.derivatives, est.sim_time_s, (c[6], c[8], c[10]), est.acc, est.rates_flu, self.c.gravity)
+            self.derivatives, est.sim_time_s, (c[6], c[8], c[10]), est.acc, est.rates_flu, self.c.gravity,
+            differenced=not self.accel_noisy)
         return jerk, snap
 
     def leader_back(self, now_wall: float) -> None:

@@ -192,6 +192,8 @@ class Agent:
         thr = self.link.params.get("SIM_THR_MAX_N")
         if thr and thr > 0:
             self.max_thrust_n = thr
+        # a noisy accelerometer: its samples are not differenced into an external leader's jerk and snap
+        self.core.accel_noisy = bool(self.link.params.get("SIM_ACC_NOISE", 0.0))
 
     def watch_leader(self, now: float) -> None:
         core = self.core

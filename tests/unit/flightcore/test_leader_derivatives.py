@@ -80,3 +80,28 @@ def test_the_first_difference_of_a_thrust_ramp_is_no_snap_spike():
     for k in range(5):
         s, _, snap = ld.step(s, 0.01 * k, (0.0, 0.0, 0.0), (0.0, 0.0, 0.02 * k), (0.0, 0.0, 0.0), G)
         assert snap == pytest.approx((0.0, 0.0, 0.0), abs=1e-6)
+
+
+def test_from_a_noisy_accelerometer_only_the_rotation_terms_are_kept():
+    """GIVEN the smooth history with px4-sih-like accelerometer noise (1.4 m/s^2 a sample)
+    WHEN stepped with differenced=False
+    THEN jerk = R (w x f_B) exactly (no differenced term), and its error against the true jerk stays
+    within the dropped f_B' term plus the noise times |w| (a few m/s^3), where differencing the
+    same samples is off by more than 100 m/s^3."""
+    rng = np.random.default_rng(1)
+    dt, quiet, noisy_state, worst_kept, worst_differenced = 0.01, None, None, 0.0, 0.0
+    for k in range(300):
+        t = k * dt
+        ang, w, acc = _history(t)
+        noisy = tuple(acc + rng.normal(0.0, 1.4, 3))
+        noisy_state, jerk, _ = ld.step(noisy_state, t, ang, noisy, w, G, differenced=False)
+        quiet, jerk_d, _ = ld.step(quiet, t, ang, noisy, w, G)
+        if k < 20:
+            continue
+        r = np.array(frames.rotation_matrix(*ang))
+        f_b = r.T @ (np.array(noisy) + np.array([0.0, 0.0, G]))
+        assert np.allclose(jerk, r @ np.cross(w, f_b), atol=1e-9)
+        true_j = (_history(t + 1e-4)[2] - _history(t - 1e-4)[2]) / 2e-4
+        worst_kept = max(worst_kept, float(np.linalg.norm(np.array(jerk) - true_j)))
+        worst_differenced = max(worst_differenced, float(np.linalg.norm(np.array(jerk_d) - true_j)))
+    assert worst_kept < 5.0 and worst_differenced > 100.0, (worst_kept, worst_differenced)
