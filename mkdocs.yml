@@ -54,6 +54,7 @@ nav:
   - Tutorials:
       - Reproduce the paper's figures: tutorials/paper-figures.md
       - Fly from QGroundControl, MAVProxy or MAVSDK: tutorials/clients.md
+      - Fly the leader from QGroundControl or MAVSDK: tutorials/fly-the-leader.md
       - Fly missions and flight modes from gcs: tutorials/missions.md
       - A sweep on Dask: tutorials/sweep.md
       - Your own law and trajectory: tutorials/your-own-law.md

@@ -100,6 +100,13 @@ def _answer(link: MissionLink, first, kind: str, cond, timeout: float):
     return None
 
 
+def request_message(link: MissionLink, msg_id: int, kind: str, timeout: float = 5.0):
+    """MAV_CMD_REQUEST_MESSAGE(msg_id): the `kind` message, answered to this port, or None."""
+    return _answer(link, lambda: link.mav.command_long_encode(link.sysid, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                              msg_id, 0, 0, 0, 0, 0, 0),
+                   kind, lambda m: True, timeout)
+
+
 def download(link: MissionLink, mission_type: int, timeout: float = 10.0) -> list | None:
     """The vehicle's stored items of `mission_type` as MISSION_ITEM_INT messages, or None."""
     mav, sysid = link.mav, link.sysid

@@ -88,7 +88,7 @@ class ReplayControls:
 
 
 def serve(port: int, replay: str | None, endpoint: str, config_file: str | None,
-          params: ViewParams = PARAMS) -> int:
+          params: ViewParams = PARAMS, mission_of: str | None = None) -> int:
     if replay is not None:
         from gcs.view.replay import ReplayLog
         log = ReplayLog.load(replay)          # bad LOGDIR: one line, before anything is served
@@ -96,7 +96,7 @@ def serve(port: int, replay: str | None, endpoint: str, config_file: str | None,
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     server = start_server(port)
-    source = None
+    source = mission = None
     try:
         scene, panel = FleetScene(server, params), TextPanel(server)
         if replay is not None:
@@ -104,7 +104,9 @@ def serve(port: int, replay: str | None, endpoint: str, config_file: str | None,
             what = f"replaying {replay} ({log.duration_s:.1f} s)"
         else:
             from gcs.view.live import LiveSource
+            from gcs.view.mission_draw import MissionPanel
             source = LiveSource(endpoint, config_file, params)
+            mission = MissionPanel(server, params, mission_of, fleet=scene)
             what = f"live from {endpoint}"
         print(f"gcs view: http://{HOST}:{port} ({what}; Ctrl-C to stop)", flush=True)
         period, table_every = 1.0 / params.update_hz, max(1, round(params.update_hz / params.table_hz))
@@ -118,11 +120,15 @@ def serve(port: int, replay: str | None, endpoint: str, config_file: str | None,
             last = now
             scene.draw(frame)
             panel.show(frame, table=n % table_every == 0)
+            if mission is not None and n % table_every == 0:
+                mission.update(frame)
             n += 1
             stop.wait(max(0.0, period - (time.monotonic() - now)))
     except KeyboardInterrupt:
         pass
     finally:
+        if mission is not None:
+            mission.close()
         if source is not None:
             source.close()
         server.stop()

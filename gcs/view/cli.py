@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from flightcore.errors import UserError
+
 DEFAULT_PORT = 8080
 
 
@@ -24,9 +26,19 @@ def add_view_parser(sub, common) -> None:
     v.add_argument("--port", type=port_number, default=DEFAULT_PORT,
                    help=f"the page's TCP port on 127.0.0.1 (default {DEFAULT_PORT})")
     v.add_argument("--replay", metavar="LOGDIR", help="replay a `fleet up --log-dir` directory with a time slider")
+    v.add_argument("--mission", metavar="VEHICLE",
+                   help="show this vehicle's stored mission, fence and current item (uav<I> or I; "
+                        "default: the formation's leader)")
     v.set_defaults(func=cmd_view)
 
 
 def cmd_view(args) -> int:
+    from gcs.vehicle_arg import vehicle_id
     from gcs.view.app import serve
-    return serve(args.port, args.replay, args.zenoh, args.zenoh_config)
+    try:
+        mission_of = None if args.mission is None else vehicle_id(args.mission)
+    except UserError as exc:
+        raise UserError(f"--mission: {str(exc).removeprefix('VEHICLE: ')}") from None
+    if mission_of is not None and args.replay is not None:
+        raise UserError("--mission: a live view's option, not a replay's")
+    return serve(args.port, args.replay, args.zenoh, args.zenoh_config, mission_of=mission_of)

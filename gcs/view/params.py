@@ -20,5 +20,11 @@ class ViewParams:
     wind_arrow_m_per_m_s: float = param(0.3, "m/(m/s)", 0.01, 10.0, "length of a wind arrow per m/s of wind")
     pulse_arrow_m_per_n: float = param(0.1, "m/N", 0.01, 10.0, "length of a force-pulse arrow per newton")
 
+    mission_poll_s: float = param(1.0, "s", 0.2, 60.0, "how often the shown vehicle's mission (and current "
+                                  "item) is downloaded")
+    fence_poll_s: float = param(5.0, "s", 1.0, 600.0, "how often its fence is downloaded (and when the mission "
+                                "changed)")
+    mission_timeout_s: float = param(2.0, "s", 0.2, 30.0, "a mission download or home request gives up after this")
+
 
 PARAMS = ViewParams()

@@ -116,11 +116,16 @@ class FleetScene:
         """Look at the fleet once it is there (every client that connects later starts there too)."""
         centre = np.mean([v.pos_enu_m for v in frame.vehicles.values()], axis=0)
         centre[2] = max(centre[2], 1.0)
-        cam = self.server.initial_camera
-        cam.look_at, cam.position = centre, centre + CAMERA_OFFSET_M
-        for client in self.server.get_clients().values():
-            client.camera.look_at, client.camera.position = centre, centre + CAMERA_OFFSET_M
+        self.look_at(centre, CAMERA_OFFSET_M)
         self.framed = True
+
+    def look_at(self, centre, offset) -> None:
+        """The camera at centre + offset looking at centre, for every client and those to come."""
+        centre = np.asarray(centre, dtype=float)
+        cam = self.server.initial_camera
+        cam.look_at, cam.position = centre, centre + offset
+        for client in self.server.get_clients().values():
+            client.camera.look_at, client.camera.position = centre, centre + offset
 
     def draw(self, frame: FleetFrame) -> None:
         with self.server.atomic():

@@ -219,6 +219,8 @@ def test_live_view_lists_renders_and_survives_a_lost_vehicle_and_a_stopped_fleet
             and r[vids[0]]["role"] == "leader" and r[vids[0]]["error_mm"] == "-"
             and all(re.fullmatch(r"\d+\.\d", r[v]["error_mm"]) for v in vids[1:])) else None)(rows(p)))
         assert banner(page).startswith("fleet: flying"), banner(page)
+        wait_page(page, "the leader's mission line (none stored)",             # no --mission: the leader's
+                  lambda p: mission_line(p) == f"{vids[0]} mission: none stored")
         before = assert_rendered(page, LEADER_ORANGE)
         time.sleep(1.5)                                  # the fleet flies ~1.3 m/s: the picture moves
         assert np.abs(canvas_pixels(page) - before).sum() > 0, "the scene did not change while the fleet flew"
@@ -298,6 +300,48 @@ def test_replay_has_a_time_slider_and_play_pause(spawn, tmp_path):
         assert external == [], external[:5]
 
 
+MISSION_AMBER, CURRENT_VIOLET = (240, 170, 0), (110, 0, 230)    # gcs/view/mission_draw.py: path, current item
+PLAN = Path(__file__).resolve().parents[2] / "configs" / "missions" / "example.plan"
+
+
+def mission_line(page) -> str:
+    return page.inner_text("#mission")
+
+
+@needs_browser
+def test_live_view_draws_a_vehicles_mission_fence_and_current_item(vehicle, cli_env, spawn, ports):
+    """GIVEN a vehicle storing configs/missions/example.plan WHEN `gcs view --mission` names it
+    (no fleet: nothing on the Zenoh port) THEN the page says and draws its five points, the path,
+    the fence and the current item (the takeoff); WHEN MISSION_SET_CURRENT 3 THEN the page's current
+    item is the square's second corner. GCS_VIEW_MISSION_SCREENSHOT=PATH saves the picture."""
+    from gcs import mission_transfer as mt
+    inst, _, _ = vehicle()
+    vid = f"uav{inst}"
+    r = subprocess.run(["gcs", "mission", "upload", vid, str(PLAN)], capture_output=True, text=True, env=cli_env,
+                       timeout=90)
+    assert r.returncode == 0, r.stdout + r.stderr
+    view = spawn("gcs", "view", "--mission", vid, "--port", free_tcp_port(), "--zenoh", ports.router,
+                 name="gcs-view")
+    with offline_page(wait_for_url(view)) as (page, external):
+        wait_page(page, "the mission's line", lambda p: mission_line(p) == (
+            f"{vid} mission: 5 waypoints, current 1 of 5 (item 0); fence: 1 polygons, 1 circles"))
+        assert_rendered(page, MISSION_AMBER)
+        wait_page(page, "the current item drawn", lambda p: has_color(canvas_pixels(p), CURRENT_VIOLET) > 20)
+        link = mt.MissionLink(inst)
+        try:
+            wait_page(page, "the current item at seq 3", lambda p: link.send(
+                link.mav.mission_set_current_encode(link.sysid, 1, 3)) or "current 3 of 5 (item 3)" in mission_line(p))
+        finally:
+            link.close()
+        if os.environ.get("GCS_VIEW_MISSION_SCREENSHOT"):
+            dismiss_notifications(page)
+            time.sleep(1)
+            page.screenshot(path=os.environ["GCS_VIEW_MISSION_SCREENSHOT"])
+        assert "no router" in banner(page) and external == [], (banner(page), external[:5])
+    code = view.stop()
+    assert code == 0, view.output()
+
+
 def run_view(env, *args, timeout=30):
     return subprocess.run(["gcs", "view", *map(str, args)], capture_output=True, text=True, env=env, timeout=timeout)
 
@@ -313,6 +357,8 @@ def test_bad_arguments_are_one_line_naming_the_argument(cli_env, tmp_path):
     one_line(run_view(cli_env, "--replay", tmp_path), "fleet.json: no such file")
     for bad in ("0", "70000", "http"):
         one_line(run_view(cli_env, "--port", bad), "--port")
+    one_line(run_view(cli_env, "--mission", "plane"), "--mission: expected an instance number or uav<I>, got 'plane'")
+    one_line(run_view(cli_env, "--mission", "1", "--replay", tmp_path), "--mission: a live view's option")
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
