@@ -30,13 +30,12 @@ NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink
 
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:
     """The command's point in the vehicle's ENU frame; NaN where a coordinate is not given."""
-    h = v.config.home
+    h = v.config.home           # the local frame's geodetic origin, GLOBAL_POSITION_INT's reference
     if math.isfinite(lat) and math.isfinite(lon):
         e, n, _ = frames.geodetic_to_enu(lat, lon, 0.0, h.lat_deg, h.lon_deg, 0.0)
-        e, n = e + v.home_enu[0], n + v.home_enu[1]
     else:
         e = n = math.nan
-    up = alt_amsl - h.alt_m + v.home_enu[2] if math.isfinite(alt_amsl) else math.nan
+    up = alt_amsl - h.alt_m if math.isfinite(alt_amsl) else math.nan
     return (e, n, up)
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from flightcore import frames
 from flightcore.backend import wrap_pi
 from flightcore.control.attitude import AttitudeReference, advance_reference
 from flightcore.mission import navigator as mn
@@ -28,7 +29,9 @@ class NavModes:
 
     def _mission_task(self) -> mn.Mission:
         h = self.config.home
-        home = mn.Home(h.lat_deg, h.lon_deg, h.alt_m, self.home_enu)
+        # the navigator's Home is the home point (HOME_POSITION's: where it spawned), config.home the
+        # local frame's geodetic origin, which GLOBAL_POSITION_INT is reckoned from
+        home = mn.Home(*frames.enu_to_geodetic(self.home_enu, h.lat_deg, h.lon_deg, h.alt_m), self.home_enu)
         task = mn.Mission(self.mission_items, home, self.chi[10], self.config.commander.land_speed_m_s)
         store = self.mission           # PX4 checkMissionRestart: a finished mission starts over
         return mn.start(task, self.pos, 0 if store.finished else store.current_seq)

@@ -136,8 +136,10 @@ def test_a_new_leader_carries_on_the_external_leaders_mission_from_its_item(cli_
         wait_for(f"{nxt} in AUTO.MISSION", lambda: (d := _status(cli_env, ports)) and
                  d["vehicles"][nxt]["mode"] == "AUTO.MISSION", 60)
         last = (p0[0] + corners[-1][0], p0[1] + corners[-1][1])
-        wait_for(f"{nxt} at the last waypoint", lambda: (d := _status(cli_env, ports)) and math.dist(
-            d["vehicles"][nxt]["position_enu_m"][:2], last) < 1.5, 180, poll_s=0.5)
+        # it holds on the last point (PX4: loiter after the last item), the point the plan names: a
+        # navigator that counted its own spawn offset (1.4 m from the old leader's) would hold off it
+        wait_for(f"{nxt} holding on the last waypoint", lambda: (d := _status(cli_env, ports)) and math.dist(
+            d["vehicles"][nxt]["position_enu_m"][:2], last) < 0.3, 180, poll_s=0.5)
         followers = _status(cli_env, ports)["vehicles"]
         gs = GroundStation(ports.instance(1))
         try:
