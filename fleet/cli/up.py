@@ -178,6 +178,9 @@ def add_agent(p) -> None:
     add_law(p)
     p.add_argument("--motor-tau", type=float, default=0.0, metavar="S",
                    help="the vehicle's rotor lag, s, which stt-dob's observer models (default 0)")
+    p.add_argument("--sensors", choices=PROFILES, metavar="PROFILE",
+                   help="the vehicle's sensors profile (as `sitl --sensors`; default ideal): a noisy accelerometer "
+                        "is not differenced into an external leader's jerk")
     p.add_argument("--lockstep", action="store_true", help="answer every telemetry frame on the lockstep clock")
     p.add_argument("--law-params", metavar="JSON", help="a user law's parameters, {name: {param: value}} "
                    "(a scenario's [laws.<name>.params]; `fleet up` passes them)")
@@ -377,7 +380,7 @@ def run_agent(args) -> int:
         for i in args.vehicle:
             Agent(i, session, args.rate, args.log_dir, hub=hub, signing_key=key, port_base=args.port_base,
                   law=args.law, motor_tau_s=args.motor_tau, lockstep=args.lockstep,
-                  law_params=law_params_table, engine=args.agent_engine)
+                  law_params=law_params_table, engine=args.agent_engine, sensors=args.sensors)
     except OSError as exc:
         hub.close()
         session.close()

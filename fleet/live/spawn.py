@@ -73,6 +73,7 @@ def start_agents(m, vids=None) -> None:
                                        *(["--law-params", json.dumps(m.s.scenario.law_params)]
                                          if m.s.scenario.law_params else []),
                                        "--motor-tau", m.s.motor_tau_s or 0.0,
+                                       *(["--sensors", m.s.sensors] if m.s.sensors else []),
                                        *(["--lockstep"] if m.s.lockstep else []),
                                        *(["--log-dir", m.s.log_dir] if log else []))
             served = [v for _, v in group]
@@ -86,7 +87,8 @@ def start_agents(m, vids=None) -> None:
             m.agents.append(Agent(i, m.session, m.s.rate_hz, m.s.log_dir, hub=m.hub,
                                   signing_key=m.signing_key, port_base=m.s.agent_port_base,
                                   law=m.s.law, motor_tau_s=m.s.motor_tau_s or 0.0, lockstep=m.s.lockstep,
-                                  law_params=m.s.scenario.law_params, engine=m.s.agent_engine))
+                                  law_params=m.s.scenario.law_params, engine=m.s.agent_engine,
+                                  sensors=m.s.sensors))
         except OSError as exc:
             raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
     m.hub.start()

@@ -113,7 +113,7 @@ class AgentCore:
         self.law_states: dict = {}             # per law: its state, kept between commands
         self.law_t: float | None = None        # vehicle time of the last command
         self.derivatives = None                # external leader: leader_derivatives' state
-        self.accel_noisy = False               # its vehicle's accelerometer is noisy (SIM_ACC_NOISE > 0)
+        self.accel_noisy = False               # its vehicle's accelerometer is noisy (a sensors profile)
         self.yaw_held: float | None = None     # leader: the turning yaw reference's last angle
         self.yaw_base = self.yaw_rad           # leader: where it starts turning at the mission's (re)start
 

@@ -295,7 +295,7 @@ class VehicleLink:
                 self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval)
             for msg_id in UNUSED_STREAMS:     # a companion asks only for what it reads
                 self.command_long(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, -1)
-            for name in ("SIM_THR_MAX_N", "SIH_MASS", "SIM_GRAVITY", "SIM_ACC_NOISE"):
+            for name in ("SIM_THR_MAX_N", "SIH_MASS", "SIM_GRAVITY"):
                 self.send(self.mav.param_request_read_encode(self.sysid, 1, name.encode(), -1))
             self.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 

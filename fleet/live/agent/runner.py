@@ -40,13 +40,15 @@ class Agent:
     def __init__(self, instance: int, session, rate_hz: float = 100.0, log_dir: str | None = None,
                  model: ModelParams | None = None, hub: "AgentHub | None" = None,
                  signing_key: bytes | None = None, port_base: int = PAYLOAD_REMOTE_BASE, law="stt",
-                 motor_tau_s: float = 0.0, lockstep: bool = False, law_params=None, engine="auto"):
+                 motor_tau_s: float = 0.0, lockstep: bool = False, law_params=None, engine="auto",
+                 sensors: str | None = None):
         """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None;
         port_base: the agent listens on port_base+I (the vehicle's payload link sends to 14030+I, its API
         link to 14540+I; another base: a proxy sits in between);
         law: the followers' law (a registry name, or a user law with its law_params, AgentCore; engine
         "python": no C); motor_tau_s: the vehicle's rotor lag, which stt-dob's observer models
-        (DobGains.actuator_tau_s); lockstep: answer every frame on the fleet's lockstep clock."""
+        (DobGains.actuator_tau_s); lockstep: answer every frame on the fleet's lockstep clock;
+        sensors: the vehicle's sensors profile (None, "ideal": the truth)."""
         self.instance, self.vid = instance, vid_of(instance)
         self.core = AgentCore(self.vid, model=model or ModelParams(), law=law,
                               dob=DobGains(actuator_tau_s=motor_tau_s), law_params=law_params or {},
@@ -54,6 +56,7 @@ class Agent:
         tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
         self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key,
                                 port_base=port_base)
+        self.core.accel_noisy = sensors not in (None, "ideal")   # not differenced into a leader's jerk
         self.hub = hub or AgentHub()
         self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session), on_query=lambda: self.hub.asked(self))
         self.bus.owner = self
@@ -192,8 +195,7 @@ class Agent:
         thr = self.link.params.get("SIM_THR_MAX_N")
         if thr and thr > 0:
             self.max_thrust_n = thr
-        # a noisy accelerometer: its samples are not differenced into an external leader's jerk and snap
-        self.core.accel_noisy = bool(self.link.params.get("SIM_ACC_NOISE", 0.0))
+
 
     def watch_leader(self, now: float) -> None:
         core = self.core
