@@ -90,6 +90,13 @@ def _next_nav(task: Mission, start: int, nav: NavigatorState, here):
             if it.command == mi.NAV_LAND:          # over the landing point at this altitude first
                 target = (target[0], target[1], here[2])
             return nav._replace(current=i, target=target, reached_at_s=None, phase="fly")
+        if it.command != mi.DO_JUMP:
+            # PX4 mission_base.cpp on_active: a DO item is the current item, done at once
+            # (mission_block.cpp is_mission_item_reached_or_completed), and set_mission_item_reached
+            # reports it: MISSION_ITEM_REACHED carries its seq (MAVSDK's mission_impl.cpp
+            # is_mission_finished counts on the one after the last waypoint); getNonJumpItem never
+            # makes a DO_JUMP current
+            nav = nav._replace(reached=it.seq)
         if it.command == mi.DO_CHANGE_SPEED and it.param2 > 0:
             nav = nav._replace(speed=float(it.param2))
         elif it.command == mi.DO_CHANGE_SPEED and it.param2 == -2:
@@ -125,6 +132,11 @@ def _reached(item: mi.MissionItem, target, pos, p: NavigatorParams) -> bool:
     return math.hypot(pos[0] - target[0], pos[1] - target[1]) <= radius and dz <= p.alt_acceptance_m
 
 
+def _do_item_follows(task: Mission, i: int) -> bool:
+    return i + 1 < len(task.items) and task.items[i + 1].command not in NAV_ITEMS \
+        and task.items[i + 1].command != mi.DO_JUMP
+
+
 def _wait_s(item: mi.MissionItem) -> float:
     if item.command in (mi.NAV_WAYPOINT, mi.NAV_LOITER_TIME):
         return max(item.param1, 0.0)
@@ -145,6 +157,8 @@ def advance(task: Mission, t: float, pos, p: NavigatorParams) -> Mission:
         nav = nav._replace(reached_at_s=t, reached=item.seq)
         if item.command == mi.NAV_LAND:
             return replace(task, nav=nav._replace(phase="land"))
+        if _do_item_follows(task, nav.current):
+            return replace(task, nav=nav)       # this item's reached goes out before the DO items' (next cycle)
     if t - nav.reached_at_s < _wait_s(item):
         return replace(task, nav=nav)
     last = nav.target

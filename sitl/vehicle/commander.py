@@ -118,16 +118,22 @@ def set_mode(state: CommanderState, s: Situation, mode: Mode, p: CommanderParams
 
 
 def takeoff(state: CommanderState, s: Situation, altitude_m: float | None, p: CommanderParams) -> Outcome:
-    """NAV_TAKEOFF: climb to altitude_m above home (MIS_TAKEOFF_ALT when None), then Hold."""
+    """NAV_TAKEOFF: climb to altitude_m above home (MIS_TAKEOFF_ALT when None), then Hold. A vehicle
+    already higher (a takeoff sent to one in the air) stays at its altitude: it never goes down."""
     if not state.armed:
         return Outcome(state, TEMPORARILY_REJECTED, ((SEV_CRITICAL, "Takeoff denied: disarmed"),))
     if not s.estimator_ok:
         return _no_estimate(state, "Takeoff")
     alt = p.takeoff_altitude_m if altitude_m is None else altitude_m
+    text = (SEV_INFO, f"Takeoff to {alt:.1f} m above home")
+    if alt < s.pos[2]:
+        # PX4 src/modules/navigator/takeoff.cpp set_takeoff_position: "If the suggestion is lower than
+        # our current alt, let's not go down" (mavlink_log_critical), then Hold once there (at once)
+        alt, text = s.pos[2], (SEV_CRITICAL, "Already higher than takeoff altitude")
     target = (s.pos[0], s.pos[1], alt)
     task = ft.move(s.pos, target, s.t, p.takeoff_speed_m_s, s.yaw)
     new = replace(state, mode=Mode.TAKEOFF, task=task, failsafe=None, failsafe_since_s=None)
-    return Outcome(new, ACCEPTED, ((SEV_INFO, f"Takeoff to {alt:.1f} m above home"),))
+    return Outcome(new, ACCEPTED, (text,))
 
 
 def land(state: CommanderState, s: Situation, p: CommanderParams) -> Outcome:

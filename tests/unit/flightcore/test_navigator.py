@@ -100,3 +100,30 @@ def test_a_mission_resumes_at_its_current_item():
     m = mn.start(mn.Mission(items, HOME, 0.0), (0.0, 20.0, 5.0), from_seq=2)
     assert m.nav.current == 3 and m.nav.speed == 3.0
     assert mn.start(mn.Mission(items, HOME, 0.0), (0.0, 0.0, 0.0), from_seq=99).nav.current == 0
+
+
+def test_do_items_after_a_waypoint_are_reached_in_turn_as_px4_reports_them():
+    """GIVEN MAVSDK's upload of mission.py (each fly-through waypoint followed by its DO_CHANGE_SPEED,
+    then RETURN_TO_LAUNCH for set_return_to_launch_after_mission): WP 0, SPEED 1, WP 2, SPEED 3, WP 4,
+    SPEED 5, RTL 6
+    WHEN the vehicle reaches each waypoint
+    THEN the waypoint's seq is reached in that cycle, and in the next the DO_CHANGE_SPEED after it is
+    reached too (PX4 mission_base.cpp set_mission_item_reached on the DO item), the navigator on the
+    next waypoint; after WP 4 the reached seq is 5, the one MAVSDK's is_mission_finished waits for,
+    and RTL is handed over."""
+    def speed(seq):
+        return mi.MissionItem(seq, 2, mi.DO_CHANGE_SPEED, 1.0, 10.0, -1.0)
+    pts = [(0.0, 30.0, 25.0), (-40.0, 30.0, 25.0), (-40.0, 10.0, 25.0)]
+    m = mission(wp(0, mi.NAV_WAYPOINT, *pts[0], 0.0, 3.0), speed(1), wp(2, mi.NAV_WAYPOINT, *pts[1], 0.0, 3.0),
+                speed(3), wp(4, mi.NAV_WAYPOINT, *pts[2], 0.0, 3.0), speed(5),
+                mi.MissionItem(6, 2, mi.NAV_RETURN_TO_LAUNCH))
+    seen = []
+    t = 0.0
+    for k, p in enumerate(pts):
+        t += 10.0
+        m = mn.advance(m, t, p, P)
+        seen.append((m.nav.current, m.nav.reached))
+        m = mn.advance(m, t + 0.004, p, P)
+        seen.append((m.nav.current, m.nav.reached))
+    assert seen == [(0, 0), (2, 1), (2, 2), (4, 3), (4, 4), (6, 5)]
+    assert m.nav.phase == "rtl" and m.nav.speed == 10.0

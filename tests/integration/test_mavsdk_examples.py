@@ -1,0 +1,209 @@
+"""MAVSDK-Python's own example scripts (goto.py, do_orbit.py, mission.py, offboard_velocity_ned.py,
+vendored unmodified in mavsdk_examples/) fly the leader of `fleet up --leader external`, each copy
+changed only in its connection string; the followers fly STT on the leader's measured state.
+
+Lockstep at --speed 1: the scripts time their steps on the wall clock (asyncio.sleep), so the sim is
+paced to the wall and the steps last what the scripts mean, while every vehicle's rows stand on one sim
+clock and the errors rebuilt from the CSVs are the truth (a free-running fleet on this loaded host would
+give wall-time-skewed errors). Real sitl processes, real MAVLink (MAVSDK's mavsdk_server on the
+leader's udpin 14540+I, a pymavlink ground station on its GCS link), real Zenoh."""
+import json
+import math
+import subprocess
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import pytest
+
+from external_leader_helpers import M_PER_DEG_LAT, GroundStation, rows, true_errors
+from harness import run_fleet
+from mavsdk_example_helpers import Script, example_copy, leader_mode, wait_quiet_port
+from waiting import wait_for
+
+pytestmark = [pytest.mark.integration, pytest.mark.skipif(
+    __import__("importlib").util.find_spec("mavsdk_grpc") is None, reason="mavsdk-grpc (the clients extra)")]
+
+HOME_ALT_M = 488.0                                  # sitl's home AMSL (SIM_HOME_ALT default)
+GOTO_TARGET = (47.397606, 8.543060)                 # goto.py's goto_location, at home + 20 m
+ORBIT_CENTRE = (47.398036222362471, 8.5450146439425509)
+MISSION_ITEMS = [(47.398039859999997, 8.5455725400000002), (47.398036222362471, 8.5450146439425509),
+                 (47.397825620791885, 8.5450092830163271)]      # mission.py's three, at 25 m
+GRPC_PORT = 50051                                   # the scripts' System() starts mavsdk_server there
+
+
+def _ne(origin, lat, lon):
+    """(north, east) m of lat/lon from origin (lat, lon), flat earth (tens to hundreds of metres)."""
+    return ((lat - origin[0]) * M_PER_DEG_LAT,
+            (lon - origin[1]) * M_PER_DEG_LAT * math.cos(math.radians(origin[0])))
+
+
+def _handed_over(fleet, env, ports) -> bool:
+    if fleet.done():
+        r, _ = fleet.result()
+        raise AssertionError(r.stdout + r.stderr)
+    r = subprocess.run(["fleet", "status", "--json", "--zenoh", ports.router], capture_output=True, text=True,
+                       env=env, timeout=30)
+    if r.returncode != 0:
+        return False
+    doc = json.loads(r.stdout)
+    return doc["phase"] == "fly" and doc["vehicles"][doc["leader"]]["mode"] == "AUTO.LOITER"
+
+
+def _fly(cli_env, tmp_path, ports, flight):
+    """`fleet up --drones 3 --leader external --lockstep --speed 1`; once the leader is ours,
+    flight(gs, origin) with origin the leader's (lat, lon) at the handover and the leader's first
+    external CSV row there too; the fleet must then land by itself, exit 0 and leave no process."""
+    logs = tmp_path / "logs"
+    args = ["fleet", "up", "--drones", "3", "--leader", "external", "--lockstep", "--speed", "1",
+            "--duration", "900", "--log-dir", logs, *ports.fleet_args()]
+    with ThreadPoolExecutor(1) as pool:
+        fleet = pool.submit(run_fleet, args, cli_env, 1500, ports.router)
+        gs = GroundStation(ports.instance(0))
+        try:
+            wait_for("the fleet to hand the leader over", lambda: _handed_over(fleet, cli_env, ports), 300,
+                     poll_s=2.0)
+            origin = gs.position()
+            got = flight(gs, origin)
+        except BaseException:
+            subprocess.run(["fleet", "down", "--zenoh", ports.router], capture_output=True, env=cli_env, timeout=120)
+            raise
+        finally:
+            gs.close()
+        r, _ = fleet.result(timeout=900)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    assert "fleet: landed, every process stopped" in out and not r.leftovers, out
+    return logs, origin, got
+
+
+def _assert_followers_held(logs, ports, cli_env, label: str) -> None:
+    """Followers' errors over the whole external flight: rms <= 1 cm, max <= 5 cm, from the CSVs on
+    the one sim clock and from `fleet report --json` whole_flight."""
+    leader = rows(logs / f"{ports.vid(0)}.csv")
+    for k in (1, 2):
+        e = true_errors(leader, rows(logs / f"{ports.vid(k)}.csv"))
+        rms, peak = float((e ** 2).mean() ** 0.5), float(e.max())
+        print(f"{label} {ports.vid(k)}: true error rms {rms * 1000:.2f} mm, max {peak * 1000:.2f} mm ({len(e)} rows)")
+        assert len(e) > 500 and rms <= 0.01 and peak <= 0.05, (label, k, rms, peak)
+    rep = subprocess.run(["fleet", "report", str(logs), "--json"], capture_output=True, text=True, env=cli_env,
+                         timeout=120)
+    assert rep.returncode == 0, rep.stderr
+    whole = json.loads(rep.stdout)["whole_flight"]
+    print(f"{label} fleet report whole_flight: {whole}")
+    assert set(whole) == {ports.vid(1), ports.vid(2)}
+    assert all(w["rows"] > 500 and w["rms_m"] <= 0.01 and w["max_m"] <= 0.05 for w in whole.values()), whole
+
+
+def _lines_in(out: str, *lines: str) -> None:
+    for line in lines:
+        assert line in out, f"{line!r} not in the script's output:\n{out}"
+
+
+def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, tmp_path, ports):
+    """GIVEN the fleet's leader handed over, hovering
+    WHEN offboard_velocity_ned.py arms it (accepted: already armed), starts offboard and steps its
+    velocity (up 2 m/s 4 s, north, south, west, east 2 m/s 4 s each, down 1 m/s 4 s), stops offboard,
+    and a ground station then lands the leader
+    THEN the script exits 0 having printed every step; the leader rose ~8 m, went ~8 m north and back,
+    ~8 m west and back; the followers stay within 1 cm rms, 5 cm max of their slots; the fleet lands."""
+    script = example_copy("offboard_velocity_ned.py", tmp_path, ports.instance(0))
+
+    def flight(gs, origin):
+        rc, out = Script(script, cli_env).wait(300)
+        assert rc == 0, out
+        _lines_in(out, "-- Connected to drone!", "-- Arming", "-- Starting offboard", "-- Go up 2 m/s",
+                  "-- Go North 2 m/s, turn to face East", "-- Go South 2 m/s, turn to face West",
+                  "-- Go West 2 m/s, turn to face East", "-- Go East 2 m/s", "-- Go down 1 m/s, turn to face North",
+                  "-- Stopping offboard")
+        assert "failed with error code" not in out, out
+        time.sleep(2.0)
+        assert gs.land() == 0
+        return out
+
+    logs, _, _ = _fly(cli_env, tmp_path, ports, flight)
+    leader = rows(logs / f"{ports.vid(0)}.csv")
+    x, y, z = leader["x"] - leader["x"][0], leader["y"] - leader["y"][0], leader["z"] - leader["z"][0]
+    north_at = int(y.argmax())
+    print(f"offboard leader: up {z.max():.2f} m, north {y.max():.2f} m, west {-x.min():.2f} m")
+    assert 6.0 < z.max() < 10.0 and 6.0 < y.max() < 10.0 and 6.0 < -x.min() < 10.0
+    assert y[north_at:].min() < 2.0 and x[int(x.argmin()):].max() > -2.0     # back south, back east
+    _assert_followers_held(logs, ports, cli_env, "offboard_velocity_ned.py")
+
+
+@pytest.mark.long
+def test_goto_then_mission_fly_the_leader_and_the_followers_hold(cli_env, tmp_path, ports):
+    """GIVEN the fleet's leader handed over, hovering
+    WHEN goto.py arms and takes off (both accepted on a flying vehicle: sitl, as PX4, does not go down
+    for a takeoff below it) and goes to 47.397606, 8.543060 at home + 20 m, and is stopped there
+    (it loops forever), then mission.py uploads its three waypoints at 25 m with RTL after, starts it
+    and waits until landed
+    THEN goto's leader reaches its target within 2 m; the mission passes each waypoint within 3 m,
+    reports 3/3 and mission.py exits 0 once landed; the followers stay within 1 cm rms, 5 cm max of
+    their slots over the whole flight; the fleet lands with the leader and exits 0."""
+    goto = example_copy("goto.py", tmp_path, ports.instance(0))
+    mission = example_copy("mission.py", tmp_path, ports.instance(0))
+
+    def at_target(gs):
+        lat, lon, alt = gs.position()
+        return math.hypot(*_ne(GOTO_TARGET, lat, lon)) < 2.0 and abs(alt - HOME_ALT_M - 20.0) < 1.0
+
+    def flight(gs, origin):
+        s = Script(goto, cli_env)
+        try:
+            wait_for("the leader at goto.py's target", lambda: at_target(gs), 300, poll_s=2.0)
+            lat, lon, alt = gs.position()
+            print(f"goto.py: the leader {math.hypot(*_ne(GOTO_TARGET, lat, lon)):.2f} m from its target, "
+                  f"{alt - HOME_ALT_M:.2f} m above home")
+        finally:
+            out = s.stop()
+        _lines_in(out, "-- Connected to drone!", "-- Global position state is good enough for flying.",
+                  "-- Arming", "-- Taking off", "Staying connected, press Ctrl-C to exit")
+        wait_quiet_port(GRPC_PORT)
+        rc, mout = Script(mission, cli_env).wait(600)
+        assert rc == 0, mout
+        _lines_in(mout, "-- Uploading mission", "-- Arming", "-- Starting mission", "Mission progress: 1/3",
+                  "Mission progress: 2/3", "Mission progress: 3/3")
+        return mout
+
+    logs, origin, _ = _fly(cli_env, tmp_path, ports, flight)
+    leader = rows(logs / f"{ports.vid(0)}.csv")
+    north, east = leader["y"] - leader["y"][0], leader["x"] - leader["x"][0]
+    for i, wp in enumerate(MISSION_ITEMS):
+        n, e = _ne(origin, *wp)
+        miss = float(min(math.hypot(a - n, b - e) for a, b in zip(north, east)))
+        print(f"mission.py waypoint {i + 1}: passed within {miss:.2f} m")
+        assert miss < 3.0, (i, miss)
+    _assert_followers_held(logs, ports, cli_env, "goto.py + mission.py")
+
+
+@pytest.mark.long
+def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env, tmp_path, ports):
+    """GIVEN the fleet's leader handed over, hovering
+    WHEN do_orbit.py arms, takes off (accepted, no descent), orbits 47.398036, 8.545015 at 10 m
+    radius, 2 m/s for 60 s, then returns to launch
+    THEN the script exits 0; in POSCTL.ORBIT, once on the circle, the leader stays 10 +- 1 m from the
+    centre; RTL lands it and the fleet with it; the followers stay within 1 cm rms, 5 cm max."""
+    script = example_copy("do_orbit.py", tmp_path, ports.instance(0))
+
+    def flight(gs, origin):
+        s = Script(script, cli_env)
+        radii = []
+        while s.running():
+            mode = leader_mode(cli_env, ports.router)
+            lat, lon, _ = gs.position()
+            if mode == "POSCTL.ORBIT":
+                radii.append(math.hypot(*_ne(ORBIT_CENTRE, lat, lon)))
+            time.sleep(1.0)
+        rc, out = s.wait(10)
+        assert rc == 0, out
+        _lines_in(out, "Drone discovered!", "-- Global position estimate OK", "-- Arming", "--- Taking Off",
+                  "Do orbit at 10m height from the ground", "--- Landing")
+        return radii
+
+    logs, _, radii = _fly(cli_env, tmp_path, ports, flight)
+    on = [r for r in radii if abs(r - 10.0) < 1.0]
+    first = radii.index(on[0]) if on else len(radii)
+    print(f"do_orbit.py: {len(radii)} samples in POSCTL.ORBIT, on the circle from #{first}: "
+          f"{min(radii[first:], default=0):.2f}..{max(radii[first:], default=0):.2f} m")
+    assert len(radii) - first > 20 and all(abs(r - 10.0) < 1.0 for r in radii[first:]), radii
+    _assert_followers_held(logs, ports, cli_env, "do_orbit.py")
