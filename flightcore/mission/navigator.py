@@ -28,10 +28,10 @@ MAX_DO_ITEMS = 1000      # DO_* items taken in one advance (a DO_JUMP loop with 
 
 
 class Home(NamedTuple):
-    lat_deg: float
+    lat_deg: float        # the geodetic origin of the vehicle's local ENU frame (SIM_HOME_LAT/LON/ALT)
     lon_deg: float
     alt_m: float          # AMSL
-    enu: tuple            # home in the vehicle's local ENU frame
+    enu: tuple            # home (the spawn point) in that frame
 
 
 class NavigatorState(NamedTuple):
@@ -61,14 +61,14 @@ def item_position(item: mi.MissionItem, home: Home, here) -> tuple:
     if item.x == 0 and item.y == 0:
         e, n = here[0], here[1]
     else:
+        # about the local frame's geodetic origin, as the vehicle's own lat/lon are (not shifted by home.enu)
         e, n, _ = frames.geodetic_to_enu(item.x / 1e7, item.y / 1e7, 0.0, home.lat_deg, home.lon_deg, 0.0)
-        e, n = e + home.enu[0], n + home.enu[1]
     if not math.isfinite(item.z):
         up = here[2]
     elif item.frame in RELATIVE_FRAMES:
-        up = home.enu[2] + item.z
+        up = home.enu[2] + item.z                   # above home
     else:
-        up = home.enu[2] + item.z - home.alt_m
+        up = item.z - home.alt_m                    # AMSL: the frame's origin is at alt_m
     return (e, n, up)
 
 

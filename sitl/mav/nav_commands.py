@@ -31,12 +31,14 @@ NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:
     """The command's point in the vehicle's ENU frame; NaN where a coordinate is not given."""
     h = v.config.home
+    # the local frame's geodetic origin is SIM_HOME: GLOBAL_POSITION_INT is enu_to_geodetic(pos) about
+    # it (state_snapshot.py), so a point converts about it as it is, not shifted by the spawn point
+    # (home_enu); PX4 projects about its local frame's reference the same way (map_projection_project)
     if math.isfinite(lat) and math.isfinite(lon):
         e, n, _ = frames.geodetic_to_enu(lat, lon, 0.0, h.lat_deg, h.lon_deg, 0.0)
-        e, n = e + v.home_enu[0], n + v.home_enu[1]
     else:
         e = n = math.nan
-    up = alt_amsl - h.alt_m + v.home_enu[2] if math.isfinite(alt_amsl) else math.nan
+    up = alt_amsl - h.alt_m if math.isfinite(alt_amsl) else math.nan
     return (e, n, up)
 
 

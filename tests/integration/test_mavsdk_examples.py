@@ -183,9 +183,10 @@ def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env
     """GIVEN the fleet's leader handed over, hovering
     WHEN do_orbit.py arms, takes off (accepted, no descent), orbits 47.398036, 8.545015 at 10 m
     radius, 2 m/s for 60 s, then returns to launch
-    THEN the script exits 0; in POSCTL.ORBIT, once on the circle, the leader stays 10 +- 1.5 m from the
-    centre (measured 9.0..11.0 m: the circle flown is ~1 m off the commanded centre, printed with the
-    fit); RTL lands it and the fleet with it; the followers stay within 1 cm rms, 5 cm max."""
+    THEN the script exits 0; in POSCTL.ORBIT, once on the circle, the leader stays 10 +- 0.5 m from the
+    centre (the circle flown, fitted, is printed: before sitl converted lat/lon about SIM_HOME as it
+    reports them, the leader, spawned 1 m north, circled a centre 0.93 m north: 9.03..11.03 m);
+    RTL lands it and the fleet with it; the followers stay within 1 cm rms, 5 cm max."""
     script = example_copy("do_orbit.py", tmp_path, ports.instance(0))
 
     def flight(gs, origin):
@@ -212,12 +213,12 @@ def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env
         _lines_in(out, "Drone discovered!", "-- Global position estimate OK", "-- Arming", "--- Taking Off",
                   "Do orbit at 10m height from the ground", "--- Landing")
         orbit = [t for t, m in modes if m == "POSCTL.ORBIT"]
-        assert orbit, modes
+        assert orbit, sorted({m for _, m in modes}, key=str)
         return [r for t, r in samples if orbit[0] <= t <= orbit[-1]]     # between ORBIT's first and last status
 
     logs, _, track = _fly(cli_env, tmp_path, ports, flight)
     radii = [math.hypot(*ne) for ne in track]
-    on = [r for r in radii if abs(r - 10.0) < 1.0]
+    on = [r for r in radii if abs(r - 10.0) < 0.5]
     first = radii.index(on[0]) if on else len(radii)
     circle = np.array(track[first:])
     # the circle flown, least squares (Kasa): n^2 + e^2 = 2 a n + 2 b e + c
@@ -226,4 +227,4 @@ def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env
           f"{min(radii[first:], default=0):.2f}..{max(radii[first:], default=0):.2f} m from the centre; "
           f"the circle flown: centre {a:+.2f} m north, {b:+.2f} m east of it, radius {math.sqrt(c + a * a + b * b):.2f} m")
     _assert_followers_held(logs, ports, cli_env, "do_orbit.py")
-    assert len(radii) - first > 40 and all(abs(r - 10.0) < 1.5 for r in radii[first:]), radii
+    assert len(radii) - first > 40 and all(abs(r - 10.0) < 0.5 for r in radii[first:]), radii
