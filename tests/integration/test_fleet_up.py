@@ -21,6 +21,7 @@ from faults_helpers import stop_fleet
 from fleet.analysis.report import read_fly_rows
 from fleet.cli.up import query_status
 from fleet.live.monitor import DIVERGED_M
+from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
 from harness import fleet_status, run_fleet
 from waiting import wait_for
 
@@ -312,7 +313,7 @@ def test_a_vehicle_that_fails_to_start_ends_fleet_up_with_exit_1(cli_env, tmp_pa
 
 def test_bench_live_in_lockstep_counts_sim_time(cli_env, ports):
     """`fleet bench live --lockstep --seconds 3`: the window is 3 s of sim time, every follower sends
-    100 setpoints per second of its own sim clock, the latency is the modelled 2 ms exactly,
+    100 setpoints per second of its own sim clock, the latency is the modelled link delay exactly,
     and the speed reached and the CPU per drone per sim second are reported (not judged)."""
     r, _ = run_fleet(["fleet", "bench", "live", "--lockstep", "--drones", "3", "--seconds", "3", *ports.fleet_args(),
                       "--json"], cli_env, 180, ports.router)
@@ -321,6 +322,6 @@ def test_bench_live_in_lockstep_counts_sim_time(cli_env, ports):
     doc = json.loads(r.stdout)
     assert doc["lockstep_speed"] == "max" and 3.0 <= doc["sim_seconds"] <= 3.3, doc
     assert 99.5 <= doc["setpoint_rate_hz_min"] <= 100.5, doc
-    assert doc["latency_ms_p50"] == doc["latency_ms_p99"] == 2.0, doc
+    assert doc["latency_ms_p50"] == doc["latency_ms_p99"] == float(DEFAULT_LINK_DELAY_MS), doc
     assert finite_positive(doc["sim_s_per_wall_s"]), doc
     assert all(finite_positive(v) for v in doc["cpu_ms_per_drone_per_sim_s"].values()), doc
