@@ -67,6 +67,16 @@ def rotation_matrix(phi, theta, psi):
             (-st, sf * ct, cf * ct))
 
 
+def body_to_world(r, v) -> tuple:
+    """R v: a body FLU vector in world ENU, for R = rotation_matrix(...)."""
+    return tuple(r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2] for i in range(3))
+
+
+def world_to_body(r, v) -> tuple:
+    """R^T v: a world ENU vector in body FLU."""
+    return tuple(r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3))
+
+
 def body_rates_from_euler_rates(phi, theta, phi_rate, theta_rate, psi_rate):
     """omega_B = T^-1 Theta' for T of (3): (p, q, r) in FLU from Euler rates."""
     cf, sf = math.cos(phi), math.sin(phi)

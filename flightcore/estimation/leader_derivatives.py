@@ -47,23 +47,16 @@ def _cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-def _rotate(r, v):
-    return tuple(r[i][0] * v[0] + r[i][1] * v[1] + r[i][2] * v[2] for i in range(3))
-
-
-def _rotate_back(r, v):
-    return tuple(r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3))
-
-
 def step(previous: DerivativeState | None, t_s: float, angles: tuple, acc_enu: tuple, rates_flu: tuple,
          gravity: float, differenced: bool = True) -> tuple[DerivativeState, tuple, tuple]:
     """One telemetry sample (time, Euler angles phi, theta, psi, ENU acceleration, FLU body rates)
     -> (state, jerk ENU, snap ENU); differenced False: f_B', f_B'' and w' taken as 0."""
     r = frames.rotation_matrix(*angles)
-    f_b = _rotate_back(r, (acc_enu[0], acc_enu[1], acc_enu[2] + gravity))     # f_B = R^T (a + g e3)
+    f_b = frames.world_to_body(r, (acc_enu[0], acc_enu[1], acc_enu[2] + gravity))   # f_B = R^T (a + g e3)
     w = tuple(rates_flu)
     dt = t_s - previous.t_s if previous is not None else 0.0
-    if previous is None or not 0.0 < dt <= MAX_GAP_S or not differenced:
+    rated = differenced and previous is not None and 0.0 < dt <= MAX_GAP_S     # this sample differenced
+    if not rated:
         f_rate, f_acc, w_rate, snap_prev, alpha = ZERO, ZERO, ZERO, ZERO, 1.0
     else:
         f_rate = tuple((f_b[i] - previous.force_body[i]) / dt for i in range(3))      # f_B'
@@ -74,7 +67,6 @@ def step(previous: DerivativeState | None, t_s: float, angles: tuple, acc_enu: t
     wxf = _cross(w, f_b)
     jerk_b = tuple(wxf[i] + f_rate[i] for i in range(3))                              # w x f_B + f_B'
     wxwxf, dwxf, wxdf = _cross(w, wxf), _cross(w_rate, f_b), _cross(w, f_rate)
-    snap_raw = _rotate(r, tuple(wxwxf[i] + dwxf[i] + 2.0 * wxdf[i] + f_acc[i] for i in range(3)))
+    snap_raw = frames.body_to_world(r, tuple(wxwxf[i] + dwxf[i] + 2.0 * wxdf[i] + f_acc[i] for i in range(3)))
     snap = tuple(snap_prev[i] + alpha * (snap_raw[i] - snap_prev[i]) for i in range(3))
-    rated = previous is not None and 0.0 < dt <= MAX_GAP_S and differenced
-    return DerivativeState(t_s, f_b, f_rate, w, snap, rated), _rotate(r, jerk_b), snap
+    return DerivativeState(t_s, f_b, f_rate, w, snap, rated), frames.body_to_world(r, jerk_b), snap

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from flightcore.dynamics.model import Coefficients
-from flightcore.frames import body_rates_from_euler_rates, rotation_matrix
+from flightcore.frames import body_rates_from_euler_rates, rotation_matrix, world_to_body
 from flightcore.sensors.params import SensorParams
 
 # Earth field at the PX4 SITL home (Zurich), ENU, gauss (the value sitl/vehicle/sensors.py reports).
@@ -95,11 +95,6 @@ def gauss_markov_step(bias: tuple, noise: tuple, dt: float, random_walk: float, 
     return tuple(keep * b + sigma * w for b, w in zip(bias, noise))
 
 
-def _rotate_to_body(r, v) -> tuple:
-    """R^T v: a world ENU vector in body FLU."""
-    return tuple(r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3))
-
-
 def _due(t_s: float, index: int, rate_hz: float) -> bool:
     return t_s + _TIME_EPS_S >= index / rate_hz
 
@@ -118,7 +113,7 @@ def sensors_step(state: SensorState, chi, acc_enu, t_s: float, dt_s: float, para
     sigma_g = params.gyro_noise_density_rad_s_sqrt_hz / math.sqrt(dt_s)
     sigma_a = params.accel_noise_density_m_s2_sqrt_hz / math.sqrt(dt_s)
     rates = body_rates_from_euler_rates(phi, theta, chi[7], chi[9], chi[11])       # T^-1 Theta' (3)
-    force = _rotate_to_body(r, (acc_enu[0], acc_enu[1], acc_enu[2] + c.gravity))   # R^T (a + g e3)
+    force = world_to_body(r, (acc_enu[0], acc_enu[1], acc_enu[2] + c.gravity))   # R^T (a + g e3)
     gyro = tuple(x + b + b0 + sigma_g * n for x, b, b0, n in zip(rates, gyro_bias, state.gyro_bias_on, w[0:3]))
     accel = tuple(x + b + b0 + sigma_a * n for x, b, b0, n in zip(force, accel_bias, state.accel_bias_on, w[3:6]))
     baro = mag = None
@@ -126,7 +121,7 @@ def sensors_step(state: SensorState, chi, acc_enu, t_s: float, dt_s: float, para
     if _due(t_s, baro_next, params.baro_rate_hz):
         baro, baro_next = chi[4] + params.baro_noise_m * w[12], baro_next + 1
     if _due(t_s, mag_next, params.mag_rate_hz):
-        field = _rotate_to_body(r, MAG_FIELD_ENU_GAUSS)
+        field = world_to_body(r, MAG_FIELD_ENU_GAUSS)
         mag, mag_next = tuple(f + params.mag_noise_gauss * n for f, n in zip(field, w[13:16])), mag_next + 1
     gnss_bias, pending = state.gnss_bias, state.gnss_pending
     if _due(t_s, gnss_next, params.gnss_rate_hz):
