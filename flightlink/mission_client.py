@@ -161,11 +161,14 @@ def set_current(link: MissionLink, seq: int, timeout: float = 5.0) -> bool:
     return False
 
 
-def command(link: MissionLink, cmd: int, *params, timeout: float = 5.0) -> int | None:
-    """COMMAND_LONG cmd (seven params, missing ones 0) until its COMMAND_ACK: the result, or None."""
-    p = list(params) + [0.0] * (7 - len(params))
-    ack = _answer(link, lambda: link.mav.command_long_encode(link.sysid, 1, cmd, 0, *p), "COMMAND_ACK",
-                  lambda m: m.command == cmd, timeout)
+def set_mode(link: MissionLink, main: int, sub: int = 0, timeout: float = 5.0) -> int | None:
+    """DO_SET_MODE to PX4's custom mode (main, sub) (flightlink/px4modes.py Mode.value) until its
+    COMMAND_ACK: the result, or None."""
+    cmd = mavlink.MAV_CMD_DO_SET_MODE
+    ack = _answer(link, lambda: link.mav.command_long_encode(link.sysid, 1, cmd, 0,
+                                                             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub,
+                                                             0, 0, 0, 0),
+                  "COMMAND_ACK", lambda m: m.command == cmd, timeout)
     return None if ack is None else ack.result
 
 

@@ -23,8 +23,6 @@ from flightlink.ports import PAYLOAD_LOCAL_BASE
 from flightlink.px4modes import Mode
 
 KEEP_PERIOD_S = 2.0
-MAV_CMD_DO_SET_MODE = 176
-MODE_FLAG_CUSTOM = 1
 
 
 class KeptMission(NamedTuple):
@@ -74,7 +72,7 @@ class MissionKeeper:
         link = mc.MissionLink(keys.instance_of(new), signing_key=self.m.signing_key, local_base=PAYLOAD_LOCAL_BASE)
         try:
             if kept.mode == "AUTO.RTL":
-                r = mc.command(link, MAV_CMD_DO_SET_MODE, MODE_FLAG_CUSTOM, *Mode.RTL.value)
+                r = mc.set_mode(link, *Mode.RTL.value)
                 return f"returning home: AUTO.RTL {_result(r)}"
             r = mc.upload(link, kept.items, MISSION)
             if r != 0:
@@ -82,7 +80,7 @@ class MissionKeeper:
             seq = kept.current if kept.current is not None else 0
             if not mc.set_current(link, seq):
                 return f"mission uploaded; MISSION_SET_CURRENT {seq} not answered"
-            r = mc.command(link, MAV_CMD_DO_SET_MODE, MODE_FLAG_CUSTOM, *Mode.MISSION.value)
+            r = mc.set_mode(link, *Mode.MISSION.value)
             return f"the mission from item {seq} ({len(kept.items)} items): AUTO.MISSION {_result(r)}"
         finally:
             link.close()
