@@ -249,21 +249,13 @@ class Agent:
         if core.role == "follower" and core.frame == "heading":    # the log's d is ENU: the one flown last
             d = core.last_offset_enu or (NAN, NAN, NAN)
         lat = core.last_latency_s * 1000 if core.last_latency_s is not None else NAN
-        wall = now if self.lockstep is None else time.time()     # lockstep's now is sim time
-        self.log.writerow([f"{wall:.6f}", f"{sim:.6f}", f"{mission:.6f}", core.phase, core.role]
-                          + [f"{v:.7g}" for v in chi] + [f"{v:.7g}" for v in cmd.attitude.angles]
-                          + [f"{cmd.u1:.6g}"] + [f"{v:.7g}" for v in core.last_reference_pos]
-                          + [f"{v:.6g}" for v in cmd.e1] + [f"{v:.6g}" for v in d] + [f"{lat:.4f}"])
+        _write_row(self, now, sim, mission, chi, cmd.attitude.angles, cmd.u1, core.last_reference_pos, cmd.e1, d, lat)
 
     def _log_measured(self, now: float) -> None:
         """An external leader's row: what it flies, measured (no setpoint: NaN; its reference is itself)."""
-        core, own = self.core, self.core.own
-        wall = now if self.lockstep is None else time.time()
-        nan3 = ["nan"] * 3
-        self.log.writerow([f"{wall:.6f}", f"{own.sim_time_s:.6f}", "nan", core.phase, core.role]
-                          + [f"{v:.7g}" for v in own.chi] + nan3 + ["nan"]
-                          + [f"{v:.7g}" for v in (own.chi[0], own.chi[2], own.chi[4])] + ["0", "0", "0"]
-                          + nan3 + ["nan"])
+        own, nan3 = self.core.own, (NAN, NAN, NAN)
+        _write_row(self, now, own.sim_time_s, NAN, own.chi, nan3, NAN, (own.chi[0], own.chi[2], own.chi[4]),
+                   (0.0, 0.0, 0.0), nan3, NAN)
 
     def publish_bytes(self, state: bytes) -> None:
         t0 = time.perf_counter_ns()
@@ -340,3 +332,13 @@ class Agent:
 
     def status(self) -> AgentStatusReply:
         return replies.status(self)
+
+
+def _write_row(agent, now: float, sim, mission, chi, attitude, u1, reference, error, offset, latency_ms) -> None:
+    """One row of an agent's CSV (flightlink/logs.py CSV_COLUMNS), in their order."""
+    core = agent.core
+    wall = now if agent.lockstep is None else time.time()     # lockstep's now is sim time
+    agent.log.writerow([f"{wall:.6f}", f"{sim:.6f}", f"{mission:.6f}", core.phase, core.role]
+                       + [f"{v:.7g}" for v in chi] + [f"{v:.7g}" for v in attitude] + [f"{u1:.6g}"]
+                       + [f"{v:.7g}" for v in reference] + [f"{v:.6g}" for v in error]
+                       + [f"{v:.6g}" for v in offset] + [f"{latency_ms:.4f}"])
