@@ -9,7 +9,8 @@ import time
 
 import pytest
 
-from external_leader_helpers import GroundStation, rows, true_errors
+from external_leader_helpers import GroundStation, true_errors
+from fleet.analysis.report import read_fly_rows
 from harness import run_fleet
 from waiting import wait_for
 
@@ -47,10 +48,10 @@ def test_followers_hold_the_formation_on_a_leader_flown_by_a_ground_station(cli_
     assert r.returncode == 0, out
     assert "the leader is landing (AUTO.LAND); the followers land beside it" in out, out
     assert "fleet: landed, every process stopped" in out and not r.leftovers, out
-    leader = rows(logs / f"{ports.vid(0)}.csv")
+    leader = read_fly_rows(logs / f"{ports.vid(0)}.csv")
     assert math.dist((leader["x"][0], leader["y"][0]), (leader["x"][-1], leader["y"][-1])) > 20.0
     for k in (1, 2):
-        e = true_errors(leader, rows(logs / f"{ports.vid(k)}.csv"))
+        e = true_errors(leader, read_fly_rows(logs / f"{ports.vid(k)}.csv"))
         rms, peak = float((e ** 2).mean() ** 0.5), float(e.max())
         print(f"{ports.vid(k)}: true error over the external flight rms {rms * 1000:.2f} mm, max {peak * 1000:.2f} mm")
         assert len(e) > 500 and rms <= 0.01 and peak <= 0.05

@@ -17,7 +17,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
-from external_leader_helpers import M_PER_DEG_LAT, GroundStation, rows, true_errors
+from external_leader_helpers import M_PER_DEG_LAT, GroundStation, true_errors
+from fleet.analysis.report import read_fly_rows
 from harness import run_fleet
 from mavsdk_example_helpers import Script, example_copy, leader_mode, wait_quiet_port
 from waiting import wait_for
@@ -81,9 +82,9 @@ def _fly(cli_env, tmp_path, ports, flight):
 def _assert_followers_held(logs, ports, cli_env, label: str) -> None:
     """Followers' errors over the whole external flight: rms <= 1 cm, max <= 5 cm, from the CSVs on
     the one sim clock and from `fleet report --json` whole_flight."""
-    leader = rows(logs / f"{ports.vid(0)}.csv")
+    leader = read_fly_rows(logs / f"{ports.vid(0)}.csv")
     for k in (1, 2):
-        e = true_errors(leader, rows(logs / f"{ports.vid(k)}.csv"))
+        e = true_errors(leader, read_fly_rows(logs / f"{ports.vid(k)}.csv"))
         rms, peak = float((e ** 2).mean() ** 0.5), float(e.max())
         print(f"{label} {ports.vid(k)}: true error rms {rms * 1000:.2f} mm, max {peak * 1000:.2f} mm ({len(e)} rows)")
         assert len(e) > 500 and rms <= 0.01 and peak <= 0.05, (label, k, rms, peak)
@@ -123,7 +124,7 @@ def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, 
         return out
 
     logs, _, _ = _fly(cli_env, tmp_path, ports, flight)
-    leader = rows(logs / f"{ports.vid(0)}.csv")
+    leader = read_fly_rows(logs / f"{ports.vid(0)}.csv")
     x, y, z = leader["x"] - leader["x"][0], leader["y"] - leader["y"][0], leader["z"] - leader["z"][0]
     north_at = int(y.argmax())
     print(f"offboard leader: up {z.max():.2f} m, north {y.max():.2f} m, west {-x.min():.2f} m")
@@ -168,7 +169,7 @@ def test_goto_then_mission_fly_the_leader_and_the_followers_hold(cli_env, tmp_pa
         return mout
 
     logs, origin, _ = _fly(cli_env, tmp_path, ports, flight)
-    leader = rows(logs / f"{ports.vid(0)}.csv")
+    leader = read_fly_rows(logs / f"{ports.vid(0)}.csv")
     north, east = leader["y"] - leader["y"][0], leader["x"] - leader["x"][0]
     for i, wp in enumerate(MISSION_ITEMS):
         n, e = _ne(origin, *wp)
