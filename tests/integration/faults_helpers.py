@@ -1,19 +1,22 @@
 """Shared by the fault tests (test_faults_manager.py, test_faults_vehicles.py) and test_fleet_up.py:
 running the CLI, the fleet's status as the tests read it (a vehicle's sitl pid, the followers
-converged, a vehicle back in formation), and a foreground fleet run in a thread whose manager gets
-SIGTERM if the test leaves before it ended. Conditions are waited for with tests/waiting.py.
+converged, a vehicle back in formation), a foreground fleet run in a thread whose manager gets
+SIGTERM if the test leaves before it ended, and a follower's error in the world from the CSV logs. Conditions are waited for with tests/waiting.py.
 
 Hermetic: every fleet is on the test's own instances, router and GCS port; only processes the test
 started (found by id in the fleet's run file and status) are signalled. Timing promises are
 checked on the vehicles' clocks (MAVLink time_boot_ms, the agents' sim time and CSV `sim_s`);
 wall-clock waits are for conditions, with generous timeouts.
 """
+import csv
 import os
 import signal
 import subprocess
 import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+
+import numpy as np
 
 from fleet.cli.up import query_status
 from fleet.live.processes import read_run_file
@@ -87,3 +90,37 @@ def wait_flying(fleet, ep, timeout=150.0) -> dict:
         doc = query_status(ep, timeout=2.0)
         return doc if doc and doc.get("phase") == "fly" else None
     return wait_for("the fleet to fly", flying, timeout)
+
+
+def fly_rows(path):
+    rows = [r for r in csv.DictReader(open(path)) if r["phase"] == "fly"]
+    cols = {k: np.array([float(r[k]) for r in rows]) for k in
+            ("wall_s", "sim_s", "x", "y", "z", "dx", "dy", "dz", "ex", "ey", "ez", "latency_ms")}
+    cols["t"] = cols["sim_s"] + np.min(cols["wall_s"] - cols["sim_s"])      # the vehicle's clock on the wall
+    return cols
+
+
+def world_error(leader, follower) -> tuple[np.ndarray, np.ndarray]:
+    """(times, |p_leader - p_follower - d|) over the follower's fly rows inside the leader's."""
+    t = follower["t"]
+    inside = (t > leader["t"][0]) & (t < leader["t"][-1])
+    lp = np.stack([np.interp(t[inside], leader["t"], leader[c]) for c in "xyz"], axis=1)
+    fp = np.stack([follower[c][inside] for c in "xyz"], axis=1)
+    d = np.stack([follower[c][inside] for c in ("dx", "dy", "dz")], axis=1)
+    return t[inside], np.linalg.norm(lp - fp - d, axis=1)
+
+
+def freeze_in_turn(pid: int, freezes_ms, gap_s: float) -> list[float]:
+    """Freeze process `pid` (SIGSTOP, SIGCONT) for each of freezes_ms in turn, gap_s before each and
+    after the last; the wall times the freezes began."""
+    frozen_at = []
+    time.sleep(gap_s)
+    for ms in freezes_ms:
+        frozen_at.append(time.time())
+        os.kill(pid, signal.SIGSTOP)
+        try:
+            time.sleep(ms / 1000)
+        finally:
+            os.kill(pid, signal.SIGCONT)
+        time.sleep(gap_s)
+    return frozen_at

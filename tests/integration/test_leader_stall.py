@@ -7,14 +7,10 @@ follower row's instant, e = p_leader - p_follower - d. A frozen leader process s
 and catches up after the freeze, so its rows cover the stalled interval with their true states.
 """
 import csv
-import os
-import signal
-import time
 
-import numpy as np
 import pytest
 
-from faults_helpers import foreground, sitl_pid, wait_flying
+from faults_helpers import fly_rows, foreground, freeze_in_turn, sitl_pid, wait_flying, world_error
 
 pytestmark = pytest.mark.integration
 
@@ -25,24 +21,6 @@ LIMIT_M = {100: 0.05, 300: 0.05, 500: 0.10}
 # a host stall on top may still take it past, and then the followers hold and re-form, and must
 # be back in formation by the next freeze (the bound then is not asserted for that freeze)
 LOST_MS = 500
-
-
-def fly_rows(path):
-    rows = [r for r in csv.DictReader(open(path)) if r["phase"] == "fly"]
-    cols = {k: np.array([float(r[k]) for r in rows]) for k in
-            ("wall_s", "sim_s", "x", "y", "z", "dx", "dy", "dz", "latency_ms")}
-    cols["t"] = cols["sim_s"] + np.min(cols["wall_s"] - cols["sim_s"])      # the vehicle's clock on the wall
-    return cols
-
-
-def world_error(leader, follower) -> tuple[np.ndarray, np.ndarray]:
-    """(times, |p_leader - p_follower - d|) over the follower's fly rows inside the leader's."""
-    t = follower["t"]
-    inside = (t > leader["t"][0]) & (t < leader["t"][-1])
-    lp = np.stack([np.interp(t[inside], leader["t"], leader[c]) for c in "xyz"], axis=1)
-    fp = np.stack([follower[c][inside] for c in "xyz"], axis=1)
-    d = np.stack([follower[c][inside] for c in ("dx", "dy", "dz")], axis=1)
-    return t[inside], np.linalg.norm(lp - fp - d, axis=1)
 
 
 def test_followers_hold_formation_through_a_frozen_leader(cli_env, tmp_path, ports):
@@ -57,16 +35,7 @@ def test_followers_hold_formation_through_a_frozen_leader(cli_env, tmp_path, por
     with foreground(args, cli_env, ep) as fleet:
         doc = wait_flying(fleet, ep)
         pid = sitl_pid(doc, doc["leader"])
-        time.sleep(GAP_S)
-        frozen_at = []
-        for ms in FREEZES_MS:
-            frozen_at.append(time.time())
-            os.kill(pid, signal.SIGSTOP)
-            try:
-                time.sleep(ms / 1000)
-            finally:
-                os.kill(pid, signal.SIGCONT)
-            time.sleep(GAP_S)
+        frozen_at = freeze_in_turn(pid, FREEZES_MS, GAP_S)
         r, fp = fleet.result(timeout=200)
     assert r.returncode == 0, r.stdout + r.stderr
     assert fp.alive() == [], fp.alive()

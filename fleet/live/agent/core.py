@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass, field
 
 from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
+from fleet.live.agent.leader_samples import LeaderSamples, leader_yaw
 from fleet.live.agent.native.stt import native_stt
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_choices, law_key
@@ -42,9 +43,10 @@ from flightcore.vehicle_params import ModelParams
 LEADER_TIMEOUT_S = 0.6
 MAX_OWN_AGE_S = 0.25        # no setpoint from own telemetry older than this (its vehicle stalled)
 # The leader is brought to our vehicle's instant along its published derivatives: forward for as
-# long as it may be silent before it counts as lost (a stalled leader process, late telemetry),
-# back (a sample from ahead of our vehicle, which runs behind after a freeze of its own) no more
-# than our own samples may be old.
+# long as it may be silent before it counts as lost (a stalled leader process, late telemetry);
+# a sample from ahead of our vehicle (which runs behind after a freeze of its own) is replaced by
+# the kept one from our instant (leader_samples.py), or brought back no more than our own samples
+# may be old when none is kept from that far back.
 LEADER_EXTRAPOLATION_S = LEADER_TIMEOUT_S
 MAX_LEADER_AHEAD_S = MAX_OWN_AGE_S
 # A leader sample older than this at our own telemetry: the leader is late, and the follower's
@@ -116,6 +118,7 @@ class AgentCore:
         self.accel_noisy = False               # its vehicle's accelerometer is noisy (a sensors profile)
         self.yaw_held: float | None = None     # leader: the turning yaw reference's last angle
         self.yaw_base = self.yaw_rad           # leader: where it starts turning at the mission's (re)start
+        self.leader_samples = LeaderSamples()  # follower: the leader's recent samples (leader_samples.py)
 
     @property
     def in_c(self) -> bool:
@@ -309,6 +312,7 @@ class AgentCore:
 
     def on_leader_lost(self, now_wall: float) -> None:
         self.leader_rx_wall, self.leader_lost_wall = -math.inf, now_wall
+        self.leader_samples.clear()
 
     def on_leader_state(self, state, now_wall: float) -> bool:
         """Take a leader sample; False for one taken before its leader was lost, and for one no
@@ -323,6 +327,7 @@ class AgentCore:
         if held is not None and held.vehicle == state.vehicle and state.stamp_unix_s <= held.stamp_unix_s:
             return False
         self.leader_state, self.leader_rx_wall = state, now_wall
+        self.leader_samples.add(state)
         return True
 
     # -- the law -------------------------------------------------------------------------------------
@@ -357,8 +362,7 @@ class AgentCore:
         yaw = self.yaw_reference(self.own.sim_time_s + tau)
         self.last_frd = None
         if self.role == "follower" and self.phase in ("formup", "fly"):
-            ls = self.leader_state
-            lt = min(max(-MAX_LEADER_AHEAD_S, t_vehicle - ls.stamp_unix_s), LEADER_EXTRAPOLATION_S)
+            ls, lt = self.leader_samples.at(self.leader_state, t_vehicle, MAX_LEADER_AHEAD_S, LEADER_EXTRAPOLATION_S)
             offset = self.current_offset(t_vehicle)     # d(t) at the instant the states are brought to
             if self.frame == "heading":                 # d = Rz(psi_l) d_h, the leader's yaw brought there too
                 offset = frames.heading_offset(offset, leader_yaw(ls, lt))
@@ -391,10 +395,3 @@ class AgentCore:
         self.last_error_m = cmd.e1
         return cmd
 
-
-def leader_yaw(state, lt: float = 0.0) -> tuple:
-    """(psi, psi') of the leader lt seconds past its sample: psi' is the Euler rate of its body rates
-    (T of (3), flightcore/frames.py); psi'' is not measured and taken as 0, so psi moves along psi'."""
-    phi, theta, psi = state.euler_enu_rad
-    psi_rate = frames.euler_rates_from_body_rates(phi, theta, *state.rates_flu_rad_s)[2]
-    return (psi + psi_rate * lt, psi_rate)

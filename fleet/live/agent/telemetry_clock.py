@@ -1,5 +1,5 @@
 """What an agent keeps between telemetry frames: the wall time its vehicle's samples were taken
-(the clock offset of the least-delayed sample of the last second) and the two newest IMU samples,
+(the clock offset of the least-delayed sample of the last CLOCK_WINDOW_S) and the two newest IMU samples,
 from which each ODOMETRY gets its specific force; the estimate of an ODOMETRY follows from them
 (estimate.from_telemetry). Pure Python, no I/O: the reference for the C one
 (telemetry_kernel.py NativeClock, the same floats), and the one that runs without a compiler.
@@ -10,7 +10,15 @@ from collections import deque
 
 from fleet.live.agent.estimate import from_telemetry
 
-CLOCK_WINDOW_S = 1.0
+# The window outlasts a vehicle's longest kept backlog: sitl/loop/pacing.py drops a lag beyond
+# MAX_LAG_S (1 s) and drains a smaller one at CATCHUP_SPEED (2x), in as long again, so the samples
+# from before a freeze stay in the window until the vehicle has caught up. A 1-s window let them
+# go mid catch-up after a 500 ms freeze: the stamps jumped ahead of the state by the lag left (80 ms)
+# and a follower's reference with them (0.1 m on the circle).
+CLOCK_WINDOW_S = 2.5
+# A sample this much later than the current offset is from a vehicle that restarted or dropped its
+# backlog (a lag over MAX_LAG_S, plus transport): its clock is learnt anew from it.
+CLOCK_JUMP_S = 1.5
 IMU_EXTRAPOLATION_S = 0.02
 
 
@@ -51,11 +59,12 @@ class TelemetryClock:
 
     def stamp(self, sim_time_s: float, arrival_wall_s: float) -> float:
         """The wall time a telemetry sample was taken: its sim time plus the wall - sim offset of the
-        least-delayed sample of the last second. Samples that arrive in a burst after a stall get
-        their true, older stamps; a vehicle clock that jumped (a long stall) is re-learnt in 1 s."""
+        least-delayed sample of the last CLOCK_WINDOW_S. Samples that arrive in a burst after a
+        stall, and a vehicle catching up after its own, get their true, older stamps; a vehicle
+        clock that jumped (a restart, a dropped backlog) is learnt anew at once."""
         offset = arrival_wall_s - sim_time_s
         q = self._offsets
-        if q and offset > q[-1][1] + 5.0:        # the vehicle's clock went back: it restarted
+        if q and offset > q[0][1] + CLOCK_JUMP_S:    # the vehicle's clock went back or skipped
             q.clear()
         while q and q[-1][1] >= offset:
             q.pop()

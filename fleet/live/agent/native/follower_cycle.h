@@ -23,6 +23,7 @@
 #define MAX_OWN_AGE_S 0.25                 /* core.py MAX_OWN_AGE_S */
 #define LEADER_EXTRAPOLATION_S 0.6         /* core.py LEADER_EXTRAPOLATION_S (= LEADER_TIMEOUT_S) */
 #define MAX_LEADER_AHEAD_S 0.25            /* core.py MAX_LEADER_AHEAD_S */
+#define AHEAD_FROM_HISTORY_S 0.01          /* leader_samples.py AHEAD_FROM_HISTORY_S */
 #define MAX_TRANSPORT_S 0.002              /* estimate.py MAX_TRANSPORT_S */
 #define LATENCY_RING 512                   /* latencies kept here between two visits of Python */
 #define STATE_TAIL_MAX 800                 /* the three text lengths and the texts of a VehicleState */
@@ -115,7 +116,8 @@ int follower_telemetry(FollowerSlot *s, AgentRead *c, const ReadKind *kinds, dou
 }
 
 /* One follower's setpoint for the leader sample L at wall time now: 0 sent (or sendto failed,
- * which Python counts the same), 1 for Python's path (its own sample too old, a value struct.pack
+ * which Python counts the same), 1 for Python's path (its own sample too old, the leader's from
+ * ahead of its vehicle, whose kept sample of that instant Python flies, a value struct.pack
  * refuses, the latency ring full), with nothing changed. */
 static int follower_command_one(FollowerSlot *s, const double *L, double now) {
     const double *e = s->own, zero[3] = {0.0, 0.0, 0.0};
@@ -123,6 +125,7 @@ static int follower_command_one(FollowerSlot *s, const double *L, double now) {
     if (now - rx > MAX_OWN_AGE_S || s->n_latency >= LATENCY_RING) return 1;
     int64_t t0 = follower_clock_ns();
     double t_vehicle = stamp + py_min(rx - stamp, MAX_TRANSPORT_S) + (now - rx);      /* OwnEstimate.stamp_at */
+    if (t_vehicle - L[15] < -AHEAD_FROM_HISTORY_S) return 1;          /* LeaderSamples.at */
     double tau = py_max(0.0, t_vehicle - stamp);
     double lt = py_min(py_max(-MAX_LEADER_AHEAD_S, t_vehicle - L[15]), LEADER_EXTRAPOLATION_S);
     double in[53], out[COMMAND_SIZE];

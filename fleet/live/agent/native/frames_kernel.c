@@ -79,13 +79,13 @@ void own_state(const double *in, double *out) {
 }
 
 /* telemetry_clock.py TelemetryClock: its stamp() min-queue is a ring of CLOCK_RING (arrival,
- * offset) pairs, which holds a second of samples at up to 2 kHz (the agent asks for 100 Hz; a full
- * ring forgets its oldest pair). Python's min(a, b) and max(a, b) keep a unless b < a (b > a),
+ * offset) pairs, which holds CLOCK_WINDOW_S (2.5 s) of samples at up to 800 Hz (the agent asks
+ * for 100 Hz; a full ring forgets its oldest pair). Python's min(a, b) and max(a, b) keep a unless b < a (b > a),
  * which decides where a NaN goes; the expressions below are written that way. */
 #define CLOCK_RING 2048
 typedef struct {
     int32_t sysid, sim_clock, odometry_kind, imu_kind;
-    double gravity, window_s, extrapolation_s;
+    double gravity, window_s, jump_s, extrapolation_s;
     int32_t has_prev, has_last;
     double prev_t, prev_f[3], last_t, last_f[3];
     int32_t head, count;
@@ -102,7 +102,7 @@ typedef struct {
 
 static double clock_stamp(AgentClock *k, double sim, double arrival) {
     double offset = arrival - sim;
-    if (k->count && offset > k->offset[RING_AT(k, k->count - 1)] + 5.0) k->count = 0;   /* it restarted */
+    if (k->count && offset > k->offset[k->head] + k->jump_s) k->count = 0;   /* went back or skipped */
     while (k->count && k->offset[RING_AT(k, k->count - 1)] >= offset) k->count--;
     if (k->count == CLOCK_RING) { k->head = RING_AT(k, 1); k->count--; }
     k->arrival[RING_AT(k, k->count)] = arrival;

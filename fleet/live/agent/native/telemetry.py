@@ -22,7 +22,7 @@ import struct
 from pathlib import Path
 
 from fleet.live.agent.estimate import OwnEstimate
-from fleet.live.agent.telemetry_clock import CLOCK_WINDOW_S, IMU_EXTRAPOLATION_S, TelemetryClock
+from fleet.live.agent.telemetry_clock import CLOCK_JUMP_S, CLOCK_WINDOW_S, IMU_EXTRAPOLATION_S, TelemetryClock
 from flightlink.native import build as native_build
 from flightlink.native.build import KernelUnavailable
 from flightlink.native.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
@@ -51,7 +51,8 @@ class _AgentClock(ctypes.Structure):    # frames_kernel.c's
     _c_struct_ = ("AgentClock", "fleet/live/agent/native/frames_kernel.c")     # checked by tests/unit/test_struct_layouts.py
     _fields_ = [("sysid", ctypes.c_int32), ("sim_clock", ctypes.c_int32), ("odometry_kind", ctypes.c_int32),
                 ("imu_kind", ctypes.c_int32), ("gravity", ctypes.c_double), ("window_s", ctypes.c_double),
-                ("extrapolation_s", ctypes.c_double), ("has_prev", ctypes.c_int32), ("has_last", ctypes.c_int32),
+                ("jump_s", ctypes.c_double), ("extrapolation_s", ctypes.c_double), ("has_prev", ctypes.c_int32),
+                ("has_last", ctypes.c_int32),
                 ("prev_t", ctypes.c_double), ("prev_f", ctypes.c_double * 3), ("last_t", ctypes.c_double),
                 ("last_f", ctypes.c_double * 3), ("head", ctypes.c_int32), ("count", ctypes.c_int32),
                 ("clock_offset", ctypes.c_double), ("handled", ctypes.c_int32), ("estimates", ctypes.c_int32),
@@ -68,6 +69,7 @@ class NativeClock:
         self.reader, self.gravity = reader, gravity
         self.c = _AgentClock(sysid=sysid, odometry_kind=reader.names.index("ODOMETRY"),
                              imu_kind=reader.names.index("HIGHRES_IMU"), gravity=gravity, window_s=CLOCK_WINDOW_S,
+                             jump_s=CLOCK_JUMP_S,
                              extrapolation_s=IMU_EXTRAPOLATION_S, clock_offset=math.nan)
         self.ref = ctypes.c_void_p(ctypes.addressof(self.c))
         self._row = (ctypes.c_double * 14)()

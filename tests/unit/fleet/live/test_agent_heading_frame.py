@@ -4,8 +4,9 @@ import math
 
 import pytest
 
-from fleet.live.agent.core import AgentCore, leader_yaw
+from fleet.live.agent.core import AgentCore
 from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat
+from fleet.live.agent.leader_samples import leader_yaw
 from flightcore.flat import Flat
 from flightcore.frames import heading_offset
 from flightlink.wire import VehicleState
