@@ -7,7 +7,10 @@ mission protocol from an ephemeral port, flightlink/mission_client.py), in a thr
 items, the item marked current, and the leader's mode. When a follower takes the lead (`gcs leader
 set`, or the leader lost), `hand_over` gives it the same mission from that item on and puts it in
 AUTO.MISSION if the old leader was flying it (PX4's mission resumes at the current item), or in
-AUTO.RTL if it was returning: RTL goes home, the new leader's own. The payload link's partner is
+AUTO.RTL if it was returning: RTL goes home, the new leader's own. The hand-over runs in the
+keeper's thread, before any further read (a read of the new leader while its upload is under way
+would be a second mission transaction on it): the manager's request returns at once, and the
+hand-over's result is said when it is done (`fleet: <vid> carries on <old>'s flight: ...`). The payload link's partner is
 the vehicle's agent, so these requests (answered to their sender) never take a ground station's
 link: on the GCS link, asking before QGroundControl spoke would have made the manager its partner.
 """
@@ -37,35 +40,58 @@ class MissionKeeper:
         self.m, self.period_s = manager, period_s
         self.kept: KeptMission | None = None
         self.reads = self.failures = 0
-        self._stop = threading.Event()
+        self.pending: str | None = None        # the new leader a hand-over is queued for
+        self._stop, self._wake = threading.Event(), threading.Event()
         self._thread = threading.Thread(target=self._run, name="mission-keeper", daemon=True)
         self._thread.start()
 
     def close(self) -> None:
         self._stop.set()
+        self._wake.set()
         self._thread.join(timeout=self.period_s + 12.0)
 
-    def _run(self) -> None:
-        while not self._stop.wait(self.period_s):
-            leader = self.m.fleet.leader
-            if leader in self.m.fleet.lost:
-                continue                       # what it flew last is what its successor flies
-            state = self.m.states.get(leader)
-            link = mc.MissionLink(keys.instance_of(leader), signing_key=self.m.signing_key, local_base=PAYLOAD_LOCAL_BASE)
-            try:
-                got = mc.download(link, MISSION, timeout=3.0)
-            finally:
-                link.close()
-            if got is None:
-                self.failures += 1
-                continue
-            self.reads += 1
-            if self.m.fleet.leader == leader:  # not handed over meanwhile
-                self.kept = KeptMission(leader, tuple(mc.as_items(got)), mc.current_seq(got),
-                                        state.mode if state is not None else None)
+    def hand_over(self, new: str) -> None:
+        """Queue the kept mission's hand-over to `new`, which now leads (done in the keeper's thread)."""
+        self.pending = new
+        self._wake.set()
 
-    def hand_over(self, new: str) -> str | None:
-        """The kept mission to `new`, which now leads: what it was told, or None (nothing to carry on)."""
+    def _run(self) -> None:
+        while True:
+            self._wake.wait(self.period_s)
+            self._wake.clear()
+            if self._stop.is_set():
+                return
+            new = self.pending
+            if new is not None:
+                old = self.kept.leader if self.kept is not None else None
+                carried = self._carry_on(new)
+                if self.pending == new:        # not queued for another meanwhile
+                    self.pending = None
+                if carried:
+                    self.m.say(f"fleet: {new} carries on {old}'s flight: {carried}")
+                continue
+            self._read()
+
+    def _read(self) -> None:
+        leader = self.m.fleet.leader
+        if leader in self.m.fleet.lost:
+            return                             # what it flew last is what its successor flies
+        state = self.m.states.get(leader)
+        link = mc.MissionLink(keys.instance_of(leader), signing_key=self.m.signing_key, local_base=PAYLOAD_LOCAL_BASE)
+        try:
+            got = mc.download(link, MISSION, timeout=3.0)
+        finally:
+            link.close()
+        if got is None:
+            self.failures += 1
+            return
+        self.reads += 1
+        if self.m.fleet.leader == leader and self.pending is None:    # not handed over meanwhile
+            self.kept = KeptMission(leader, tuple(mc.as_items(got)), mc.current_seq(got),
+                                    state.mode if state is not None else None)
+
+    def _carry_on(self, new: str) -> str | None:
+        """The kept mission to `new`: what it was told, or None (nothing to carry on)."""
         kept = self.kept
         if kept is None or kept.leader == new or kept.mode not in ("AUTO.MISSION", "AUTO.RTL"):
             return None

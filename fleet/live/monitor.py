@@ -128,4 +128,4 @@ def kept_mission(keeper) -> dict | None:
     if kept is None:
         return None
     return {"leader": kept.leader, "items": len(kept.items), "current": kept.current, "mode": kept.mode,
-            "reads": keeper.reads, "failures": keeper.failures}
+            "reads": keeper.reads, "failures": keeper.failures, "handing_over_to": keeper.pending}

@@ -158,7 +158,6 @@ def set_leader(m, new: str) -> LeaderReply:
     m.fleet = fleet
     m.desk.trajectory = {"kind": "hover", "point": list(st.pos_enu_m)}
     m.say(f"fleet: {new} leads now" + (f" ({old} was lost)" if old in fleet.lost else ""))
-    carried = m.keeper.hand_over(new) if external and m.keeper is not None else None
-    if carried:
-        m.say(f"fleet: {new} carries on {old}'s flight: {carried}")
+    if external and m.keeper is not None:
+        m.keeper.hand_over(new)          # its result is said when done (fleet/live/mission_keeper.py)
     return {"ok": True, "leader": new, "offsets": {v: list(d) for v, d in fleet.follower_slots().items()}}
