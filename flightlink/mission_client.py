@@ -1,10 +1,10 @@
 """The client side of the MAVLink mission protocol, as a ground station runs it against PX4: upload
 (MISSION_COUNT, each requested item as MISSION_ITEM_INT, the final MISSION_ACK), download
 (MISSION_REQUEST_LIST, MISSION_REQUEST_INT per item, MISSION_ACK) and MISSION_CLEAR_ALL, to one
-vehicle's GCS link (UDP 18570+I) from an ephemeral port, as gcs/vehicle_commands.py sends commands;
-and the commands a ground station flies a mission with (MISSION_SET_CURRENT, a mode). `gcs mission`
-runs it, and the fleet manager, which keeps an external leader's mission for its successor
-(fleet/live/mission_keeper.py).
+vehicle's GCS link (UDP 18570+I) from an ephemeral port; and the commands a ground station flies
+with (COMMAND_LONG / COMMAND_INT until their COMMAND_ACK, MISSION_SET_CURRENT, a mode). `gcs
+mission` and `gcs arm|goto|orbit|...` (gcs/vehicle_commands.py) run it, and the fleet manager,
+which keeps an external leader's mission for its successor (fleet/live/mission_keeper.py).
 
 A lost message is sent again, as QGroundControl does: the COUNT (or REQUEST_LIST, CLEAR_ALL)
 until the vehicle answers, each item request of a download after REQUEST_RETRY_S; the vehicle
@@ -12,6 +12,7 @@ itself asks again for an upload's items that do not arrive (PX4's 250 ms).
 """
 from __future__ import annotations
 
+import math
 import socket
 import time
 
@@ -23,6 +24,7 @@ from flightlink.ports import GCS_LOCAL_BASE
 
 GCS_SYSID, GCS_COMPID = 255, 190          # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl's planner
 REQUEST_RETRY_S = 0.5
+INT32_MAX = 2 ** 31 - 1
 RESULTS = {getattr(mavlink, n): n[len("MAV_MISSION_"):] for n in dir(mavlink)
            if n.startswith("MAV_MISSION_") and not n.startswith("MAV_MISSION_TYPE")}
 
@@ -161,15 +163,31 @@ def set_current(link: MissionLink, seq: int, timeout: float = 5.0) -> bool:
     return False
 
 
+def command(link: MissionLink, cmd: int, params, frame: int | None = None, timeout: float = 2.0) -> int | None:
+    """MAV_CMD `cmd` with its seven params, resent every REQUEST_RETRY_S (COMMAND_LONG with a rising
+    confirmation; COMMAND_INT, which has none, the same each time) until its COMMAND_ACK: the result,
+    or None when none came within `timeout`. frame: send COMMAND_INT in that MAV_FRAME, params 5
+    and 6 (latitude, longitude in degrees) as degE7 x and y, as MAVSDK's action_impl.cpp does."""
+    p = [float(v) for v in params] + [0.0] * (7 - len(params))
+    sent = [0]
+
+    def message():
+        confirmation, sent[0] = sent[0], min(sent[0] + 1, 255)
+        if frame is None:
+            return link.mav.command_long_encode(link.sysid, 1, cmd, confirmation, *p)
+        # x, y: degE7 (INT32_MAX when not given: PX4 mavlink_receiver reads it as NaN)
+        x, y = (INT32_MAX if not math.isfinite(v) else round(v * 1e7) for v in p[4:6])
+        return link.mav.command_int_encode(link.sysid, 1, frame, cmd, 0, 0, *p[:4], x, y, p[6])
+
+    ack = _answer(link, message, "COMMAND_ACK", lambda m: m.command == cmd, timeout)
+    return None if ack is None else ack.result
+
+
 def set_mode(link: MissionLink, main: int, sub: int = 0, timeout: float = 5.0) -> int | None:
     """DO_SET_MODE to PX4's custom mode (main, sub) (flightlink/px4modes.py Mode.value) until its
     COMMAND_ACK: the result, or None."""
-    cmd = mavlink.MAV_CMD_DO_SET_MODE
-    ack = _answer(link, lambda: link.mav.command_long_encode(link.sysid, 1, cmd, 0,
-                                                             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub,
-                                                             0, 0, 0, 0),
-                  "COMMAND_ACK", lambda m: m.command == cmd, timeout)
-    return None if ack is None else ack.result
+    return command(link, mavlink.MAV_CMD_DO_SET_MODE, (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub),
+                   timeout=timeout)
 
 
 def result_name(result: int | None) -> str:
