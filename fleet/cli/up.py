@@ -95,6 +95,9 @@ def add_up(p) -> None:
                    help="vehicles per sitl process (default: 1 up to 4 drones, else one process per core)")
     p.add_argument("--restart-crashed", action="store_true",
                    help="restart a vehicle process that dies in flight and bring its vehicles back into formation")
+    p.add_argument("--successor", choices=("hold", "next"), default="hold",
+                   help="when the leader is lost: hold (default) until `gcs leader set`; next: the first follower "
+                        "still flying, in instance order, leads on (an external leader's mission carried on)")
     p.add_argument("--agent-port-base", type=int, default=PAYLOAD_REMOTE_BASE, metavar="PORT",
                    help=f"agents listen on PORT+I (default {PAYLOAD_REMOTE_BASE}+I: the vehicles' payload link, PX4's "
                         f"onboard companion link, so MAVSDK has {API_REMOTE_BASE}+I; {API_REMOTE_BASE}: the API link; "
@@ -221,8 +224,8 @@ def run_up(args) -> int:
     settings = FleetSettings(scenario, args.drones, args.duration, args.log_dir, args.zenoh, args.router,
                              args.rate, agent_processes(args.agent_processes, args.drones),
                              vehicles_per_sitl=args.vehicles_per_sitl,
-                             restart_crashed=args.restart_crashed, zenoh_config=args.zenoh_config,
-                             signing_key=args.signing_key, agent_port_base=args.agent_port_base,
+                             restart_crashed=args.restart_crashed, successor=args.successor,
+                             zenoh_config=args.zenoh_config, signing_key=args.signing_key, agent_port_base=args.agent_port_base,
                              first_instance=args.first_instance, gcs_port=args.gcs_port,
                              gcs_mode=args.gcs_mode, api_mode=args.api_mode, law=args.law,
                              agent_engine=args.agent_engine,

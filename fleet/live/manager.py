@@ -54,6 +54,7 @@ class FleetSettings:
     quiet: bool = False
     vehicles_per_sitl: int | None = None   # None: auto (1 for small fleets, else a process per core)
     restart_crashed: bool = False          # restart a vehicle process that dies, and re-form it
+    successor: str = "hold"                # the leader lost: "hold" until `gcs leader set`; "next": the next leads
     resume: dict | None = None             # attach to the vehicles of a manager that died (fleet resume)
     zenoh_config: str | None = None        # a Zenoh config file for every session (auth, TLS, ACL)
     signing_key: str | None = None         # a MAVLink signing key file for every vehicle and agent

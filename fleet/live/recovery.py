@@ -70,9 +70,15 @@ class Supervisor:
             why = f"{c.role} exited with code {c.returncode}"
             for v in c.vehicles:
                 m.fleet = m.fleet.with_lost(v, why)
+            heir = self._successor() if m.fleet.leader in c.vehicles else None
             m.say(f"fleet: {', '.join(c.vehicles)} lost ({why})" +
-                  ("; followers hold until a new leader is set (`gcs leader set VEHICLE`)"
+                  (f"; {heir} leads on (--successor next)" if heir else
+                   "; followers hold until a new leader is set (`gcs leader set VEHICLE`)"
                    if m.fleet.leader in c.vehicles else ""))
+            if heir:
+                r = set_leader(m, heir)
+                if not r.get("ok"):
+                    m.say(f"fleet: {heir} could not take the lead: {r.get('error')}; followers hold")
             if m.s.restart_crashed and c.argv:
                 log = c.log_path.with_suffix(".restart.log") if c.log_path else None
                 m.children[i] = procs.start(c.role, c.vehicle, list(c.argv), log, c.vehicles)
@@ -83,6 +89,19 @@ class Supervisor:
                 procs.write_run_file(m.endpoint, run_info(m))       # the new pid, for resume and down
         for v in list(self.recovering):
             self._recover(v)
+
+    def _successor(self) -> str | None:
+        """--successor next: the first follower, in instance order, still flying (armed, not lost or
+        recovering), to lead once the leader is lost; None otherwise (the followers hold)."""
+        m = self.m
+        if m.s.successor != "next":
+            return None
+        for v in m.fleet.vids:
+            st = m.states.get(v)
+            if v != m.fleet.leader and v not in m.fleet.lost and v not in self.recovering and st is not None \
+                    and st.armed:
+                return v
+        return None
 
     def _recover(self, vid: str) -> None:
         """telemetry -> (its role and slot in the formation as it is now) -> takeoff to that slot's
