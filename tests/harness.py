@@ -35,13 +35,13 @@ BIN = Path(sys.executable).parent
 # Instances 0..11 stay free for a developer's fleet (PX4's numbering starts at 0), and so do
 # 40..51: 14540+I (where a vehicle's API link sends, where MAVSDK listens) is 14580+(I-40), the
 # port instance I-40's own API link binds. So the tests' instances are laid out in windows of 40:
-# block b of slot s is 52 + 40 b + 8 s .. +7, and the instances 40 apart always belong to the same
+# block b of slot s is 52 + 40 b + 10 s .. +9, and the instances 40 apart always belong to the same
 # suite (one test at a time) or, in the first window, to nobody (12..51). The payload link's
 # 14030+I (where the agents listen) is 14280+(I-250), instance I-250's own payload port: the tests'
 # instances end below 250, so their payload ports (14082.. / 14332..) meet no other instance's.
 FIRST_TEST_INSTANCE = 52
-BLOCK = 8                       # instances per test: the largest fleet a default-suite test flies
-SLOTS = 5                       # suites side by side: 5 x 8 = one window of 40
+BLOCK = 10                      # instances per test: the largest fleet a test flies (the soak's 10)
+SLOTS = 4                       # pytest processes side by side (two suites of -n 2): 4 x 10 = a window of 40
 BLOCKS_PER_SLOT = 4             # windows; blocks are reused in turn (a test's processes stop at its teardown)
 WINDOW = SLOTS * BLOCK          # 40: PX4's 14540+I / 14580+I overlap
 PAYLOAD_OVERLAP = 250           # PX4's 14030+I / 14280+I overlap
