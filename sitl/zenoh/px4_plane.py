@@ -90,9 +90,11 @@ class Px4Plane:
                     congestion_control=zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP,
                     express=True)
                 self._pubs[t.base] = (pub, rmw.gid(token), [0])
-                self._matched[t.base] = pub.matching_status.matching
-                self.active = self.active or self._matched[t.base]
+                # the listener first, then the status: a subscriber that matched in between (read
+                # unmatched, its change before the listener) left the topic unpublished for good
                 ent.append(pub.declare_matching_listener(lambda st, b=t.base: self._matching(b, st)))
+                self._matched[t.base] = self._matched.get(t.base) or pub.matching_status.matching
+                self.active = self.active or self._matched[t.base]
                 ent.append(pub)
             else:            # any hash: a wrong one is counted, not silently unheard
                 wild = key.rsplit("/", 1)[0] + "/*"
