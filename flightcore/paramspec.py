@@ -53,6 +53,13 @@ def param(default: float | int | bool, unit: str, lo: float, hi: float, doc: str
         "spec": dict(unit=unit, lo=lo, hi=hi, default=default, doc=doc, px4=px4, kind=kind)})
 
 
+def declared_in(group: type, name: str) -> Any:
+    """The field `name` of another group, declared there: one tunable that two tables carry
+    (unit, range, default and MAVLink name stay in the one declaration)."""
+    f = next(f for f in dataclasses.fields(group) if f.name == name)
+    return dataclasses.field(default=f.default, metadata=f.metadata)
+
+
 def specs(group: type | object) -> Iterator[Spec]:
     """The declared parameters of a group (class or instance), in declaration order."""
     for f in dataclasses.fields(group):

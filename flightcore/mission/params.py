@@ -32,3 +32,14 @@ class ManualParams:
     tilt_max_deg: float = param(35.0, "deg", 1.0, 90.0, "tilt at full stick (ALTCTL)", px4="MPC_MAN_TILT_MAX")
     yaw_rate_max_deg_s: float = param(150.0, "deg/s", 0.0, 400.0, "yaw rate at full stick", px4="MPC_MAN_Y_MAX")
     hold_deadzone: float = param(0.1, "", 0.0, 1.0, "stick deadzone around centre", px4="MPC_HOLD_DZ")
+
+
+@dataclass(frozen=True)
+class SpeedLimits:
+    """The two position-controller speeds the navigation modes' control path reads (PX4
+    mc_pos_control multicopter_position_control_params.c / multicopter_autonomous_params.c). sitl
+    carries them in its [commander] table (sitl/vehicle/params.py declares its fields as these)."""
+
+    land_speed_m_s: float = param(0.7, "m/s", 0.1, 5.0, "descent speed in land", px4="MPC_LAND_SPEED")
+    max_speed_m_s: float = param(5.0, "m/s", 0.1, 30.0, "fastest horizontal move of hold/goto references",
+                                 px4="MPC_XY_VEL_MAX")

@@ -19,12 +19,14 @@ file and key. Motors and sensors are set at start only: they are not MAVLink par
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from functools import cached_property
 
 from flightcore.control.position import PositionControlParams
 from flightcore.dynamics.motors import MotorParams
 from flightcore.errors import ConfigError
 from flightcore.gains import BacksteppingGains
-from flightcore.mission.params import ManualParams, NavigatorParams
+from flightcore.mission.nav_control import NavConfig
+from flightcore.mission.params import ManualParams, NavigatorParams, SpeedLimits
 from flightcore.paramspec import check_value, load_group, read_toml, replace_checked, specs
 from flightcore.planning.params import TrajectoryParams
 from flightcore.sensors import PROFILES, SensorParams, load_sensor_params
@@ -58,6 +60,14 @@ class VehicleConfig:
         parts = ([] if self.sensors.ideal else [f"sensors {self.sensors.profile}"]) + \
             ([f"motor lag {self.motors.tau_s:g} s"] if self.motors.tau_s > 0.0 else [])
         return ", ".join(parts) or None
+
+    @cached_property
+    def nav(self) -> NavConfig:
+        """What the navigation modes' control path reads (flightcore/mission/nav_control.py); built
+        once per config (a frozen dataclass: PARAM_SET makes a new one)."""
+        c = self.commander
+        return NavConfig(self.trajectory, self.navigator, self.mpc, self.manual,
+                         SpeedLimits(c.land_speed_m_s, c.max_speed_m_s))
 
     def with_param(self, px4_name: str, value: int | float) -> "VehicleConfig":
         """A copy with one parameter (by MAVLink name) changed; ConfigError if unknown or out of range."""

@@ -1,6 +1,6 @@
 """The PX4 navigation modes of a Vehicle (a mixin of sitl/vehicle/vehicle.py): the tasks each mode and
 navigation command starts (flightcore/mission/tasks.py, navigator.py) and the control path that
-flies them (sitl/vehicle/nav_control.py) at the position controller's period."""
+flies them (flightcore/mission/nav_control.py) at the position controller's period."""
 from __future__ import annotations
 
 import math
@@ -9,12 +9,12 @@ from dataclasses import replace
 from flightcore import frames
 from flightcore.backend import wrap_pi
 from flightcore.control.attitude import AttitudeReference, advance_reference
+from flightcore.mission import nav_control as nc
 from flightcore.mission import navigator as mn
 from flightcore.mission import tasks as nt
+from flightcore.mission.nav_control import POSITION_PERIOD_S
 from flightlink.px4modes import Mode
 from sitl.vehicle import commander as cm
-from sitl.vehicle import nav_control as nc
-from sitl.vehicle.nav_control import POSITION_PERIOD_S
 
 NAV_TASKS = (nt.Loiter, nt.Orbit, nt.Rtl, nt.Sticks, mn.Mission)   # flown by PX4's position controller
 NAV_MODES = (Mode.HOLD, Mode.POSCTL, Mode.ALTCTL, Mode.RTL, Mode.MISSION)
@@ -128,7 +128,7 @@ class NavModes:
             run = nc.start(task, self.pos, self.vel, self.acc, self.chi[10], self.t, run)
         if self.t - run.t >= POSITION_PERIOD_S - 1e-9:
             prev = run.out
-            nxt = nc.advance(task, self.t, self.pos, self.vel, self.config)
+            nxt = nc.advance(task, self.t, self.pos, self.vel, self.config.nav)
             if nxt is not task:                 # the next phase: same trajectory, on from here
                 self.commander = replace(self.commander, task=nxt)
                 run = run._replace(task=nxt)
@@ -137,7 +137,7 @@ class NavModes:
                 if isinstance(nxt, mn.Mission) and nxt.nav.phase == "rtl":     # a RETURN_TO_LAUNCH item
                     self.set_mode(Mode.RTL)
                     return self._control()
-            run = nc.update(run, self.t, self.pos, self.vel, self.acc, self.chi[10], self.config,
+            run = nc.update(run, self.t, self.pos, self.vel, self.acc, self.chi[10], self.config.nav,
                             self.hover_thrust_n / self.config.thrust.max_thrust_n, self.cruise_override)
             # the attitude setpoint's rate (finite difference over the period) as the attitude loop's
             # feed-forward, as the STT path gives it analytically; the first period has none

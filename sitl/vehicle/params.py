@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from flightcore.paramspec import param
+from flightcore.mission.params import SpeedLimits
+from flightcore.paramspec import declared_in, param
 
 
 @dataclass(frozen=True)
@@ -21,9 +22,9 @@ class CommanderParams:
                                       px4="COM_DISARM_PRFLT")
     takeoff_altitude_m: float = param(2.5, "m", 0.5, 100.0, "takeoff altitude above home", px4="MIS_TAKEOFF_ALT")
     takeoff_speed_m_s: float = param(1.5, "m/s", 0.1, 10.0, "climb speed in takeoff", px4="MPC_TKO_SPEED")
-    land_speed_m_s: float = param(0.7, "m/s", 0.1, 5.0, "descent speed in land", px4="MPC_LAND_SPEED")
-    max_speed_m_s: float = param(5.0, "m/s", 0.1, 30.0, "fastest horizontal move of hold/goto references",
-                                 px4="MPC_XY_VEL_MAX")
+    # the navigation modes' control path reads these two too (flightcore/mission/nav_control.py)
+    land_speed_m_s: float = declared_in(SpeedLimits, "land_speed_m_s")       # MPC_LAND_SPEED
+    max_speed_m_s: float = declared_in(SpeedLimits, "max_speed_m_s")         # MPC_XY_VEL_MAX
     # PX4 declares 0 (src/lib/systemlib/system_params.c); its SITL sets 1 (ROMFS/px4fmu_common/init.d-posix/rcS
     # `param set-default SYS_FAILURE_EN 1`), which MAVSDK's failure plugin reads once when it starts
     failure_injection: bool = param(True, "", 0, 1, "accept MAV_CMD_INJECT_FAILURE (GNSS off / wrong / garbage)",

@@ -31,9 +31,11 @@ from flightcore.flat import REST
 from flightcore.frames import enu_to_geodetic
 from flightcore.laws.stt import OwnState, stt_law
 from flightcore.mission import geofence as gf
+from flightcore.mission import nav_control as nc
 from flightcore.mission import navigator as mn
 from flightcore.mission import tasks as nt
 from flightcore.mission.items import FENCE, MISSION
+from flightcore.mission.nav_control import POSITION_PERIOD_S
 from flightcore.mission.store import MissionStore, progress
 from flightcore.sensors.models import MAG_FIELD_ENU_GAUSS
 from flightlink.px4modes import Mode
@@ -41,9 +43,7 @@ from sitl.native.step import NativeTick, estimated_tick, make_tick
 from sitl.native.vehicle_state import FastPath
 from sitl.vehicle import commander as cm
 from sitl.vehicle import flight_tasks as ft
-from sitl.vehicle import nav_control as nc
 from sitl.vehicle.config import VehicleConfig
-from sitl.vehicle.nav_control import POSITION_PERIOD_S
 from sitl.vehicle.nav_modes import NAV_MODES, NAV_TASKS, NavModes
 from sitl.vehicle.onboard_estimator import Onboard
 from sitl.vehicle.sensors import SEA_LEVEL_PA, BatteryState, battery_step

@@ -1,7 +1,8 @@
 """The PX4 navigation modes' control path, one position-controller period at a time: the task's
 goal -> jerk-limited trajectory -> PX4 position controller -> attitude and thrust. Pure: `update`
-takes the previous NavRun and returns the next one (flightcore holds the laws; this composes them
-with the vehicle's parameters).
+takes the previous NavRun and returns the next one; it composes flightcore's laws with the
+parameter groups of a NavConfig (sitl's vehicle builds one from its VehicleConfig, `fleet sim
+--mission` from the defaults).
 
 PX4's chain is the same: navigator -> flight_mode_manager (FlightTaskAuto* / Manual* / Orbit,
 PositionSmoothing) -> mc_pos_control (PositionControl) -> mc_att_control; here the attitude loop is
@@ -13,14 +14,26 @@ import math
 from typing import NamedTuple
 
 from flightcore.backend import wrap_pi
-from flightcore.control.position import ControlOutput, ControlState, position_control
+from flightcore.control.position import ControlOutput, ControlState, PositionControlParams, position_control
 from flightcore.mission import navigator as mn
 from flightcore.mission import tasks as nt
+from flightcore.mission.params import ManualParams, NavigatorParams, SpeedLimits
 from flightcore.planning import position_smoothing as ps
 from flightcore.planning import velocity_smoothing as vs
+from flightcore.planning.params import TrajectoryParams
 
 POSITION_PERIOD_S = 0.004   # the onboard position controller runs at 250 Hz (attitude at the physics rate)
 FRESH_S = 0.05      # a previous run younger than this hands its integrator on
+
+
+class NavConfig(NamedTuple):
+    """The parameter groups the control path reads, each declared where it lives."""
+
+    trajectory: TrajectoryParams = TrajectoryParams()     # MPC_XY_CRUISE, MPC_ACC_HOR, MPC_JERK_AUTO, ...
+    navigator: NavigatorParams = NavigatorParams()        # NAV_ACC_RAD, RTL_*, ...
+    mpc: PositionControlParams = PositionControlParams()  # the position controller's MPC_* gains and limits
+    manual: ManualParams = ManualParams()                 # the stick modes'
+    speeds: SpeedLimits = SpeedLimits()                   # MPC_LAND_SPEED, MPC_XY_VEL_MAX
 
 
 class NavRun(NamedTuple):
@@ -34,13 +47,13 @@ class NavRun(NamedTuple):
     braking: bool = False                    # a braking Loiter still bringing its velocity to zero
 
 
-def goal(task, t: float, pos, yaw: float, cfg) -> nt.Goal:
+def goal(task, t: float, pos, yaw: float, cfg: NavConfig) -> nt.Goal:
     if isinstance(task, mn.Mission):
         return mn.goal(task, pos, yaw)
     return nt.goal(task, t, pos, yaw, cfg.manual, cfg.mpc.vel_max_up, cfg.mpc.vel_max_down)
 
 
-def advance(task, t: float, pos, vel, cfg):
+def advance(task, t: float, pos, vel, cfg: NavConfig):
     """The task's next phase (navigator.advance for a mission, tasks.advance for the others)."""
     if isinstance(task, mn.Mission):
         return mn.advance(task, t, pos, cfg.navigator)
@@ -57,14 +70,14 @@ def start(task, pos, vel, acc, yaw: float, t: float, prev: NavRun | None) -> Nav
     return NavRun(task, ps.reset(acc, vel, pos), control, t - 1.0, yaw, braking=braking)
 
 
-def _constraints(g: nt.Goal, cfg, cruise_override: float | None, max_xy: float) -> ps.Constraints:
+def _constraints(g: nt.Goal, cfg: NavConfig, cruise_override: float | None, max_xy: float) -> ps.Constraints:
     tr, nav, mpc = cfg.trajectory, cfg.navigator, cfg.mpc
     if g.manual:
         m = cfg.manual
         return ps.Constraints(min(m.vel_manual_m_s, max_xy), mpc.vel_max_up, mpc.vel_max_down, m.acc_hor_max_m_s2,
                               tr.acc_up_m_s2, tr.acc_down_m_s2, m.jerk_max_m_s3, max_error_xy=0.0)
     cruise = g.cruise if g.cruise is not None and g.cruise > 0 else (cruise_override or tr.cruise_m_s)
-    down = cfg.commander.land_speed_m_s if g.landing else tr.z_vel_auto_dn_m_s
+    down = cfg.speeds.land_speed_m_s if g.landing else tr.z_vel_auto_dn_m_s
     return ps.Constraints(min(cruise, max_xy), tr.z_vel_auto_up_m_s, down, tr.acc_hor_m_s2, tr.acc_up_m_s2,
                           tr.acc_down_m_s2, tr.jerk_auto_m_s3, min(nav.acceptance_radius_m, 2.0),
                           nav.alt_acceptance_m, tr.xy_err_max_m)
@@ -86,13 +99,13 @@ def _yaw_setpoint(run: NavRun, g: nt.Goal, dt: float) -> float:
     return wrap_pi(run.yaw_sp + g.yaw_rate * dt)
 
 
-def update(run: NavRun, t: float, pos, vel, acc, yaw: float, cfg, hover_thrust: float,
+def update(run: NavRun, t: float, pos, vel, acc, yaw: float, cfg: NavConfig, hover_thrust: float,
            cruise_override: float | None) -> NavRun:
     """One period (t - run.t seconds, at most 0.02 s) of the task's control path."""
     dt = min(max(t - run.t, 0.0), 0.02)
     mpc = cfg.mpc
     g = goal(run.task, t, pos, yaw, cfg)
-    c = _constraints(g, cfg, cruise_override, cfg.commander.max_speed_m_s)
+    c = _constraints(g, cfg, cruise_override, cfg.speeds.max_speed_m_s)
     sm = run.smoothing
     braking = run.braking
     if braking:        # each horizontal axis to rest on its own: it stops on the Loiter's point
@@ -121,6 +134,6 @@ def update(run: NavRun, t: float, pos, vel, acc, yaw: float, cfg, hover_thrust: 
         sm = _pinned(sm, (0, 1), pos, vel, acc)
     yaw_sp = _yaw_setpoint(run, g, dt)
     control, out = position_control(run.control, sp_pos, sp_vel, sp_acc, yaw_sp, pos, vel, acc, hover_thrust,
-                                    mpc, cfg.commander.max_speed_m_s, dt)
+                                    mpc, cfg.speeds.max_speed_m_s, dt)
     setpoint = ps.Setpoint(tuple(sp_pos), tuple(sp_vel), tuple(out.acc_sp))
     return NavRun(run.task, sm, control, t, yaw_sp, out, setpoint, braking)
