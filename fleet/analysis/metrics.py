@@ -49,3 +49,13 @@ def follower_metrics(t: np.ndarray, err: np.ndarray, pulse_end_s: float | None, 
 def tilt_deg(phi: np.ndarray, theta: np.ndarray) -> np.ndarray:
     """Angle between body z and world z: acos(c phi c theta)."""
     return np.degrees(np.arccos(np.clip(np.cos(phi) * np.cos(theta), -1.0, 1.0)))
+
+
+def whole_flight(err: np.ndarray) -> dict:
+    """A follower's error |e| over every row of its flight: rows, rms and max (m; None without a
+    finite row). `fleet report`'s `whole_flight` (rows at the setpoint rate) and `fleet sim
+    --mission`'s (every physics step)."""
+    e = err[np.isfinite(err)]
+    if e.size == 0:
+        return {"rows": 0, "rms_m": None, "max_m": None}
+    return {"rows": int(e.size), "rms_m": round(float(np.sqrt(np.mean(e * e))), 6), "max_m": round(float(np.max(e)), 6)}

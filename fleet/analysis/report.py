@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from fleet.analysis.metrics import follower_metrics, tilt_deg
+from fleet.analysis.metrics import whole_flight as whole_flight_of
 from fleet.sim.simulate import LOG_COLUMNS, Run
 from flightcore.errors import UserError
 from flightlink.logs import CSV_COLUMNS
@@ -242,11 +243,7 @@ def summarize(info: FleetInfo, logs: dict[str, dict[str, np.ndarray]], wall: np.
 def whole_flight(cols: dict[str, np.ndarray]) -> dict:
     """A follower's error over every row of its flight (rows come at its setpoint rate)."""
     rows = cols["_flight"]
-    e = np.linalg.norm(rows[:, [NUMERIC_COLUMNS.index(c) for c in ERROR_COLUMNS]], axis=1)
-    e = e[np.isfinite(e)]
-    if e.size == 0:
-        return {"rows": 0, "rms_m": None, "max_m": None}
-    return {"rows": int(e.size), "rms_m": _round(np.sqrt(np.mean(e * e)), 6), "max_m": _round(np.max(e), 6)}
+    return whole_flight_of(np.linalg.norm(rows[:, [NUMERIC_COLUMNS.index(c) for c in ERROR_COLUMNS]], axis=1))
 
 
 def report(logdir: Path) -> tuple[dict, Run]:

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 
-from fleet.analysis.metrics import final_window, follower_metrics, tilt_deg
+from fleet.analysis.metrics import final_window, follower_metrics, tilt_deg, whole_flight
 from fleet.planning.scenario import Scenario
 from fleet.sim.simulate import Run
 from flightcore.estimation.floor import estimation_floor
@@ -64,6 +64,28 @@ def summary(scenario: Scenario, runs: dict[str, Run]) -> dict:
             "leader": {**leader_summary(runs[lead_law]), "law": leader_law_name(lead_law)},
             "laws": {law: law_summary(scenario, run) for law, run in runs.items()},
             "estimation_floor": floor_summary(scenario)}
+
+
+def mission_summary(scenario: Scenario, runs: dict[str, Run]) -> dict:
+    """A `fleet sim --mission` flight: the mission (file, items reached with their sim times, why it
+    ended) and each law's followers' `whole_flight` error, `fleet report --json`'s definition."""
+    first = next(iter(runs.values()))
+    wf = {}
+    for law, run in runs.items():
+        err = np.linalg.norm(run.formation_errors(), axis=2)
+        wf[law] = {vid: whole_flight(err[:, i]) for i, vid in enumerate(scenario.follower_ids)}
+    return {"mission": first.mission, "whole_flight": wf}
+
+
+def mission_table(doc: dict) -> str:
+    m = doc["mission"]
+    lines = ["", f"mission {m['file']}: {len(m['reached'])} items reached, ended at {m['ended_at_s']:.3f} s: "
+                 f"{m['ended']}",
+             f"{'law':<9} {'follower':<9} {'whole-flight rms (m)':>21} {'whole-flight max (m)':>21}"]
+    for law, followers in doc["whole_flight"].items():
+        for vid, f in followers.items():
+            lines.append(f"{law:<9} {vid:<9} {_fmt(f['rms_m']):>21} {_fmt(f['max_m']):>21}")
+    return "\n".join(lines)
 
 
 def _fmt(v, digits=6):

@@ -9,10 +9,10 @@ Pure decisions here; the manager acts on them.
 """
 from __future__ import annotations
 
+from fleet.planning.formation import too_low
 from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT
 
 MODES = ("scenario", "external")
-GROUND_MARGIN_M = 0.5      # followers land once the leader is this close to taking one to the ground
 
 
 def leader_trajectory(scenario) -> dict:
@@ -29,8 +29,7 @@ def landing_reason(leader_state, slots: dict) -> str | None:
         return "the leader disarmed"
     if leader_state.mode == "AUTO.LAND":
         return "the leader is landing (AUTO.LAND)"
-    lowest = max((d[2] for d in slots.values()), default=0.0)
-    if leader_state.pos_enu_m[2] - lowest < GROUND_MARGIN_M:
+    if too_low(leader_state.pos_enu_m[2], slots.values()):
         return f"the leader descended to {leader_state.pos_enu_m[2]:.1f} m"
     return None
 

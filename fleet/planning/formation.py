@@ -22,6 +22,7 @@ from flightcore.paramspec import param
 from flightlink.requests import DEFAULT_SPACING_M, PRESETS
 
 MIN_ALTITUDE_M = 2.0
+GROUND_MARGIN_M = 0.5      # followers land once the leader is this close to taking one to the ground
 GRID_SPACING_M = DEFAULT_SPACING_M
 
 
@@ -176,3 +177,10 @@ def check_moves(moves: dict, others: dict, limits: FormationLimits) -> str | Non
             if dist < sep:
                 return f"{a} and {b} come within {dist:.2f} m of each other (minimum separation {sep:g} m)"
     return None
+
+
+def too_low(leader_z: float, offsets) -> bool:
+    """The leader so low that a slot below it (p_f = p_l - d, d_z > 0) nears the ground: the
+    followers land (`fleet up --leader external`), a `fleet sim --mission` run ends."""
+    lowest = max((d[2] for d in offsets), default=0.0)
+    return leader_z - lowest < GROUND_MARGIN_M

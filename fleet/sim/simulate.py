@@ -3,7 +3,8 @@
 The leader flies STT along the scenario's trajectory (d = 0; STT-DOB when the followers fly it,
 flightcore/laws/registry.py `leader_law_name`); the law under comparison flies the followers,
 which see the leader's state (position, velocity, measured acceleration, and its commanded jerk
-and snap, Assumption 1). Each vehicle: sensors -> estimator (fleet/sim/onboard.py;
+and snap, Assumption 1). With a mission (`fleet sim --mission`, fleet/sim/mission_leader.py) the
+leader flies it through PX4's chain instead and the followers see its measured jerk and snap. Each vehicle: sensors -> estimator (fleet/sim/onboard.py;
 the truth itself with ideal sensors) -> law -> attitude control (36)-(44) -> plant step (mixer ->
 motors -> forces -> RK4 of (7) -> ground). Scalar float path throughout.
 """
@@ -16,7 +17,9 @@ from typing import Callable
 
 import numpy as np
 
+from fleet.planning import formation
 from fleet.planning.scenario import Scenario
+from fleet.sim import mission_leader as ml
 from fleet.sim.onboard import Onboard
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_key
 from fleet.sim.wind_force import initial_airs, with_wind
@@ -26,6 +29,8 @@ from flightcore.dynamics.plant import Plant, PlantState, plant_step
 from flightcore.flat import REST, Flat
 from flightcore.frames import heading_offset
 from flightcore.laws.registry import Law, leader_law_name, make_law
+from flightcore.mission.nav_control import NavConfig
+from flightcore.thrust import ThrustParams
 
 DIVERGENCE_RADIUS_M = 1000.0
 TURNED_OVER_RAD = math.pi
@@ -55,6 +60,7 @@ class Run:
     errors: np.ndarray | None = None
     diverged_reason: str | None = None   # which vehicle and why (`divergence`), when diverged
     estimates: np.ndarray | None = None  # (K, n_vehicles, 12) estimated chi beside the true logs (fleet/sim/onboard.py)
+    mission: dict | None = None          # a mission's flight: items reached (seq, t), why and when it ended
 
     def positions(self) -> np.ndarray:
         return self.logs[:, :, [0, 2, 4]]
@@ -164,7 +170,7 @@ class SetpointLink:
 
 def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable[[float], None] | None = None,
              setpoint_period_steps: int = 1, feedforward: str = "analytic",
-             law_factory: Callable[..., Law] | None = None) -> Run:
+             law_factory: Callable[..., Law] | None = None, mission: ml.MissionFile | None = None) -> Run:
     """Fly the scenario with the leader on STT (STT-DOB with stt-dob) and the followers on `law_name`.
 
     By default every law runs at the physics rate with its analytic feed-forward; a larger
@@ -173,7 +179,8 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     default (with the scenario's [dob]), or a researcher's own with the same state-in/state-out
     signature. A [wind] table adds its drag on every vehicle (fleet/sim/wind_force.py).
     `law_name` may be a user law (fleet/sim/user_law.py ExternalLaw): a step where it fails ends
-    the run with its LawFault, the sim time in the message.
+    the run with its LawFault, the sim time in the message. With `mission` the leader flies it
+    (fleet/sim/mission_leader.py) from a hover in formation, and the run ends with the mission.
     """
     plant = Plant.create(scenario.model, scenario.mixer, ground=scenario.ground, motors=scenario.motors)
     c = plant.coefficients
@@ -190,6 +197,14 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     flown = []                                       # the world offsets d(t) of each step, when they turn
     n = 1 + len(offsets)
     states = [initial_state(scenario.start) for _ in range(n)]
+    if mission is not None:      # formed up around the hovering leader, as `fleet up --leader external` releases it
+        lead0 = tuple(a + b for a, b in zip(scenario.start, formation.lift(scenario.start, scenario.world_offsets)))
+        states = [initial_state(lead0)] + [initial_state(tuple(p - q for p, q in zip(lead0, d)))
+                                           for d in scenario.world_offsets]
+        home = ml.home_of(lead0)
+        nav_cfg, max_thrust = NavConfig(), ThrustParams().max_thrust_n
+        hover = c.mass_kg * c.gravity / max_thrust
+        mstate, ended = None, None
     try:
         law_states = [law.initial() for _ in offsets]
     except LawFault as fault:
@@ -206,19 +221,30 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     try:
         for k in range(steps + 1):
             t = k * dt
-            ref = scenario.trajectory.sample(t)
             seen = onboard.see(k, t, states)    # each vehicle's OwnState: its estimate, or the truth (ideal sensors)
             leader = seen[0]
-            lead_yaw = scenario.leader_yaw(t)
-            if turning:                         # d = Rz(psi_l) d_h with psi_l the leader's yaw reference
+            if mission is not None:             # PX4's chain flies the leader; followers see its measured state
+                if mstate is None:
+                    mstate = ml.start(mission, leader, home)
+                mstate, u1, attitude = ml.control(mstate, t, leader, nav_cfg, hover, max_thrust, home)
+                cmd = ml.LeaderCommand(u1, attitude)
+                mstate, leader_seen = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)
+                ref = Flat(ml.setpoint_position(mstate, leader))
+                lead_yaw = (leader.chi[10], leader.chi[11], 0.0)       # the heading frame turns with its yaw
+            else:
+                ref = scenario.trajectory.sample(t)
+                lead_yaw = scenario.leader_yaw(t)
+            if turning:                         # d = Rz(psi_l) d_h with psi_l the leader's yaw (reference)
                 offsets = [heading_offset(Flat(tuple(d)), lead_yaw) for d in scenario.offsets]
                 flown.append([o.pos for o in offsets])
-            def lead(ref=ref, own=leader):
-                lead_state[0], lcmd = lead_law.step(lead_state[0], ref, REST, own, lead_yaw, dt * setpoint_period_steps)
-                return lcmd
-            cmd = links[0].command(k, t, lead)
-            leader_seen = Flat((leader.chi[0], leader.chi[2], leader.chi[4]), (leader.chi[1], leader.chi[3], leader.chi[5]),
-                               leader.acc, cmd.jerk_cmd, cmd.snap_cmd)
+            if mission is None:
+                def lead(ref=ref, own=leader):
+                    lead_state[0], lcmd = lead_law.step(lead_state[0], ref, REST, own, lead_yaw,
+                                                        dt * setpoint_period_steps)
+                    return lcmd
+                cmd = links[0].command(k, t, lead)
+                leader_seen = Flat((leader.chi[0], leader.chi[2], leader.chi[4]),
+                                   (leader.chi[1], leader.chi[3], leader.chi[5]), leader.acc, cmd.jerk_cmd, cmd.snap_cmd)
             commands = [cmd]
             for i, offset in enumerate(offsets):
                 def fresh(i=i, own=seen[i + 1], offset=offset):
@@ -239,6 +265,11 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
             rows.append(row)
             times.append(t)
             refs.append(ref.pos)
+            if mission is not None and k < steps:
+                ended = ml.ended(mstate, t, new_states[0].landed,
+                                 formation.too_low(new_states[0].chi[4], [o.pos for o in offsets]))
+                if ended is not None:
+                    steps = k + 1                       # one more row: the state it ended in
             if k == steps:
                 break
             states = new_states
@@ -261,6 +292,10 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     if turning:                                 # e = (p_l - p_f) - d(t) against the turning offsets
         p = logs[:, :, [0, 2, 4]]
         errors = (p[:, :1, :] - p[:, 1:, :]) - np.array(flown[:len(logs)], dtype=float).reshape(len(logs), -1, 3)
+    flight = None
+    if mission is not None:
+        flight = {"file": mission.source, "reached": [list(r) for r in mstate.reached],
+                  "ended": ended or "--duration", "ended_at_s": float(times[-1])}
     return Run(law_name, np.array(times), logs, offsets_enu,
                diverged_at is not None, diverged_at, np.array(refs), errors=errors, diverged_reason=why,
-               estimates=onboard.estimates())
+               estimates=onboard.estimates(), mission=flight)
