@@ -86,9 +86,9 @@ def _formation(p: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return (p[:, :1, :] - p[:, 1:, :]) - offsets[None, :, :]
 
 
-def initial_state(start) -> PlantState:
-    """At rest at `start`, level, yaw 0 (the paper's initial condition). On the ground if z <= 0."""
-    chi = (start[0], 0.0, start[1], 0.0, start[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+def initial_state(start, yaw: float = 0.0) -> PlantState:
+    """At rest at `start`, level, yaw 0 (the paper's initial condition) unless given. On the ground if z <= 0."""
+    chi = (start[0], 0.0, start[1], 0.0, start[2], 0.0, 0.0, 0.0, 0.0, 0.0, yaw, 0.0)
     return PlantState(chi, landed=False)
 
 
@@ -193,14 +193,15 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     steps = int(round(scenario.duration_s / dt))
     yaw_ref = (scenario.yaw_rad, 0.0, 0.0)           # the followers'; the leader's turns at yaw_rate_rad_s
     offsets = [Flat(tuple(d)) for d in scenario.world_offsets]   # the heading frame at the yaw reference
-    turning = scenario.frame == "heading" and scenario.yaw_rate_rad_s != 0.0
+    # a mission's leader yaws as its navigator says: heading-frame slots turn with its measured yaw
+    turning = scenario.frame == "heading" and (scenario.yaw_rate_rad_s != 0.0 or mission is not None)
     flown = []                                       # the world offsets d(t) of each step, when they turn
     n = 1 + len(offsets)
     states = [initial_state(scenario.start) for _ in range(n)]
     if mission is not None:      # formed up around the hovering leader, as `fleet up --leader external` releases it
         lead0 = tuple(a + b for a, b in zip(scenario.start, formation.lift(scenario.start, scenario.world_offsets)))
-        states = [initial_state(lead0)] + [initial_state(tuple(p - q for p, q in zip(lead0, d)))
-                                           for d in scenario.world_offsets]
+        states = [initial_state(lead0, scenario.yaw_rad)] + [
+            initial_state(tuple(p - q for p, q in zip(lead0, d)), scenario.yaw_rad) for d in scenario.world_offsets]
         home = ml.home_of(lead0)
         nav_cfg, max_thrust = NavConfig(), ThrustParams().max_thrust_n
         hover = c.mass_kg * c.gravity / max_thrust
