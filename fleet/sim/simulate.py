@@ -4,9 +4,10 @@ The leader flies STT along the scenario's trajectory (d = 0; STT-DOB when the fo
 flightcore/laws/registry.py `leader_law_name`); the law under comparison flies the followers,
 which see the leader's state (position, velocity, measured acceleration, and its commanded jerk
 and snap, Assumption 1). With a mission (`fleet sim --mission`, fleet/sim/mission_leader.py) the
-leader flies it through PX4's chain instead and the followers see its measured jerk and snap. Each vehicle: sensors -> estimator (fleet/sim/onboard.py;
-the truth itself with ideal sensors) -> law -> attitude control (36)-(44) -> plant step (mixer ->
-motors -> forces -> RK4 of (7) -> ground). Scalar float path throughout.
+leader flies it through PX4's chain instead and the followers see its measured jerk and snap.
+Each vehicle: sensors -> estimator (fleet/sim/onboard.py; the truth itself with ideal sensors) ->
+law -> attitude control (36)-(44) -> plant step (mixer -> motors -> forces -> RK4 of (7) ->
+ground). Scalar float path throughout.
 """
 from __future__ import annotations
 
