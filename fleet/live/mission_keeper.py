@@ -10,9 +10,10 @@ AUTO.MISSION if the old leader was flying it (PX4's mission resumes at the curre
 AUTO.RTL if it was returning: RTL goes home, the new leader's own. The hand-over runs in the
 keeper's thread, before any further read (a read of the new leader while its upload is under way
 would be a second mission transaction on it): the manager's request returns at once, and the
-hand-over's result is said when it is done (`fleet: <vid> carries on <old>'s flight: ...`). The payload link's partner is
-the vehicle's agent, so these requests (answered to their sender) never take a ground station's
-link: on the GCS link, asking before QGroundControl spoke would have made the manager its partner.
+hand-over's result is said when it is done (`fleet: <vid> carries on <old>'s flight: ...`). The
+payload link's partner is the vehicle's agent, so these requests (answered to their sender) never
+take a ground station's link: on the GCS link, asking before QGroundControl spoke would have made
+the manager its partner.
 """
 from __future__ import annotations
 
