@@ -9,7 +9,7 @@ from pathlib import Path
 
 from fleet.analysis.summary import mission_summary, mission_table, summary, table
 from fleet.cli.progress import ProgressBar
-from fleet.cli.up import DEFAULT_SCENARIO as MISSION_SCENARIO  # a live mission flight forms fleet up's default
+from fleet.planning.scenario import LIVE_SCENARIO as MISSION_SCENARIO  # fleet up's, as a live mission flies
 from fleet.planning.scenario import load_scenario
 from fleet.sim.mission_leader import MAX_MISSION_S, load_mission
 from fleet.sim.simulate import simulate

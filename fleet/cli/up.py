@@ -16,7 +16,7 @@ from fleet.live import processes as procs
 from fleet.live.errors import FleetError
 from fleet.live.manager import FleetSettings, Manager
 from fleet.live.monitor import FORMED_M
-from fleet.planning.scenario import load_scenario
+from fleet.planning.scenario import LIVE_SCENARIO, load_scenario
 from fleet.sim.user_law import ExternalLaw, law_choices, law_params
 from flightcore.errors import UserError
 from flightcore.laws.registry import LAW_NAMES
@@ -26,7 +26,7 @@ from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
 from flightlink.ports import API_REMOTE_BASE, GCS_REMOTE_PORT, PAYLOAD_REMOTE_BASE, check_port
 from flightlink.px4_streams import MODES
 
-DEFAULT_SCENARIO = "live-circle"
+DEFAULT_SCENARIO = LIVE_SCENARIO
 
 
 NOISY_FORMED_M = 0.5          # form-up tolerance with non-ideal sensors (px4-sih: 0.1-0.5 m of formation error)

@@ -66,6 +66,7 @@ from flightcore.vehicle_params import AttitudeGains, MixerParams, ModelParams
 from flightlink.requests import MAX_YAW_RATE_RAD_S
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
+LIVE_SCENARIO = "live-circle"        # what `fleet up` flies by default (and `fleet sim --mission` forms)
 FORMATION_FRAMES = ("world", "heading")
 
 

@@ -88,11 +88,11 @@ def home_of(start_enu) -> tuple:
     return (float(start_enu[0]), float(start_enu[1]), 0.0)
 
 
-def start(mission: MissionFile, own: OwnState, home_enu) -> LeaderState:
+def start(mission: MissionFile, own: OwnState, home_enu, cfg: NavConfig) -> LeaderState:
     """AUTO.MISSION from its first item (sitl/vehicle/nav_modes.py `_mission_task`, `mn.start`)."""
     chi = own.chi
     home = mn.Home(*frames.enu_to_geodetic(home_enu, *mission.origin), tuple(home_enu))
-    task = mn.Mission(mission.items, home, chi[10], NavConfig().speeds.land_speed_m_s)
+    task = mn.Mission(mission.items, home, chi[10], cfg.speeds.land_speed_m_s)
     return LeaderState(mn.start(task, (chi[0], chi[2], chi[4]), 0))
 
 

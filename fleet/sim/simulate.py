@@ -227,7 +227,7 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
             leader = seen[0]
             if mission is not None:             # PX4's chain flies the leader; followers see its measured state
                 if mstate is None:
-                    mstate = ml.start(mission, leader, home)
+                    mstate = ml.start(mission, leader, home, nav_cfg)
                 mstate, u1, attitude = ml.control(mstate, t, leader, nav_cfg, hover, max_thrust, home)
                 cmd = ml.LeaderCommand(u1, attitude)
                 mstate, leader_seen = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)

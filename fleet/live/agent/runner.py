@@ -196,7 +196,6 @@ class Agent:
         if thr and thr > 0:
             self.max_thrust_n = thr
 
-
     def watch_leader(self, now: float) -> None:
         core = self.core
         if core.role != "follower" or core.own is None:
