@@ -10,8 +10,10 @@ AUTO.MISSION if the old leader was flying it (PX4's mission resumes at the curre
 AUTO.RTL if it was returning: RTL goes home, the new leader's own. The hand-over runs in the
 keeper's thread, before any further read (a read of the new leader while its upload is under way
 would be a second mission transaction on it): the manager's request returns at once, and the
-hand-over's result is said when it is done (`fleet: <vid> carries on <old>'s flight: ...`). The
-payload link's partner is the vehicle's agent, so these requests (answered to their sender) never
+hand-over's result is said when it is done (`fleet: <vid> carries on <old>'s flight: ...`). What
+is kept is frozen from the moment a change of leader begins (`freeze`): while the manager reconfigures
+the vehicles the old leader already turns follower (OFFBOARD), and a read then would keep that mode,
+or the new leader's empty mission, in place of the flight to carry on. The payload link's partner is the vehicle's agent, so these requests (answered to their sender) never
 take a ground station's link: on the GCS link, asking before QGroundControl spoke would have made
 the manager its partner.
 """
@@ -42,6 +44,8 @@ class MissionKeeper:
         self.kept: KeptMission | None = None
         self.reads = self.failures = 0
         self.pending: str | None = None        # the new leader a hand-over is queued for
+        self._frozen = False                   # a change of leader under way: keep what is kept
+        self._lock = threading.Lock()          # the freeze against a read's store
         self._stop, self._wake = threading.Event(), threading.Event()
         self._thread = threading.Thread(target=self._run, name="mission-keeper", daemon=True)
         self._thread.start()
@@ -51,9 +55,20 @@ class MissionKeeper:
         self._wake.set()
         self._thread.join(timeout=self.period_s + 12.0)
 
+    def freeze(self) -> None:
+        """A change of leader begins: no read from now on replaces what is kept."""
+        with self._lock:
+            self._frozen = True
+
+    def thaw(self) -> None:
+        """The change of leader did not happen: read on."""
+        with self._lock:
+            self._frozen = self.pending is not None
+
     def hand_over(self, new: str) -> None:
         """Queue the kept mission's hand-over to `new`, which now leads (done in the keeper's thread)."""
-        self.pending = new
+        with self._lock:
+            self.pending, self._frozen = new, True
         self._wake.set()
 
     def _run(self) -> None:
@@ -62,16 +77,19 @@ class MissionKeeper:
             self._wake.clear()
             if self._stop.is_set():
                 return
-            new = self.pending
+            with self._lock:
+                new, frozen = self.pending, self._frozen
             if new is not None:
                 old = self.kept.leader if self.kept is not None else None
                 carried = self._carry_on(new)
-                if self.pending == new:        # not queued for another meanwhile
-                    self.pending = None
+                with self._lock:
+                    if self.pending == new:    # not queued for another meanwhile
+                        self.pending, self._frozen = None, False
                 if carried:
                     self.m.say(f"fleet: {new} carries on {old}'s flight: {carried}")
                 continue
-            self._read()
+            if not frozen:
+                self._read()
 
     def _read(self) -> None:
         leader = self.m.fleet.leader
@@ -87,9 +105,10 @@ class MissionKeeper:
             self.failures += 1
             return
         self.reads += 1
-        if self.m.fleet.leader == leader and self.pending is None:    # not handed over meanwhile
-            self.kept = KeptMission(leader, tuple(mc.as_items(got)), mc.current_seq(got),
-                                    state.mode if state is not None else None)
+        with self._lock:
+            if not self._frozen and self.m.fleet.leader == leader:     # no change of leader begun meanwhile
+                self.kept = KeptMission(leader, tuple(mc.as_items(got)), mc.current_seq(got),
+                                        state.mode if state is not None else None)
 
     def _carry_on(self, new: str) -> str | None:
         """The kept mission to `new`: what it was told, or None (nothing to carry on)."""

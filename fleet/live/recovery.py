@@ -156,6 +156,26 @@ def set_leader(m, new: str) -> LeaderReply:
     st = m.states.get(new)
     if st is None:
         return {"ok": False, "error": f"{new}: no state yet"}
+    keeper = m.keeper if m.s.leader_mode == "external" else None
+    if keeper is not None:
+        keeper.freeze()                  # the old leader's flight as it was, not as it turns follower
+    changed = False
+    try:
+        r = _change_leader(m, new, fleet, st)
+        changed = r is None
+    finally:
+        if keeper is not None and changed:
+            keeper.hand_over(new)        # its result is said when done (fleet/live/mission_keeper.py)
+        elif keeper is not None:
+            keeper.thaw()
+    if not changed:
+        return r
+    return {"ok": True, "leader": new, "offsets": {v: list(d) for v, d in fleet.follower_slots().items()}}
+
+
+def _change_leader(m, new: str, fleet, st) -> LeaderReply | None:
+    """set_leader's reconfiguration of every vehicle, and the fleet's new leader: None when done,
+    or the new leader's refusal (nothing changed then)."""
     hover = {"kind": "hover", "start": list(st.pos_enu_m)}
     r = m.call(new, rq.ConfigureLeader(hover, 1.0, (0.0, 0.0, 0.0), m.s.scenario.yaw_rad))
     if not r.get("ok"):
@@ -177,6 +197,4 @@ def set_leader(m, new: str) -> LeaderReply:
     m.fleet = fleet
     m.desk.trajectory = {"kind": "hover", "point": list(st.pos_enu_m)}
     m.say(f"fleet: {new} leads now" + (f" ({old} was lost)" if old in fleet.lost else ""))
-    if external and m.keeper is not None:
-        m.keeper.hand_over(new)          # its result is said when done (fleet/live/mission_keeper.py)
-    return {"ok": True, "leader": new, "offsets": {v: list(d) for v, d in fleet.follower_slots().items()}}
+    return None

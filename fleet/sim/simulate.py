@@ -24,6 +24,7 @@ from fleet.sim import mission_leader as ml
 from fleet.sim.onboard import Onboard
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_key
 from fleet.sim.wind_force import initial_airs, with_wind
+from flightcore import heading_track as ht
 from flightcore.control.attitude import attitude_control
 from flightcore.control.refderiv import EstimatorState, add_sample, estimate
 from flightcore.dynamics.plant import Plant, PlantState, plant_step
@@ -206,7 +207,7 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
         home = ml.home_of(lead0)
         nav_cfg, max_thrust = NavConfig(), ThrustParams().max_thrust_n
         hover = c.mass_kg * c.gravity / max_thrust
-        mstate, ended = None, None
+        mstate, ended, heading = None, None, None     # heading: the formation's (heading_track.py)
     try:
         law_states = [law.initial() for _ in offsets]
     except LawFault as fault:
@@ -232,7 +233,11 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
                 cmd = ml.LeaderCommand(u1, attitude)
                 mstate, leader_seen = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)
                 ref = Flat(ml.setpoint_position(mstate, leader))
-                lead_yaw = (leader.chi[10], leader.chi[11], 0.0)       # the heading frame turns with its yaw
+                if turning:                     # the heading frame turns with its yaw, tracked as live
+                    psi, rate = leader.chi[10], leader.chi[11]
+                    heading = ht.start(psi, rate, t) if heading is None else heading
+                    heading = ht.advance(heading, psi, rate, t, ht.BANDWIDTH_RAD_S)
+                    lead_yaw = ht.heading(heading, psi, rate, ht.BANDWIDTH_RAD_S)
             else:
                 ref = scenario.trajectory.sample(t)
                 lead_yaw = scenario.leader_yaw(t)

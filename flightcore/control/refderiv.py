@@ -69,7 +69,11 @@ def _sum_left(values) -> float:
     return total
 
 
-WEIGHT_CACHE = 4096      # distinct (taus, degree) kept: setpoints 8-12 ms apart, stamped in whole ms, make ~650
+# distinct (taus, degree) kept, ~1 KB each. Setpoints 8-12 ms apart, stamped in whole ms, make ~650;
+# a loaded host's wider gaps make far more, and a bigger cache would only hold more of them: every
+# process that flies a vehicle off its C fast path (a wind pulse, a mode change) fills it to the
+# bound, which a soak reads as growth (tests/integration/test_soak.py).
+WEIGHT_CACHE = 1024
 
 
 @functools.lru_cache(maxsize=WEIGHT_CACHE)

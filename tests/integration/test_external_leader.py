@@ -6,7 +6,9 @@ import json
 import math
 import subprocess
 import time
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from external_leader_helpers import GroundStation, true_errors
@@ -81,14 +83,16 @@ def _moved(gs, start) -> float:
     return math.hypot((lat - start[0]) * 111320.0, (lon - start[1]) * 111320.0 * math.cos(math.radians(lat)))
 
 
-def _plan(path, home_lat: float, home_lon: float, points_en, up_m: float) -> None:
-    """A QGroundControl .plan of waypoints (east, north) m from home at up_m above it."""
+def _plan(path, home_lat: float, home_lon: float, points_en, up_m: float, yaws_ned_deg=None) -> None:
+    """A QGroundControl .plan of waypoints (east, north) m from home at up_m above it, each facing
+    its yaw (NED degrees, param4) if given, else keeping the heading."""
     items = []
-    for k, (e, n) in enumerate(points_en):
+    yaws = yaws_ned_deg or [None] * len(points_en)
+    for k, ((e, n), yaw) in enumerate(zip(points_en, yaws)):
         lat = home_lat + n / 111320.0
         lon = home_lon + e / (111320.0 * math.cos(math.radians(home_lat)))
         items.append({"type": "SimpleItem", "autoContinue": True, "command": 16, "doJumpId": k + 1, "frame": 3,
-                      "params": [0, 0, 0, None, lat, lon, up_m]})
+                      "params": [0, 0, 0, yaw, lat, lon, up_m]})
     path.write_text(json.dumps({"fileType": "Plan", "version": 1, "groundStation": "QGroundControl",
                                 "mission": {"version": 2, "firmwareType": 12, "vehicleType": 2, "cruiseSpeed": 15,
                                             "hoverSpeed": 5, "plannedHomePosition": [home_lat, home_lon, 488],
@@ -155,3 +159,51 @@ def test_a_new_leader_carries_on_the_external_leaders_mission_from_its_item(cli_
     for vid in (lead, ports.vid(2)):             # both followers formed up around the new leader
         assert followers[vid]["role"] == "follower" and followers[vid]["formation_error_m"] is not None
         assert followers[vid]["formation_error_m"] < 0.05, followers[vid]
+
+
+def test_heading_frame_followers_hold_their_slots_through_the_missions_corners(cli_env, tmp_path, ports):
+    """GIVEN `fleet up --drones 3 --leader external --lockstep` with fleet up's formation in the
+    heading frame, the leader flying a QGroundControl .plan of four waypoints, each facing along
+    its leg (PX4 turns the yaw 90 deg or more at each corner at MPC_YAWRAUTO_MAX, its rate stepped)
+    WHEN the leader has flown it and lands
+    THEN its heading has turned through the corners, and the followers held the slots turned by the
+    formation's heading (the leader's yaw tracked, flightcore/heading_track.py) within 1 cm rms
+    and 5 cm max over the whole flight, corners included, rebuilt from the CSVs on one sim clock;
+    the fleet lands and exits 0."""
+    from concurrent.futures import ThreadPoolExecutor
+    logs, plan, scenario = tmp_path / "logs", tmp_path / "square.plan", tmp_path / "heading.toml"
+    text = (Path(__file__).resolve().parents[2] / "configs" / "scenarios" / "live-circle.toml").read_text()
+    scenario.write_text(text.replace("[formation]\n", '[formation]\nframe = "heading"\n'))
+    lead = ports.vid(0)
+    args = ["fleet", "up", "--drones", "3", "--leader", "external", "--lockstep", "--speed", "max",
+            "--scenario", scenario, "--duration", "300", "--log-dir", logs, *ports.fleet_args()]
+    with ThreadPoolExecutor(1) as pool:
+        fleet = pool.submit(run_fleet, args, cli_env, 500, ports.router)
+        wait_for("the fleet to hand the leader over", lambda: _handed_over(fleet, cli_env, ports), 240, poll_s=1.0)
+        gs = GroundStation(ports.instance(0))
+        try:
+            lat, lon, _ = gs.position()
+            p0 = _status(cli_env, ports)["vehicles"][lead]["position_enu_m"]
+            corners = [(0.0, 12.0), (12.0, 12.0), (12.0, 0.0), (20.0, -8.0)]     # (east, north) from there
+            _plan(plan, lat, lon, corners, 6.0, yaws_ned_deg=[0.0, 90.0, 180.0, 135.0])
+            for cmd in (["mission", "upload", lead, str(plan)], ["mission", "start", lead]):
+                r = subprocess.run(["gcs", *cmd], capture_output=True, text=True, env=cli_env, timeout=60)
+                assert r.returncode == 0, r.stdout + r.stderr
+            last = (p0[0] + corners[-1][0], p0[1] + corners[-1][1])
+            wait_for("the leader holding on the last waypoint", lambda: (d := _status(cli_env, ports)) and math.dist(
+                d["vehicles"][lead]["position_enu_m"][:2], last) < 0.3, 240, poll_s=0.5)
+            time.sleep(2.0)
+            landed = gs.land()
+        finally:
+            gs.close()
+        r, _ = fleet.result(timeout=300)
+    out = r.stdout + r.stderr
+    assert landed == 0 and r.returncode == 0 and not r.leftovers, out
+    leader = read_fly_rows(logs / f"{lead}.csv")
+    turned = np.unwrap(leader["psi"])
+    assert turned.max() - turned.min() > math.radians(120.0), (turned.min(), turned.max())
+    for k in (1, 2):
+        e = true_errors(leader, read_fly_rows(logs / f"{ports.vid(k)}.csv"))
+        rms, peak = float((e ** 2).mean() ** 0.5), float(e.max())
+        print(f"{ports.vid(k)}: heading frame, mission corners: rms {rms * 1000:.2f} mm, max {peak * 1000:.2f} mm")
+        assert len(e) > 500 and rms <= 0.01 and peak <= 0.05

@@ -127,33 +127,37 @@ def test_a_mission_without_a_planned_home_is_refused(tmp_path, cli_env):
                                "about it)", r.stderr
 
 
-def test_heading_frame_slots_turn_with_the_mission_leaders_measured_yaw(tmp_path):
+def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path):
     """GIVEN fleet up's formation in the heading frame and a mission whose waypoint faces north
-    (param4 0 deg NED: ENU yaw 90 deg) WHEN flown THEN the leader turns to 90 deg, the error of every
-    step is against d = Rz(psi_l) d_h with the leader's own yaw (by hand), and each follower ends at
-    p_l - Rz(psi_l) d_h to within 5 cm (its error below 1 cm)."""
+    (param4 0 deg NED: ENU yaw 90 deg), which PX4 turns at a stepped rate (MPC_YAWRAUTO_MAX)
+    WHEN flown
+    THEN the leader turns to 90 deg; every step's error is against d = Rz(psi_f) d_h, psi_f the
+    leader's logged (psi, psi') tracked by flightcore/heading_track.py (by hand here), which lags
+    the leader's yaw in the turn and meets it after; the followers hold those slots within 1 cm rms
+    and 5 cm max over the whole flight, turn included (the leader's raw yaw: 0.28 m rms, 0.55 m max)."""
     import dataclasses
+
+    from flightcore import heading_track as ht
     scenario = dataclasses.replace(load_scenario("live-circle"), frame="heading")
     path = tmp_path / "north.plan"
     write_plan(path, [item(1, 22, [0, 0, 0, None, 0, 0, ALT_M]),
                       item(2, 16, [0, RADIUS_M, 0, 0.0, *lat_lon(0.0, 6.0), ALT_M])])
     run = simulate(scenario, "stt", mission=load_mission(path))
     assert run.mission["ended"] == "the last item was reached (2 s hold)", run.mission
-    psi = run.logs[-1, 0, 10]
-    assert psi == pytest.approx(math.pi / 2, abs=0.02)
-    p = run.positions()[-1]
-    for i, d in enumerate(scenario.offsets):
-        d_world = (math.cos(psi) * d[0] - math.sin(psi) * d[1], math.sin(psi) * d[0] + math.cos(psi) * d[1], d[2])
-        want = [p[0, j] - d_world[j] for j in range(3)]
-        assert np.linalg.norm(p[i + 1] - want) < 0.05, (i, p[i + 1], want)
-    # every step's error is against the slots turned by the leader's yaw of that step
-    yaw = run.logs[:, 0, 10]
+    yaw, rate = run.logs[:, 0, 10], run.logs[:, 0, 11]
+    assert yaw[-1] == pytest.approx(math.pi / 2, abs=0.02)
+    track, tracked = None, []
+    for k, t in enumerate(run.t):
+        track = ht.start(yaw[k], rate[k], t) if track is None else track
+        track = ht.advance(track, yaw[k], rate[k], t, ht.BANDWIDTH_RAD_S)
+        tracked.append(track.psi[0])
+    tracked = np.array(tracked)
+    lag = np.abs(np.angle(np.exp(1j * (tracked - yaw))))
+    assert 0.1 < lag.max() < math.radians(20.0) and lag[-1] < 1e-3, (lag.max(), lag[-1])
     pos = run.positions()
     for i, d in enumerate(scenario.offsets):
-        d_world = np.stack([np.cos(yaw) * d[0] - np.sin(yaw) * d[1], np.sin(yaw) * d[0] + np.cos(yaw) * d[1],
-                            np.full_like(yaw, d[2])], axis=1)
+        d_world = np.stack([np.cos(tracked) * d[0] - np.sin(tracked) * d[1],
+                            np.sin(tracked) * d[0] + np.cos(tracked) * d[1], np.full_like(yaw, d[2])], axis=1)
         np.testing.assert_allclose(run.formation_errors()[:, i], pos[:, 0] - pos[:, i + 1] - d_world, atol=1e-9)
-    # PX4 turns the yaw at a stepped rate (MPC_YAWRAUTO_MAX), which steps the slots' velocity: a
-    # transient of tens of cm, settled by the end of the hold
-    final = np.linalg.norm(run.formation_errors()[-1], axis=1)
-    assert final.max() < 0.01, final
+    e = np.linalg.norm(run.formation_errors(), axis=2)
+    assert e.max() <= 0.05 and np.sqrt((e ** 2).mean(axis=0)).max() <= 0.01, (e.max(), np.sqrt((e ** 2).mean(axis=0)))

@@ -6,9 +6,10 @@ leader's state. The same laws as `fleet sim`, through the registry's state-in/st
 Roles: the leader tracks the trajectory (d = 0); a follower tracks the leader's state received
 over Zenoh with its offset d_i(t) (minimum-jerk transitions, derivatives fed to (12), (27)).
 Frames: d_i(t) is kept in the formation's frame; in the heading frame the law gets the world
-offset Rz(psi) d_h (flightcore/frames.py heading_offset) from the leader's yaw psi and yaw rate
-psi' (its Euler rate, from the body rates in its state), psi'' and up taken as 0 (its state carries
-no angular acceleration). Heading-frame followers fly the Python path (the C cycle knows d in ENU).
+offset Rz(psi_f) d_h (flightcore/frames.py heading_offset), psi_f the leader's yaw psi and yaw rate
+psi' (its Euler rate, from the body rates in its state) tracked by a smooth filter whose
+derivatives the law feeds forward (leader_samples.FormationHeading). Heading-frame followers fly
+the Python path (the C cycle knows d in ENU).
 Phases: idle (no setpoints) -> formup (offboard, moving into the slot) -> fly (leader on the
 trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost); external (a leader
 left to its operator, `fleet up --leader external`: no setpoints, its measured state published
@@ -23,7 +24,7 @@ import math
 from dataclasses import dataclass, field
 
 from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
-from fleet.live.agent.leader_samples import LeaderSamples, leader_yaw
+from fleet.live.agent.leader_samples import FormationHeading, LeaderSamples
 from fleet.live.agent.native.stt import native_stt
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_choices, law_key
@@ -119,6 +120,7 @@ class AgentCore:
         self.yaw_held: float | None = None     # leader: the turning yaw reference's last angle
         self.yaw_base = self.yaw_rad           # leader: where it starts turning at the mission's (re)start
         self.leader_samples = LeaderSamples()  # follower: the leader's recent samples (leader_samples.py)
+        self.heading = FormationHeading()      # follower, heading frame: the heading its slots turn with
 
     @property
     def in_c(self) -> bool:
@@ -169,6 +171,7 @@ class AgentCore:
         self._hold_if_flying()
         self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
         self.frame, self.yaw_held = frame, None
+        self.heading.clear()
         self.offset_path = None
 
     def start_point(self) -> tuple:
@@ -278,7 +281,7 @@ class AgentCore:
             rate = tuple(lv - ov for lv, ov in zip(ls.vel_enu_m_s, (chi[1], chi[3], chi[5])))
             acc = tuple(lv - ov for lv, ov in zip(ls.acc_enu_m_s2, self.own.acc))
             if self.frame == "heading":      # the measured d in the leader's heading frame, with its rates
-                start, rate, acc = frames.world_to_heading(Flat(start, rate, acc), leader_yaw(ls))[:3]
+                start, rate, acc = frames.world_to_heading(Flat(start, rate, acc), self.heading.at(ls, 0.0, t0))[:3]
             path = Settle.from_motion(start, rate, acc, offset, t0, FORMUP_SPEED_M_S)
             if duration_s is not None and duration_s > path.duration:
                 path = Settle(path.p0, path.v0, path.a0, path.pf, t0, duration_s)
@@ -364,8 +367,8 @@ class AgentCore:
         if self.role == "follower" and self.phase in ("formup", "fly"):
             ls, lt = self.leader_samples.at(self.leader_state, t_vehicle, MAX_LEADER_AHEAD_S, LEADER_EXTRAPOLATION_S)
             offset = self.current_offset(t_vehicle)     # d(t) at the instant the states are brought to
-            if self.frame == "heading":                 # d = Rz(psi_l) d_h, the leader's yaw brought there too
-                offset = frames.heading_offset(offset, leader_yaw(ls, lt))
+            if self.frame == "heading":                 # d = Rz(psi_f) d_h: the leader's yaw brought there, tracked
+                offset = frames.heading_offset(offset, self.heading.at(ls, lt, t_vehicle))
             self.last_offset_enu = offset.pos
             if self.in_c:
                 f = self.native_follow(self.own.chi, self.own.acc, jerk, tau, (ls.pos_enu_m, ls.vel_enu_m_s,

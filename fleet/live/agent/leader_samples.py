@@ -9,12 +9,16 @@ clamping it left the reference that far ahead: after a 300 ms freeze of a follow
 the circle, its error reached 59 mm, and after a longer one in CI 238 mm. The leader's own sample
 from that instant is exact, so the recent samples are kept and the newest one at or before the
 vehicle's instant is flown, brought forward by less than a telemetry period.
+
+The heading a heading-frame formation turns with is the leader's yaw tracked by a smooth filter
+(FormationHeading; flightcore/heading_track.py says why).
 """
 from __future__ import annotations
 
 from collections import deque
 
 from flightcore import frames
+from flightcore import heading_track as ht
 
 # A newest sample further ahead of our vehicle than this is replaced by the kept one from its
 # instant: a telemetry period (100 Hz) of the two vehicles' clocks' disagreement is not a freeze.
@@ -62,3 +66,23 @@ def leader_yaw(state, lt: float = 0.0) -> tuple:
     phi, theta, psi = state.euler_enu_rad
     psi_rate = frames.euler_rates_from_body_rates(phi, theta, *state.rates_flu_rad_s)[2]
     return (psi + psi_rate * lt, psi_rate)
+
+
+class FormationHeading:
+    """A heading-frame follower's formation heading (psi_f and its first four derivatives), the
+    leader's yaw tracked at our vehicle's instants (flightcore/heading_track.py): restarted by
+    `clear` (a new configuration) or when our vehicle's clock goes back (a restarted vehicle)."""
+
+    def __init__(self, bandwidth_rad_s: float = ht.BANDWIDTH_RAD_S):
+        self.w, self.track = bandwidth_rad_s, None
+
+    def clear(self) -> None:
+        self.track = None
+
+    def at(self, state, lt: float, t_vehicle: float) -> tuple:
+        psi, rate = leader_yaw(state, lt)
+        track = self.track
+        if track is None or t_vehicle < track.t - 1.0:
+            track = ht.start(psi, rate, t_vehicle)
+        self.track = track = ht.advance(track, psi, rate, t_vehicle, self.w)
+        return ht.heading(track, psi, rate, self.w)

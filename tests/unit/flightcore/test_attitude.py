@@ -156,3 +156,36 @@ def test_estimator_weights_give_a_cubics_exact_derivatives_at_irregular_times():
     t, ref = fit_at(7.0)                      # the same gaps an hour of flight later: no new solve
     assert refderiv._weights.cache_info().hits > hits
     assert ref.accels[0] == pytest.approx(-0.3 + 0.06 * t, abs=1e-5)
+
+
+def test_estimator_weight_cache_is_bounded_in_memory():
+    """GIVEN the setpoint fit's weight cache WHEN five times WEIGHT_CACHE distinct stamp patterns
+    arrive (a loaded host's jittered gaps: almost none repeat) THEN it holds WEIGHT_CACHE of them in
+    under 1.5 MB, and the last 2 x WEIGHT_CACHE add nothing: a process flying for hours off its fast
+    path keeps a flat footprint (the 10-minute soak's 5 % of ~60 MB is 3 MB)."""
+    import random
+    import tracemalloc
+
+    from flightcore.control import refderiv
+    rng = random.Random(7)
+
+    def fill(n):
+        for _ in range(n):
+            taus, t = [0], 0
+            for _ in range(4):
+                t -= rng.randint(1, 60) * 1_000_000
+                taus.append(t)
+            refderiv._weights(tuple(reversed(taus)), 2)
+    refderiv._weights.cache_clear()
+    tracemalloc.start()
+    try:
+        fill(3 * refderiv.WEIGHT_CACHE)              # full, and its table grown to the churn
+        churned = tracemalloc.get_traced_memory()[0]
+        fill(2 * refderiv.WEIGHT_CACHE)
+        later = tracemalloc.get_traced_memory()[0]
+        info = refderiv._weights.cache_info()
+    finally:
+        tracemalloc.stop()
+        refderiv._weights.cache_clear()
+    assert info.currsize == info.maxsize == refderiv.WEIGHT_CACHE and info.misses >= 5 * refderiv.WEIGHT_CACHE - 50
+    assert churned < 1.5e6 and later <= churned * 1.01 + 10_000, (churned, later)
