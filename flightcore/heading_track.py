@@ -25,11 +25,9 @@ from typing import NamedTuple
 from flightcore.backend import wrap_pi
 
 MAX_STEP_S = 0.002
-# w: a 90-degree PX4 turn (45 deg/s, its yaw acceleration stepped) then costs `live-circle`'s
-# 1.4 m slots ~5 mm (`fleet sim --mission`), the formation's heading lagging the leader's by up to
-# ~17 deg in the turn and by nothing once the turn rate is steady; 6 rad/s: 12 mm and 11 deg,
-# 8 rad/s: 28 mm and 8 deg.
-BANDWIDTH_RAD_S = 4.0
+# w trades the followers' error in a PX4 turn (the slots' acceleration grows with w) against the
+# heading's lag and overshoot there (they shrink as 1/w); docs/reference/fleet-sim.md has both.
+BANDWIDTH_RAD_S = 6.0
 
 
 class HeadingTrack(NamedTuple):

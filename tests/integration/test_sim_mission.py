@@ -160,4 +160,6 @@ def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path)
                             np.sin(tracked) * d[0] + np.cos(tracked) * d[1], np.full_like(yaw, d[2])], axis=1)
         np.testing.assert_allclose(run.formation_errors()[:, i], pos[:, 0] - pos[:, i + 1] - d_world, atol=1e-9)
     e = np.linalg.norm(run.formation_errors(), axis=2)
+    print(f"heading frame, one 90-degree PX4 turn: rms {np.sqrt((e ** 2).mean(axis=0)) * 1000} mm, "
+          f"max {e.max(axis=0) * 1000} mm, heading lag max {math.degrees(lag.max()):.1f} deg")
     assert e.max() <= 0.05 and np.sqrt((e ** 2).mean(axis=0)).max() <= 0.01, (e.max(), np.sqrt((e ** 2).mean(axis=0)))

@@ -6,10 +6,9 @@ leader's state. The same laws as `fleet sim`, through the registry's state-in/st
 Roles: the leader tracks the trajectory (d = 0); a follower tracks the leader's state received
 over Zenoh with its offset d_i(t) (minimum-jerk transitions, derivatives fed to (12), (27)).
 Frames: d_i(t) is kept in the formation's frame; in the heading frame the law gets the world
-offset Rz(psi_f) d_h (flightcore/frames.py heading_offset), psi_f the leader's yaw psi and yaw rate
-psi' (its Euler rate, from the body rates in its state) tracked by a smooth filter whose
-derivatives the law feeds forward (leader_samples.FormationHeading). Heading-frame followers fly
-the Python path (the C cycle knows d in ENU).
+offset Rz(psi_f) d_h (flightcore/frames.py heading_offset), psi_f the leader's yaw and yaw rate
+(Euler, from its state) tracked by a smooth filter whose derivatives the law feeds forward
+(leader_samples.FormationHeading), on the Python path (the C cycle knows d in ENU).
 Phases: idle (no setpoints) -> formup (offboard, moving into the slot) -> fly (leader on the
 trajectory) ; hold (offboard at a fixed point, e.g. while the leader is lost); external (a leader
 left to its operator, `fleet up --leader external`: no setpoints, its measured state published
@@ -274,14 +273,15 @@ class AgentCore:
         self.slot_offset = tuple(offset)
         t0 = self.vehicle_now(now_wall)
         if start_from_current and self.leader_state is not None and self.own is not None:
-            # from the measured d = p_l - p and its rate and acceleration: no step in d' or d''
-            # (re-forming at circle speed from a MinJerk at rest stepped the tilt by ~23 deg)
+            # from the measured d = p_l - p and its rates: no step in d' or d'' (re-forming at circle speed
+            # from a MinJerk at rest stepped the tilt by ~23 deg)
             ls, chi = self.leader_state, self.own.chi
             start = tuple(lv - ov for lv, ov in zip(ls.pos_enu_m, (chi[0], chi[2], chi[4])))
             rate = tuple(lv - ov for lv, ov in zip(ls.vel_enu_m_s, (chi[1], chi[3], chi[5])))
             acc = tuple(lv - ov for lv, ov in zip(ls.acc_enu_m_s2, self.own.acc))
             if self.frame == "heading":      # the measured d in the leader's heading frame, with its rates
-                start, rate, acc = frames.world_to_heading(Flat(start, rate, acc), self.heading.at(ls, 0.0, t0))[:3]
+                lt = min(max(t0 - ls.stamp_unix_s, -MAX_LEADER_AHEAD_S), LEADER_EXTRAPOLATION_S)
+                start, rate, acc = frames.world_to_heading(Flat(start, rate, acc), self.heading.at(ls, lt, t0))[:3]
             path = Settle.from_motion(start, rate, acc, offset, t0, FORMUP_SPEED_M_S)
             if duration_s is not None and duration_s > path.duration:
                 path = Settle(path.p0, path.v0, path.a0, path.pf, t0, duration_s)

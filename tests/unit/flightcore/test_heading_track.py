@@ -37,7 +37,7 @@ def test_a_stepped_turn_rate_gives_a_smooth_heading_that_meets_the_leaders():
     """GIVEN PX4's 90-degree turn: the yaw rate stepped to 45 deg/s for 2 s, then stepped to 0
     WHEN tracked
     THEN psi_f' has no step (its change per 10 ms step stays below 0.1 rad/s where psi' jumps
-    0.785 rad/s), psi_f'' is bounded by w psi'max (3.2 rad/s^2 here), it lags the leader's yaw by
+    0.785 rad/s), psi_f'' is bounded by w psi'max (4.7 rad/s^2 here), it lags the leader's yaw by
     less than 20 deg in the turn and overshoots its end by as much (no lag in a steady turn and a
     bounded acceleration: it cannot stop before the leader has), and meets the leader's yaw within
     1e-4 rad 5 s after the turn."""
