@@ -162,6 +162,13 @@ def quat_conjugate(q):
     return (q[0], -q[1], -q[2], -q[3])
 
 
+def quat_rotate_inverse(q, v):
+    """v from the frame q rotates into back to q's own, R(q)^T v (e.g. a velocity NED -> FRD with
+    q NED<-FRD): conj(q) (0, v) q."""
+    _, x, y, z = quat_multiply(quat_multiply(quat_conjugate(q), (0.0, *v)), q)
+    return (x, y, z)
+
+
 def quat_from_euler(phi, theta, psi):
     """ZYX Euler angles -> unit quaternion (w, x, y, z) of Rz(psi) Ry(theta) Rx(phi), w >= 0."""
     cf, sf = math.cos(phi / 2), math.sin(phi / 2)

@@ -20,7 +20,10 @@ PAYLOAD_LOCAL_BASE = 14280     # the vehicle's payload link binds 14280+I
 PAYLOAD_REMOTE_BASE = 14030    # the onboard companion (the fleet's agent) listens on 14030+I
 
 MAX_INSTANCE = 253             # system id I+1 must fit 1..254
-AGENT_LINKS = ("payload", "api")       # the vehicle links a formation agent may fly through (`sitl --agent-link`)
+# the links a formation agent may fly through (`sitl --agent-link`): a MAVLink link, or PX4's Zenoh
+# interface (`fleet up --link px4-zenoh`: lockstep waits on its vehicle_odometry frames)
+AGENT_LINKS = ("payload", "api", "px4-zenoh")
+MAVLINK_AGENT_LINKS = AGENT_LINKS[:2]
 
 
 def link_ports(instance: int, gcs_remote: int = GCS_REMOTE_PORT) -> dict:

@@ -32,6 +32,8 @@ class AgentStatusReply(AgentReply, total=False):
     failures: int
     events: list
     clock_ready: bool             # lockstep: linked to its vehicle (streams set, parameters read), ready for the clock
+    link: str                     # its link to the vehicle: "mavlink" or "px4-zenoh" (`fleet up --link`)
+    link_counters: dict           # that link's: rx, bad (dropped undecoded), refused, setpoints, ...
     lockstep: dict | None         # lockstep: the frames it has not answered, the leader states it holds
 
 

@@ -23,7 +23,7 @@ from flightcore.sensors import PROFILES
 from flightcore.vehicle_params import AIRFRAMES, DEFAULT_AIRFRAME
 from flightlink.keys import DEFAULT_ROUTER
 from flightlink.native import build as native_build
-from flightlink.ports import AGENT_LINKS, GCS_REMOTE_PORT
+from flightlink.ports import AGENT_LINKS, GCS_REMOTE_PORT, MAVLINK_AGENT_LINKS
 from flightlink.px4_streams import DEFAULT_MODES, MODES
 from sitl.native.step import ENGINES, SOURCE, NativeTick
 
@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the payload link's PX4 mavlink mode; default {DEFAULT_MODES['payload']}")
     p.add_argument("--agent-link", choices=AGENT_LINKS, default=AGENT_LINKS[0],
                    help="the link a formation agent flies through: its setpoints and telemetry take the C fast "
-                        "path, and --lockstep waits on its frames (default payload, where `fleet agent` listens)")
+                        "path, and --lockstep waits on its frames (default payload, where `fleet agent` listens; "
+                        "px4-zenoh: PX4's Zenoh interface, `fleet agent --link px4-zenoh`)")
     p.add_argument("--stream-always", action="store_true",
                    help=argparse.SUPPRESS)   # before links streamed from boot as PX4's do; kept so old command lines run
     p.add_argument("--zenoh-config", metavar="FILE",
@@ -185,6 +186,8 @@ def run(args) -> int:
         raise UserError("--lockstep: the clock comes over Zenoh; give --zenoh ENDPOINT, not none")
     if not 0 <= args.ros_domain <= MAX_DOMAIN:
         raise UserError(f"--ros-domain: must be 0..{MAX_DOMAIN} (ROS_DOMAIN_ID), got {args.ros_domain}")
+    if args.agent_link == "px4-zenoh" and (args.px4_zenoh == "off" or args.zenoh.lower() == "none"):
+        raise UserError("--agent-link px4-zenoh: needs PX4's Zenoh interface (a --zenoh session, --px4-zenoh on)")
     if args.lockstep and args.speed != 1.0:
         raise UserError("--speed: a lockstep vehicle runs at the clock's speed (fleet up --lockstep --speed F|max)")
     key = load_key(args.signing_key) if args.signing_key else None    # before binding anything
@@ -217,7 +220,8 @@ def run(args) -> int:
                 raise UserError(f"--engine c: the C tick is unavailable: {exc}") from None
             try:
                 mav = VehicleMavlink(vehicle, args.mavlink_bind, args.remote_host, key, args.gcs_port,
-                                     args.gcs_mode, args.api_mode, args.log_dir, args.payload_mode, args.agent_link)
+                                     args.gcs_mode, args.api_mode, args.log_dir, args.payload_mode,
+                                     args.agent_link if args.agent_link in MAVLINK_AGENT_LINKS else "payload")
             except OSError as exc:
                 raise UserError(f"{exc.strerror} (is another sitl --instance {inst} running?)") from None
             truth = None
@@ -228,6 +232,8 @@ def run(args) -> int:
                     mav.close()
                     raise UserError(f"--truth-dir: {exc.strerror}: {args.truth_dir}") from None
             px4 = Px4Plane(inst, vehicle.sysid, args.ros_domain) if shared and args.px4_zenoh == "on" else None
+            if px4 is not None:
+                px4.agent_frames, px4.lockstep = args.agent_link == "px4-zenoh", args.lockstep
             units.append(Unit(vehicle, mav, shared.plane(inst, px4) if shared else None, truth, px4=px4))
     except BaseException:
         for u in units:

@@ -3,6 +3,14 @@ the manager or in processes of their own (`fleet agent --vehicle I,I,...`, fleet
 from __future__ import annotations
 
 ONE_EACH = -1               # `--agent-processes` without K: one process per agent
+LINKS = ("mavlink", "px4-zenoh")
+
+
+def add_link(p) -> None:
+    p.add_argument("--link", choices=LINKS, default="mavlink",
+                   help="how each agent talks to its vehicle: mavlink (its payload link, default) or px4-zenoh "
+                        "(PX4's own Zenoh interface, px4_msgs CDR on rmw_zenoh keys: no MAVLink; "
+                        "docs/reference/px4-zenoh.md)")
 
 
 def add_agent_processes(p) -> None:

@@ -49,6 +49,20 @@ def parse_speed(text: str) -> float:
     return f
 
 
+def lockstep_speed(args) -> float:
+    """--speed / --link-delay-ms checked: the clock's speed (0: max). Both need --lockstep."""
+    if not args.lockstep:
+        for flag, v in (("--speed", args.speed), ("--link-delay-ms", args.link_delay_ms)):
+            if v is not None:
+                raise UserError(f"{flag}: only with --lockstep (real time runs at the wall clock)")
+        return 0.0
+    if args.restart_crashed:
+        raise UserError("--restart-crashed: not with --lockstep (a restarted vehicle's clock starts at 0)")
+    if args.link_delay_ms is not None:
+        check_link_delay(args.link_delay_ms)
+    return 0.0 if args.speed is None else parse_speed(args.speed)
+
+
 def run(args) -> int:
     from fleet.live.clock import ClockError, LockstepClock
     from flightlink.zsession import open_client, open_router

@@ -9,8 +9,8 @@ import subprocess
 import sys
 import time
 
-from fleet.cli.agent_args import add_agent_processes, agent_processes
-from fleet.cli.clock import check_link_delay, parse_speed
+from fleet.cli.agent_args import add_agent_processes, add_link, agent_processes
+from fleet.cli.clock import lockstep_speed
 from fleet.cli.instance_args import add_instances, check_instances
 from fleet.live import processes as procs
 from fleet.live.errors import FleetError
@@ -125,6 +125,7 @@ def add_up(p) -> None:
     p.add_argument("--formup-tolerance", type=float, metavar="M",
                    help="form-up ends once every formation error is below M (default 0.05 m; 0.5 m with non-ideal "
                         "--sensors, whose estimates are centimetres off)")
+    add_link(p)
     add_instances(p)
     add_zenoh_config(p, signing=True)
     p.set_defaults(func=run_up)
@@ -185,6 +186,7 @@ def add_agent(p) -> None:
                    help="the vehicle's sensors profile (as `sitl --sensors`; default ideal): a noisy accelerometer "
                         "is not differenced into an external leader's jerk")
     p.add_argument("--lockstep", action="store_true", help="answer every telemetry frame on the lockstep clock")
+    add_link(p)
     p.add_argument("--law-params", metavar="JSON", help="a user law's parameters, {name: {param: value}} "
                    "(a scenario's [laws.<name>.params]; `fleet up` passes them)")
     p.set_defaults(func=run_agent)
@@ -230,23 +232,9 @@ def run_up(args) -> int:
                              gcs_mode=args.gcs_mode, api_mode=args.api_mode, law=args.law,
                              agent_engine=args.agent_engine,
                              sensors=args.sensors, motor_tau_s=args.motor_tau, formed_tol_m=tol,
-                             lockstep=args.lockstep, speed=speed, leader_mode=args.leader,
+                             lockstep=args.lockstep, speed=speed, leader_mode=args.leader, link=args.link,
                              link_delay_ms=DEFAULT_LINK_DELAY_MS if args.link_delay_ms is None else args.link_delay_ms)
     return Manager(settings).run()
-
-
-def lockstep_speed(args) -> float:
-    """--speed / --link-delay-ms checked: the clock's speed (0: max). Both need --lockstep."""
-    if not args.lockstep:
-        for flag, v in (("--speed", args.speed), ("--link-delay-ms", args.link_delay_ms)):
-            if v is not None:
-                raise UserError(f"{flag}: only with --lockstep (real time runs at the wall clock)")
-        return 0.0
-    if args.restart_crashed:
-        raise UserError("--restart-crashed: not with --lockstep (a restarted vehicle's clock starts at 0)")
-    if args.link_delay_ms is not None:
-        check_link_delay(args.link_delay_ms)
-    return 0.0 if args.speed is None else parse_speed(args.speed)
 
 
 def run_resume(args) -> int:
@@ -383,7 +371,7 @@ def run_agent(args) -> int:
         for i in args.vehicle:
             Agent(i, session, args.rate, args.log_dir, hub=hub, signing_key=key, port_base=args.port_base,
                   law=args.law, motor_tau_s=args.motor_tau, lockstep=args.lockstep,
-                  law_params=law_params_table, engine=args.agent_engine, sensors=args.sensors)
+                  law_params=law_params_table, engine=args.agent_engine, sensors=args.sensors, link=args.link)
     except OSError as exc:
         hub.close()
         session.close()

@@ -73,6 +73,7 @@ class FleetSettings:
     speed: float = 0.0                     # lockstep: x wall clock, 0 = max
     link_delay_ms: int = 1                 # lockstep: the modelled leader-sample-to-setpoint delay
     leader_mode: str = "scenario"          # "external": the leader to its operator once formed (external_leader.py)
+    link: str = "mavlink"                  # the agents' link to their vehicles ("px4-zenoh": PX4's Zenoh interface)
 
 
 class Manager:

@@ -50,7 +50,7 @@ def start_vehicles(m) -> None:
                                    *(["--lockstep"] if m.s.lockstep else []),
                                    "--zenoh", m.endpoint, "--gcs-port", m.s.gcs_port,
                                    *procs.sitl_link_modes(m.s.drones, m.s.gcs_mode, m.s.api_mode),
-                                   "--agent-link", agent_link(m.s.agent_port_base),
+                                   "--agent-link", "px4-zenoh" if m.s.link == "px4-zenoh" else agent_link(m.s.agent_port_base),
                                    *spawns, *child_args(m),
                                    *procs.sitl_realism_args(m.s.sensors, m.s.motor_tau_s, m.s.log_dir))
         vid = m.vids[first] if count == 1 else f"{m.vids[first]}-{m.vids[first + count - 1]}"
@@ -74,7 +74,7 @@ def start_agents(m, vids=None) -> None:
                                          if m.s.scenario.law_params else []),
                                        "--motor-tau", m.s.motor_tau_s or 0.0,
                                        *(["--sensors", m.s.sensors] if m.s.sensors else []),
-                                       *(["--lockstep"] if m.s.lockstep else []),
+                                       *(["--lockstep"] if m.s.lockstep else []), "--link", m.s.link,
                                        *(["--log-dir", m.s.log_dir] if log else []))
             served = [v for _, v in group]
             name = served[0] if len(served) == 1 else f"{served[0]}-{served[-1]}"
@@ -88,7 +88,7 @@ def start_agents(m, vids=None) -> None:
                                   signing_key=m.signing_key, port_base=m.s.agent_port_base,
                                   law=m.s.law, motor_tau_s=m.s.motor_tau_s or 0.0, lockstep=m.s.lockstep,
                                   law_params=m.s.scenario.law_params, engine=m.s.agent_engine,
-                                  sensors=m.s.sensors))
+                                  sensors=m.s.sensors, link=m.s.link))
         except OSError as exc:
             raise FleetError(f"{exc.strerror} (is another fleet running?)") from None
     m.hub.start()

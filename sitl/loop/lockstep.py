@@ -38,6 +38,9 @@ class LockstepLoop:
         self._due_ms = float("inf")              # the first instant an answer is due (_next_due_ms, cached)
         for u in units:
             u.mavlink.deferred = Deferral()
+            if u.px4 is not None:             # PX4's Zenoh interface: its setpoints wait too, and its
+                u.px4.deferred = Deferral()   # arrivals wake this loop (a setpoint waited for is one)
+                u.px4.notify = _also(u.px4.notify, self.clock.wake)
 
     @property
     def rtf(self) -> float:
@@ -62,6 +65,8 @@ class LockstepLoop:
                     for u in self.units:
                         u.vehicle.clock_epoch_unix_s = ev.epoch_unix_s
                         u.mavlink.deferred.window_ms = self.delay_ms
+                        if u.px4 is not None:
+                            u.px4.deferred.window_ms = self.delay_ms
             elif kind == "done":
                 u = self.by_vid.get(ev.vehicle)
                 if u is not None:
@@ -89,6 +94,9 @@ class LockstepLoop:
                 t0 = pc()
                 u.mavlink.poll(readable)
                 u.cost_ns[1] += pc() - t0
+        for u in self.units:       # PX4's Zenoh inbox, read only here, where a step waits, as the MAVLink
+            if u.px4 is not None and u.px4.inbox:     # links are: what arrives is then taken at an
+                u.px4.apply(u.vehicle)                # instant the host's timing does not choose
         self._events()
 
     # -- the gates -----------------------------------------------------------------------------------
@@ -109,7 +117,8 @@ class LockstepLoop:
         for u in self.units:
             inst = u.vehicle.instance
             gate = self.gates[inst]
-            b = gate.blocking(t_ms, u.mavlink.last_setpoint_ms)
+            b = gate.blocking(t_ms, u.mavlink.last_setpoint_ms if u.px4 is None
+                              else max(u.mavlink.last_setpoint_ms, u.px4.last_setpoint_ms))
             if b is None:
                 continue
             frame, what = b
@@ -137,6 +146,8 @@ class LockstepLoop:
         for u in self.units:          # t = 0: the first frame to the agent, so it learns its vehicle before
             u.mavlink.send_due((u.mavlink.agent_link,))   # the clock runs (a ground station hears it from the first step)
             u.mavlink.agent_frame_ms = None
+            if u.px4 is not None:
+                u.px4.publish_waiting(u.vehicle)
         while not self.stop.is_set():
             t_us = self.t_us
             t_ms = t_us // 1000
@@ -147,6 +158,10 @@ class LockstepLoop:
                         self.clock.reached(vid, t_us, g.seq, None)
                     reported = (t_us, g.seq)
                 self._poll(fds, 0.05)
+                if t_us == 0:                 # an agent on PX4's Zenoh interface that matched since
+                    for u in self.units:
+                        if u.px4 is not None:
+                            u.px4.publish_waiting(u.vehicle)
                 next_status = self._status(next_status)
                 continue
             who = self._blocked(t_ms) if t_ms >= self._due_ms else None
@@ -177,8 +192,10 @@ class LockstepLoop:
         for u in self.units:
             t0 = pc()
             u.mavlink.fly_deferred(t_ms)
+            if u.px4 is not None:
+                u.px4.fly_deferred(u.vehicle, t_ms)
             if u.zenoh is not None:
-                u.zenoh.apply_commands(u.vehicle)
+                u.zenoh.apply_commands(u.vehicle, px4=False)
             t1 = pc()
             u.vehicle.step(self.dt)
             u.vehicle.t = n / self.rate           # exact instants: every vehicle's streams on the same ticks
@@ -194,12 +211,14 @@ class LockstepLoop:
             c[2] += t3 - t2
             c[3] += t1 - t0 + pc() - t3
             frame = u.mavlink.agent_frame_ms
+            if u.px4 is not None and u.px4.agent_frames:      # its agent flies PX4's Zenoh interface
+                frame, u.px4.frame_ms = u.px4.frame_ms, None
             if frame is not None:
                 gate = self.gates[u.vehicle.instance]
                 gate.sent(frame, self.delay_ms)
                 if frame in gate.pending and gate.pending[frame] < self._due_ms:
                     self._due_ms = gate.pending[frame]
-                u.mavlink.agent_frame_ms = None
+            u.mavlink.agent_frame_ms = None
         self.steps = n
 
     def _status(self, next_status: float) -> float:
@@ -214,3 +233,12 @@ class LockstepLoop:
             if u.zenoh is not None:
                 u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
         return now + 1.0
+
+
+def _also(first, then):
+    """A callback that calls first() (if any), then then()."""
+    def both():
+        if first is not None:
+            first()
+        then()
+    return both

@@ -38,17 +38,17 @@ class ClockPlane:
                 keys.alive("agent", vid), lambda s, v=vid: self._alive(v, s), history=True))
             self._reached[vid] = session.declare_publisher(keys.clock_sitl(vid), **CLOCK_QOS)
         ent.extend(self._reached.values())
-        self._wake()
+        self.wake()
 
     def _queue(self, kind: str, sample) -> None:
         self.events.append((kind, sample.payload.to_bytes()))
-        self._wake()
+        self.wake()
 
     def _alive(self, vid: str, sample) -> None:
         self.events.append(("alive", (vid, str(sample.kind).endswith("PUT"))))
-        self._wake()
+        self.wake()
 
-    def _wake(self) -> None:
+    def wake(self) -> None:
         try:
             os.write(self.wake_w, b"x")
         except (BlockingIOError, OSError):

@@ -11,18 +11,13 @@ import math
 
 from flightcore import frames
 from flightlink.px4modes import Mode
-from flightlink.px4zenoh import msgdef
+from flightlink.px4zenoh import msgdef, nav_state
 from sitl.vehicle import commander as cm
 
 INF, NAN = math.inf, math.nan
 _ODOM = msgdef.load("VehicleOdometry").constants
 _STATUS = msgdef.load("VehicleStatus").constants
 
-# PX4 navigation states of the modes this vehicle flies (VehicleStatus.msg NAVIGATION_STATE_*)
-NAV_STATE = {Mode.MANUAL: "MANUAL", Mode.POSCTL: "POSCTL", Mode.OFFBOARD: "OFFBOARD",
-             Mode.TAKEOFF: "AUTO_TAKEOFF", Mode.HOLD: "AUTO_LOITER", Mode.LAND: "AUTO_LAND"}
-NAV_STATE_IDS = {m: int(_STATUS[f"NAVIGATION_STATE_{n}"]) for m, n in NAV_STATE.items()}
-NAV_STATES_MASK = sum(1 << i for i in NAV_STATE_IDS.values())
 MAV_TYPE_QUADROTOR = 2
 IMU_DT_US = 10_000          # the samples are the 100 Hz frame's (integral over one frame)
 
@@ -81,12 +76,12 @@ CHANGE_KEYS = {"vehicle_status": status_key, "vehicle_control_mode": status_key,
 def vehicle_status(s) -> dict:
     vehicle = s.v
     c = vehicle.commander
-    nav = NAV_STATE_IDS[c.mode]
+    nav = nav_state.IDS[c.mode]
     armed_us = int(round(c.armed_at_s * 1e6)) if c.armed and c.armed_at_s is not None else 0
     return {"timestamp": s.time_usec, "armed_time": armed_us, "takeoff_time": armed_us if c.took_off else 0,
-            "arming_state": int(_STATUS["ARMING_STATE_ARMED" if c.armed else "ARMING_STATE_DISARMED"]),
+            "arming_state": nav_state.ARMED if c.armed else nav_state.DISARMED,
             "nav_state_timestamp": s.time_usec, "nav_state_user_intention": nav, "nav_state": nav,
-            "valid_nav_states_mask": NAV_STATES_MASK, "can_set_nav_states_mask": NAV_STATES_MASK,
+            "valid_nav_states_mask": nav_state.MASK, "can_set_nav_states_mask": nav_state.MASK,
             "vehicle_type": int(_STATUS["VEHICLE_TYPE_ROTARY_WING"]), "failsafe": c.failsafe is not None,
             "system_type": MAV_TYPE_QUADROTOR, "system_id": vehicle.sysid, "component_id": 1,
             "safety_off": True, "power_input_valid": True, "pre_flight_checks_pass": s.estimator_healthy}
@@ -112,13 +107,15 @@ def vehicle_control_mode(s) -> dict:
     vehicle = s.v
     c = vehicle.commander
     offboard = c.mode is Mode.OFFBOARD
-    position = c.mode in (Mode.POSCTL, Mode.TAKEOFF, Mode.HOLD, Mode.LAND) or (offboard and vehicle.offboard_is_position)
+    auto = c.mode in (Mode.TAKEOFF, Mode.HOLD, Mode.MISSION, Mode.RTL, Mode.LAND)
+    position = auto or c.mode in (Mode.POSCTL, Mode.ORBIT) or (offboard and vehicle.offboard_is_position)
+    altitude = position or c.mode is Mode.ALTCTL
     return {"timestamp": s.time_usec, "flag_armed": c.armed, "flag_multicopter_position_control_enabled": position,
-            "flag_control_manual_enabled": c.mode in (Mode.MANUAL, Mode.POSCTL),
-            "flag_control_auto_enabled": c.mode in (Mode.TAKEOFF, Mode.HOLD, Mode.LAND),
+            "flag_control_manual_enabled": c.mode in (Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL),
+            "flag_control_auto_enabled": auto,
             "flag_control_offboard_enabled": offboard, "flag_control_position_enabled": position,
-            "flag_control_velocity_enabled": position, "flag_control_altitude_enabled": position,
-            "flag_control_climb_rate_enabled": position, "flag_control_acceleration_enabled": position,
+            "flag_control_velocity_enabled": position, "flag_control_altitude_enabled": altitude,
+            "flag_control_climb_rate_enabled": altitude, "flag_control_acceleration_enabled": position,
             "flag_control_attitude_enabled": True, "flag_control_rates_enabled": True,
             "flag_control_allocation_enabled": True}
 
@@ -127,7 +124,7 @@ def failsafe_flags(s) -> dict:
     vehicle = s.v
     c = vehicle.commander
     no_estimate = not s.estimator_healthy
-    return {"timestamp": s.time_usec, "mode_req_offboard_signal": 1 << NAV_STATE_IDS[Mode.OFFBOARD],
+    return {"timestamp": s.time_usec, "mode_req_offboard_signal": 1 << nav_state.IDS[Mode.OFFBOARD],
             "local_position_invalid": no_estimate, "local_velocity_invalid": no_estimate,
             "global_position_invalid": no_estimate, "local_altitude_invalid": no_estimate,
             "offboard_control_signal_lost": c.failsafe == "offboard"}

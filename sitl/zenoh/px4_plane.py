@@ -23,7 +23,9 @@ one MS token per subscription, each with its real QoS."""
 from __future__ import annotations
 
 import hashlib
+import time
 from collections import deque
+from dataclasses import replace
 
 import zenoh
 
@@ -38,7 +40,9 @@ from sitl.vehicle.setpoints import Rejected
 from sitl.zenoh import px4_messages as msgs
 
 MAX_PER_TICK = 64
+WAITING_S = 0.25
 DEFAULT_DOMAIN = 0
+IN_BY_NAME = {t.name: t.base for t in topics.IN}     # versioned topic name -> uORB name
 NODE_ID_BASE = 1000        # node id 1000*instance, its endpoints' 1000*instance + k: unique in the process's session
 
 
@@ -58,6 +62,7 @@ class Px4Plane:
         self.notify = None                 # set by the owning plane: names it in the loop's arrivals
         self.tokens: list[str] = []
         self._entities: list = []
+        self._in_prefix = ""
         self._pubs: dict = {}              # base -> (publisher, gid, [seq])
         self._matched: dict = {}           # base -> bool (Zenoh threads write, the loop reads)
         self._sched = Scheduler({t.base: t.rate_hz for t in topics.OUT})
@@ -68,6 +73,14 @@ class Px4Plane:
         self.setpoint_seen: set = set()
         self.last_ack: tuple | None = None   # (command, result) of the last vehicle_command
         self.active = False                # a subscriber matches one of our publishers (the loop reads it)
+        # lockstep (sitl/loop/lockstep.py): an agent flies over this interface (`sitl --agent-link
+        # px4-zenoh`): its frames are our vehicle_odometry instants; its setpoints wait for theirs
+        self.agent_frames = False
+        self.lockstep = False              # set before attach (sitl/cli.py): the vehicle runs on the fleet's clock
+        self.frame_ms: int | None = None   # time_boot_ms of the vehicle_odometry just put
+        self.last_setpoint_ms = -1         # the newest setpoint's timestamp, ms (what lockstep waits for)
+        self.deferred = None               # a sitl/mav/deferral.py Deferral in lockstep
+        self._waiting_next = 0.0           # monotonic: the next puts before the lockstep clock runs
 
     # -- Zenoh side -------------------------------------------------------------------------------
 
@@ -81,10 +94,15 @@ class Px4Plane:
             path = t.path(self.namespace)
             key = rmw.topic_key(self.domain, path, t.type)
             kind = rmw.PUBLISHER if t.direction == "out" else rmw.SUBSCRIPTION
-            token = node.endpoint_token(eid + k, kind, path, t.type, t.qos)
+            qos = t.qos
+            if t.direction == "out" and self.agent_frames and self.lockstep:
+                # a lockstep agent's frames are never lost (the fleet would wait for an answer to a
+                # frame its agent never had): reliable, and the token says so
+                qos = replace(qos, reliability=rmw.RELIABLE)
+            token = node.endpoint_token(eid + k, kind, path, t.type, qos)
             tokens.append(token)
             if t.direction == "out":
-                reliable = t.qos.reliability == rmw.RELIABLE       # what the token says, Zenoh does
+                reliable = qos.reliability == rmw.RELIABLE       # what the token says, Zenoh does
                 pub = session.declare_publisher(
                     key, reliability=zenoh.Reliability.RELIABLE if reliable else zenoh.Reliability.BEST_EFFORT,
                     congestion_control=zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP,
@@ -96,9 +114,12 @@ class Px4Plane:
                 self._matched[t.base] = self._matched.get(t.base) or pub.matching_status.matching
                 self.active = self.active or self._matched[t.base]
                 ent.append(pub)
-            else:            # any hash: a wrong one is counted, not silently unheard
-                wild = key.rsplit("/", 1)[0] + "/*"
-                ent.append(session.declare_subscriber(wild, lambda s, b=t.base: self._arrived(b, s)))
+        # /fmu/in: one subscription for every topic (any type hash: a wrong one is counted, not
+        # silently unheard), so what a companion puts comes in the order it was put (one
+        # subscription's callbacks run in turn; one per topic ran side by side, and a DO_SET_MODE
+        # could overtake the setpoint put before it and be refused)
+        self._in_prefix = f"{self.domain}/{self.namespace + '/' if self.namespace else ''}fmu/in/"
+        ent.append(session.declare_subscriber(self._in_prefix + "**", self._arrived_in))
         for tok in tokens:
             ent.append(session.liveliness().declare_token(tok))
         self.tokens = tokens
@@ -107,8 +128,12 @@ class Px4Plane:
         self._matched[base] = status.matching
         self.active = any(self._matched.values())
 
-    def _arrived(self, base: str, sample) -> None:      # a Zenoh thread: queue and name, nothing else
-        self.inbox.append((base, str(sample.key_expr), sample.payload.to_bytes()))
+    def _arrived_in(self, sample) -> None:     # a Zenoh thread: queue and name, nothing else
+        key = str(sample.key_expr)
+        base = IN_BY_NAME.get(key[len(self._in_prefix):].split("/", 1)[0])
+        if base is None:           # a topic PX4 does not subscribe to: not ours to read
+            return
+        self.inbox.append((base, key, sample.payload.to_bytes()))
         if self.notify is not None:
             self.notify()
 
@@ -133,6 +158,24 @@ class Px4Plane:
         for base in names:
             if self._matched.get(base):
                 self._put(base, msgs.BUILDERS[base](s), stamp_ns)
+                if base == "vehicle_odometry" and self.agent_frames:
+                    self.frame_ms = s.time_boot_ms
+
+    def publish_waiting(self, vehicle) -> None:
+        """Lockstep, before the clock runs (t = 0): every matched topic, put again every WAITING_S of
+        the wall clock, so an agent learns its vehicle before the clock starts (as the MAVLink
+        link's first frame; a put made as the match was reported did not always arrive, and the
+        fleet waited for a vehicle it had been told of). t = 0 counts as published, so the first
+        steps' topics are those of the first period on. A receiver drops the repeats."""
+        self._sched.due(vehicle.t)
+        now = time.monotonic()
+        if not self.active or now < self._waiting_next:
+            return
+        self._waiting_next = now + WAITING_S
+        s, stamp_ns = snap.take(vehicle), int(vehicle.unix_time_s() * 1e9)
+        for base, builder in msgs.BUILDERS.items():
+            if self._matched.get(base):
+                self._put(base, builder(s), stamp_ns)
 
     def _put(self, base: str, msg: dict, stamp_ns: int) -> None:
         pub, gid, seq = self._pubs[base]
@@ -181,13 +224,32 @@ class Px4Plane:
         if not self._fresh(vehicle) or px4sp.needs(level) != base:
             self.counters["px4_in_without_ocm"] += 1       # PX4 flies no setpoint its mode does not select
             return False
+        t_ms, at_ms = round(vehicle.t * 1000.0), msg["timestamp"] // 1000
+        if at_ms <= t_ms + 1000:             # on our clock (a ROS 2 node's own is far past it)
+            self.last_setpoint_ms = max(self.last_setpoint_ms, at_ms)
+        if self.deferred is not None and self.deferred.hold((base, msg), t_ms, at_ms):
+            vehicle.last_offboard_s = self.ocm_t   # lockstep: flown at its instant (fly_deferred)
+            return True
+        return self._fly(vehicle, base, level, msg)
+
+    def fly_deferred(self, vehicle, t_ms: int) -> None:
+        """Lockstep: the setpoints held for an instant that has come, in order."""
+        for base, msg in self.deferred.due(t_ms):
+            level = px4sp.control_level(self.ocm) if self.ocm is not None else None
+            if px4sp.needs(level) == base:
+                self._fly(vehicle, base, level, msg)
+
+    def _fly(self, vehicle, base: str, level, msg: dict) -> bool:
         if base == "trajectory_setpoint":
             sp = px4sp.trajectory(level, msg, snap.take(vehicle).euler_ned_rad[2])
             ok = not isinstance(sp, Rejected) and vehicle.handle_position_setpoint(sp)
         else:
             max_n = vehicle.config.thrust.max_thrust_n
             sp = px4sp.attitude(msg, max_n) if base == "vehicle_attitude_setpoint" else px4sp.rates(msg, max_n)
-            ok = not isinstance(sp, Rejected) and vehicle.handle_attitude_setpoint(sp)
+            # its timestamp (us since boot) is the instant it is for when the sender runs on our clock
+            # (an agent fills it from our telemetry): applied then, as MAVLink's time_boot_ms
+            # (Vehicle.setpoint_time; a ROS 2 node's own clock falls outside and applies on arrival)
+            ok = not isinstance(sp, Rejected) and vehicle.handle_attitude_setpoint(sp, msg["timestamp"] * 1e-6)
         if not ok:
             if isinstance(sp, Rejected):
                 vehicle.reject(sp)

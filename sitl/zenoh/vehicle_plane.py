@@ -101,9 +101,10 @@ class ZenohPlane:
         """Something arrived that apply_commands has not taken yet."""
         return bool(self.inbox) or (self.px4 is not None and bool(self.px4.inbox))
 
-    def apply_commands(self, vehicle) -> None:
-        """Validate and apply what arrived; `changed` tells the loop to publish the status at once."""
-        if self.px4 is not None and self.px4.inbox:
+    def apply_commands(self, vehicle, px4: bool = True) -> None:
+        """Validate and apply what arrived; `changed` tells the loop to publish the status at once.
+        px4=False: not PX4's Zenoh inbox (lockstep reads it only where a step waits, as MAVLink's)."""
+        if px4 and self.px4 is not None and self.px4.inbox:
             self.px4.apply(vehicle)
         for _ in range(min(len(self.inbox), MAX_PAYLOADS_PER_TICK)):
             payload = self.inbox.popleft()

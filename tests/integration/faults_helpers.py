@@ -1,7 +1,9 @@
 """Shared by the fault tests (test_faults_manager.py, test_faults_vehicles.py) and test_fleet_up.py:
 running the CLI, the fleet's status as the tests read it (a vehicle's sitl pid, the followers
 converged, a vehicle back in formation), a foreground fleet run in a thread whose manager gets
-SIGTERM if the test leaves before it ended, and a follower's error in the world from the CSV logs. Conditions are waited for with tests/waiting.py.
+SIGTERM if the test leaves before it ended, a follower's error in the world from the CSV logs, and
+a Freezer that stops every process of a fleet in turn (the lockstep tests). Conditions are waited
+for with tests/waiting.py.
 
 Hermetic: every fleet is on the test's own instances, router and GCS port; only processes the test
 started (found by id in the fleet's run file and status) are signalled. Timing promises are
@@ -12,6 +14,7 @@ import csv
 import os
 import signal
 import subprocess
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -20,7 +23,7 @@ import numpy as np
 
 from fleet.cli.up import query_status
 from fleet.live.processes import read_run_file
-from harness import pid_alive, run_fleet
+from harness import FleetProcesses, pid_alive, run_fleet
 from waiting import wait_for
 
 
@@ -124,3 +127,44 @@ def freeze_in_turn(pid: int, freezes_ms, gap_s: float) -> list[float]:
             os.kill(pid, signal.SIGCONT)
         time.sleep(gap_s)
     return frozen_at
+
+
+class Freezer:
+    """Freeze every process of one fleet (its manager and each child in its run file) for
+    freeze_s every period_s, as a host that stops its vCPUs would, until stopped."""
+
+    def __init__(self, endpoint: str, freeze_s: float = 0.1, period_s: float = 0.5):
+        self.fp, self.freeze_s, self.period_s = FleetProcesses(endpoint), freeze_s, period_s
+        self.freezes, self.stop = 0, threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _signal(self, pids, sig) -> None:
+        for pid in pids:
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def _run(self) -> None:
+        while not self.stop.wait(self.period_s - self.freeze_s):
+            pids = sorted(self.fp.record())
+            if len(pids) < 2:             # the fleet has not written its run file yet
+                continue
+            self._signal(pids, signal.SIGSTOP)
+            time.sleep(self.freeze_s)
+            self._signal(pids, signal.SIGCONT)
+            self.freezes += 1
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(5)
+        self._signal(sorted(self.fp.pids), signal.SIGCONT)      # never leave one stopped
+
+
+def rows(path) -> list[str]:
+    """A CSV's rows without their first column (the wall clock, the one thing that differs)."""
+    return [line.split(",", 1)[1] for line in path.read_text().splitlines()]

@@ -154,6 +154,7 @@ CASES = [
     ("up-drones-x", ["fleet", "up", "--drones", "x", *UP], ("--drones", "'x'"), 2, ()),
     ("up-duration-negative", ["fleet", "up", "--duration", "-1", *UP], ("--duration", "-1"), 2, ()),
     ("up-rate-5", ["fleet", "up", "--rate", "5", *UP], ("--rate", "5"), 2, ()),
+    ("up-link-bad", ["fleet", "up", "--link", "dds", *UP], ("--link", "'dds'"), 2, ()),
     ("up-bad-scenario", ["fleet", "up", "--scenario", "nope", *UP], ("--scenario", "'nope'"), 2, ()),
     ("up-bad-scenario-file", ["fleet", "up", "--scenario", "{neg_radius.toml}", *UP],
      ("{neg_radius.toml}.trajectory.radius",), 2, ()),

@@ -10,15 +10,14 @@ import json
 import os
 import signal
 import subprocess
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from faults_helpers import sitl_pid, status, stop_fleet
+from faults_helpers import Freezer, rows, sitl_pid, status, stop_fleet
 from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
-from harness import FleetProcesses, run_fleet
+from harness import run_fleet
 from waiting import wait_for
 
 pytestmark = pytest.mark.integration
@@ -28,47 +27,6 @@ SCENARIO = ["--scenario", "paper-6pi-10s", "--duration", "10"]
 
 def run(args, env, timeout=120):
     return subprocess.run([str(a) for a in args], capture_output=True, text=True, env=env, timeout=timeout)
-
-
-class Freezer:
-    """Freeze every process of one fleet (its manager and each child in its run file) for
-    freeze_s every period_s, as a host that stops its vCPUs would, until stopped."""
-
-    def __init__(self, endpoint: str, freeze_s: float = 0.1, period_s: float = 0.5):
-        self.fp, self.freeze_s, self.period_s = FleetProcesses(endpoint), freeze_s, period_s
-        self.freezes, self.stop = 0, threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def _signal(self, pids, sig) -> None:
-        for pid in pids:
-            try:
-                os.kill(pid, sig)
-            except ProcessLookupError:
-                pass
-
-    def _run(self) -> None:
-        while not self.stop.wait(self.period_s - self.freeze_s):
-            pids = sorted(self.fp.record())
-            if len(pids) < 2:             # the fleet has not written its run file yet
-                continue
-            self._signal(pids, signal.SIGSTOP)
-            time.sleep(self.freeze_s)
-            self._signal(pids, signal.SIGCONT)
-            self.freezes += 1
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.thread.join(5)
-        self._signal(sorted(self.fp.pids), signal.SIGCONT)      # never leave one stopped
-
-
-def rows(path) -> list[str]:
-    """A CSV's rows without their first column (the wall clock, the one thing that differs)."""
-    return [line.split(",", 1)[1] for line in path.read_text().splitlines()]
 
 
 def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_the_simulation(

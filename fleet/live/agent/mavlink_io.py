@@ -22,6 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fleet.live.agent.native.telemetry import MAX_DATAGRAMS as RECEIVE_BATCH
 from fleet.live.agent.native.telemetry import REFUSED, SENT, TelemetryReader
+from fleet.live.agent.telemetry_clock import ClockedLink
 from flightlink import param_encoding, signing
 from flightlink.fastframe import FastFrames
 from flightlink.fastpack import FastMav
@@ -52,7 +53,9 @@ TELEMETRY_READER = TelemetryReader([
     (mavlink.MAVLink_highres_imu_message, ["time_usec", "xacc", "yacc", "zacc"])])
 
 
-class VehicleLink:
+class VehicleLink(ClockedLink):
+    kind = "mavlink"
+
     def __init__(self, instance: int, rate_hz: float, gravity: float, bind_host: str = "127.0.0.1",
                  tlog_path=None, signing_key: bytes | None = None, port_base: int = PAYLOAD_REMOTE_BASE):
         self.instance, self.sysid, self.rate_hz, self.gravity = instance, instance + 1, rate_hz, gravity
@@ -108,32 +111,6 @@ class VehicleLink:
         self.sock.close()
         if self.tlog:
             self.tlog.close()
-
-    # -- the telemetry clock, kept by telemetry_clock.py's TelemetryClock or its C twin ------------
-
-    @property
-    def sim_clock(self) -> bool:
-        """Lockstep: samples are stamped and read at their sim time."""
-        return self.telemetry_clock.sim_clock
-
-    @sim_clock.setter
-    def sim_clock(self, on: bool) -> None:
-        self.telemetry_clock.sim_clock = on
-
-    @property
-    def imu_prev(self) -> tuple | None:
-        return self.telemetry_clock.imu_prev
-
-    @property
-    def imu_last(self) -> tuple | None:
-        return self.telemetry_clock.imu_last
-
-    @property
-    def clock_offset_s(self) -> float | None:
-        return self.telemetry_clock.clock_offset_s
-
-    def reset_clock(self) -> None:
-        self.telemetry_clock.reset()
 
     # -- receive --------------------------------------------------------------------------------
 
@@ -265,7 +242,18 @@ class VehicleLink:
             self._mode_of = (hb, m.px4_name if m is not None else "UNKNOWN")
         return self._mode_of[1]
 
+    @property
+    def ready(self) -> bool:
+        """Linked: the vehicle answers, its streams are set and its parameters read (the lockstep
+        clock waits for it)."""
+        return self.peer is not None and "SIM_THR_MAX_N" in self.params and self.streams_set
+
     # -- send -----------------------------------------------------------------------------------
+
+    def status_text(self, severity: int, text: str) -> bool:
+        """A STATUSTEXT to the vehicle, which forwards it to its ground station."""
+        self.send(self.mav.statustext_encode(severity, text[:50].encode(), 0, 0))
+        return True
 
     def send(self, msg) -> None:
         if self.peer is None:

@@ -78,7 +78,8 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
             r = agent.send_command(mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, NAN, NAN, NAN, NAN)
             return {"ok": r == 0, "error": None if r == 0 else f"{agent.vid}: land refused ({r})"}
         case rq.StatusText():         # to the vehicle, which forwards it to its ground station
-            agent.link.send(agent.link.mav.statustext_encode(req.severity, req.text[:50].encode(), 0, 0))
+            if not agent.link.status_text(req.severity, req.text):
+                return {"ok": False, "error": f"{agent.vid}: no STATUSTEXT over PX4's Zenoh interface"}
             return {"ok": True}
         case rq.ChangeTrajectory():
             try:

@@ -40,6 +40,5 @@ def status(agent) -> AgentStatusReply:
             "offset_m": list(core.current_offset(core.vehicle_now(agent.now())).pos) if core.role == "follower" else None,
             "formation_error_m": err, "setpoints": agent.link.counters["setpoints"],
             "bad_payloads": agent.bad_payloads, "failures": agent.failures, "events": agent.events[-5:],
-            "clock_ready": agent.link.peer is not None and "SIM_THR_MAX_N" in agent.link.params
-            and agent.link.streams_set,
+            "clock_ready": agent.link.ready, "link": agent.link.kind, "link_counters": dict(agent.link.counters),
             "lockstep": None if agent.lockstep is None else agent.lockstep.status()}

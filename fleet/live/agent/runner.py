@@ -41,21 +41,26 @@ class Agent:
                  model: ModelParams | None = None, hub: "AgentHub | None" = None,
                  signing_key: bytes | None = None, port_base: int = PAYLOAD_REMOTE_BASE, law="stt",
                  motor_tau_s: float = 0.0, lockstep: bool = False, law_params=None, engine="auto",
-                 sensors: str | None = None):
+                 sensors: str | None = None, link: str = "mavlink"):
         """signing_key: the vehicle's MAVLink signing key (sitl.mav.signing.load_key), or None;
         port_base: the agent listens on port_base+I (the vehicle's payload link sends to 14030+I, its API
         link to 14540+I; another base: a proxy sits in between);
         law: the followers' law (a registry name, or a user law with its law_params, AgentCore; engine
         "python": no C); motor_tau_s: the vehicle's rotor lag, which stt-dob's observer models
         (DobGains.actuator_tau_s); lockstep: answer every frame on the fleet's lockstep clock;
-        sensors: the vehicle's sensors profile (None, "ideal": the truth)."""
+        sensors: the vehicle's sensors profile (None, "ideal": the truth); link: "mavlink" (the
+        vehicle's payload link, mavlink_io.py) or "px4-zenoh" (PX4's Zenoh interface, px4zenoh_io.py)."""
         self.instance, self.vid = instance, vid_of(instance)
         self.core = AgentCore(self.vid, model=model or ModelParams(), law=law,
                               dob=DobGains(actuator_tau_s=motor_tau_s), law_params=law_params or {},
                               engine_choice=engine)
-        tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
-        self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key,
-                                port_base=port_base)
+        if link == "px4-zenoh":
+            from fleet.live.agent.px4zenoh_io import Px4ZenohLink
+            self.link = Px4ZenohLink(instance, session, self.core.c.gravity, lockstep=lockstep)
+        else:
+            tlog = Path(log_dir) / f"{self.vid}.tlog" if log_dir else None
+            self.link = VehicleLink(instance, rate_hz, self.core.c.gravity, tlog_path=tlog, signing_key=signing_key,
+                                    port_base=port_base)
         self.core.accel_noisy = sensors not in (None, "ideal")   # not differenced into a leader's jerk
         self.hub = hub or AgentHub()
         self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session), on_query=lambda: self.hub.asked(self))

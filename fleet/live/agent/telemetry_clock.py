@@ -73,3 +73,34 @@ class TelemetryClock:
             q.popleft()
         self.clock_offset_s = q[0][1]
         return sim_time_s + self.clock_offset_s
+
+
+class ClockedLink:
+    """What a vehicle link (mavlink_io.VehicleLink, px4zenoh_io.Px4ZenohLink) shows of its
+    `telemetry_clock`: this module's TelemetryClock or its C twin."""
+
+    telemetry_clock: TelemetryClock
+
+    @property
+    def sim_clock(self) -> bool:
+        """Lockstep: samples are stamped and read at their sim time."""
+        return self.telemetry_clock.sim_clock
+
+    @sim_clock.setter
+    def sim_clock(self, on: bool) -> None:
+        self.telemetry_clock.sim_clock = on
+
+    @property
+    def imu_prev(self) -> tuple | None:
+        return self.telemetry_clock.imu_prev
+
+    @property
+    def imu_last(self) -> tuple | None:
+        return self.telemetry_clock.imu_last
+
+    @property
+    def clock_offset_s(self) -> float | None:
+        return self.telemetry_clock.clock_offset_s
+
+    def reset_clock(self) -> None:
+        self.telemetry_clock.reset()

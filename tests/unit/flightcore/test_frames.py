@@ -95,3 +95,15 @@ def test_geodetic_offsets_from_home():
     assert (lat - 47.397742) * math.pi / 180 * 6371000 == pytest.approx(200.0, rel=1e-4)
     assert (lon - 8.545594) * math.pi / 180 * 6371000 * math.cos(math.radians(47.397742)) == pytest.approx(100.0, rel=1e-3)
     assert alt == 493.0
+
+
+def test_a_ned_velocity_into_the_body_frame_by_hand():
+    # GIVEN the vehicle facing East (NED yaw +90 deg) and pitched nose up 30 deg
+    q = F.quat_from_euler(0.0, math.radians(30), math.pi / 2)
+    # WHEN it moves East at 2 m/s THEN in FRD that is 2 cos 30 forward and 2 sin 30 along +z (the
+    # body's z axis tilts East as the nose goes up); Up (NED -z) is sin 30 forward and cos 30 body-up
+    assert F.quat_rotate_inverse(q, (0.0, 2.0, 0.0)) == pytest.approx((2 * math.cos(math.radians(30)), 0.0,
+                                                                        2 * math.sin(math.radians(30))))
+    assert F.quat_rotate_inverse(q, (0.0, 0.0, -1.0)) == pytest.approx((math.sin(math.radians(30)), 0.0,
+                                                                         -math.cos(math.radians(30))))
+    assert np.array(F.quat_rotate_inverse(q, (0.3, -0.2, 0.5))) == pytest.approx(mat(q).T @ [0.3, -0.2, 0.5])

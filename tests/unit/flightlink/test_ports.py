@@ -38,4 +38,4 @@ def test_the_agent_link_follows_the_port_base():
     """The payload link on 14030+I; the API link on 14540+I and behind a proxy on any other base."""
     assert agent_link(14030) == "payload" == AGENT_LINKS[0]
     assert agent_link(14540) == "api" and agent_link(29000) == "api"
-    assert set(AGENT_LINKS) == {"payload", "api"}
+    assert set(AGENT_LINKS) == {"payload", "api", "px4-zenoh"}

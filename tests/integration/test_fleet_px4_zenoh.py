@@ -1,0 +1,120 @@
+"""`fleet up --link px4-zenoh`: the formation flown over PX4's own Zenoh interface alone (the agents
+read vehicle_odometry / sensor_combined / vehicle_status and send offboard_control_mode +
+vehicle_attitude_setpoint + vehicle_command as CDR on rmw_zenoh keys), real sitl processes and a
+real router on loopback. Rates are counted per simulated second, errors from the vehicles' rows."""
+import json
+import socket
+import subprocess
+import time
+
+import pytest
+import zenoh
+
+from faults_helpers import Freezer, foreground, rows, wait_flying
+from fleet.analysis.report import read_fly_rows
+from fleet.live.agent_calls import call_each
+from flightlink import requests as rq
+from flightlink import zsession
+from flightlink.ports import PAYLOAD_REMOTE_BASE
+from flightlink.px4zenoh import rmw, topics
+from harness import run_fleet
+
+pytestmark = pytest.mark.integration
+GARBAGE = 40
+
+
+def hold_udp(ports_: list[int]) -> list[socket.socket]:
+    """Bind the ports a MAVLink agent would bind: an agent that tried would fail to start."""
+    out = []
+    for p in ports_:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", p))
+        out.append(s)
+    return out
+
+
+def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tmp_path, ports):
+    """GIVEN the UDP ports where every vehicle's payload link sends (14030+I, a MAVLink agent's)
+    held by the test WHEN `fleet up --drones 3 --duration 8 --link px4-zenoh --log-dir` flies, and
+    40 undecodable payloads come on a follower's vehicle_odometry key mid-flight THEN the fleet
+    flies and lands (exit 0, nothing left running) with no agent on MAVLink (no tlog); each agent
+    says link px4-zenoh, the follower counted the 40 and flew on; the followers sent >= 95
+    setpoints per simulated second and converge as the MAVLink path's test asks (final rms < 1 cm)."""
+    logs = tmp_path / "logs"
+    held = hold_udp([PAYLOAD_REMOTE_BASE + ports.instance(k) for k in range(3)])
+    vids = [ports.vid(k) for k in range(3)]
+    try:
+        with foreground(["fleet", "up", "--drones", "3", "--duration", "8", "--link", "px4-zenoh",
+                         "--log-dir", logs, *ports.fleet_args()], cli_env, ports.router) as fleet:
+            wait_flying(fleet, ports.router)
+            session = zsession.open_client(ports.router)
+            try:
+                odom = topics.BY_BASE["vehicle_odometry"]
+                key = rmw.topic_key(0, odom.path(topics.namespace(ports.instance(1))), odom.type)
+                pub = session.declare_publisher(key, reliability=zenoh.Reliability.RELIABLE)
+                for k in range(GARBAGE):
+                    pub.put(b"\x00\x01\x00\x00" + bytes(k % 7))           # a CDR header, then too short
+                time.sleep(0.5)
+                statuses = call_each(session, {v: rq.Status() for v in vids})
+            finally:
+                session.close()
+            r, _ = fleet.result()
+    finally:
+        for s in held:
+            s.close()
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.leftovers == [], r.leftovers
+    assert r.stdout.splitlines()[-1] == "fleet: landed, every process stopped", r.stdout
+    for vid in vids:
+        st = statuses[vid]
+        assert st["link"] == "px4-zenoh" and st["failures"] == 0, st
+        assert st["link_counters"]["rx"] > 100, st
+        assert not (logs / f"{vid}.tlog").exists(), f"{vid}: a MAVLink tlog, so MAVLink was flown"
+    assert statuses[vids[1]]["link_counters"]["bad"] == GARBAGE, statuses[vids[1]]
+    assert statuses[vids[2]]["link_counters"]["bad"] == 0, statuses[vids[2]]
+    for vid in vids[1:]:
+        rows = read_fly_rows(logs / f"{vid}.csv")
+        rate = (len(rows["sim_s"]) - 1) / (rows["sim_s"].max() - rows["sim_s"].min())
+        assert rate >= 95.0, f"{vid}: {rate:.1f} setpoints per simulated second"
+    rep = subprocess.run(["fleet", "report", str(logs), "--json"], capture_output=True, text=True, env=cli_env,
+                         timeout=60)
+    assert rep.returncode == 0, rep.stderr
+    doc = json.loads(rep.stdout)
+    finals = {v: f["final_rms_m"] for v, f in doc["laws"]["stt"]["followers"].items()}
+    print(f"px4-zenoh final rms (mm): { {v: round(x * 1000, 2) for v, x in finals.items()} }; "
+          f"latency {doc['latency_ms']}, rate {doc['setpoint_rate_hz']} Hz")
+    assert set(finals) == set(vids[1:]) and max(finals.values()) < 0.01, finals
+
+
+def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_the_bound(cli_env, tmp_path, ports):
+    """GIVEN `fleet up --drones 3 --scenario paper-6pi-10s --duration 10 --lockstep --link px4-zenoh`
+    twice WHEN every process of the second run is frozen 100 ms every 500 ms THEN each vehicle's CSV
+    is the same row for row (the frames are vehicle_odometry's, the setpoints fly at their stamped
+    instants), and the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm)."""
+    runs = []
+    for k, frozen in enumerate((False, True)):
+        logs = tmp_path / f"run{k}"
+        args = ["fleet", "up", "--drones", "3", "--scenario", "paper-6pi-10s", "--duration", "10", "--lockstep",
+                "--link", "px4-zenoh", "--log-dir", logs, *ports.fleet_args()]
+        if frozen:
+            with Freezer(ports.router) as fz:
+                r, _ = run_fleet(args, cli_env, 300, ports.router)
+        else:
+            r, _ = run_fleet(args, cli_env, 300, ports.router)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert r.leftovers == [], r.leftovers
+        runs.append(logs)
+    assert fz.freezes >= 3, f"only {fz.freezes} freezes landed in the run: it did not test anything"
+    for k in range(3):
+        a, b = rows(runs[0] / f"{ports.vid(k)}.csv"), rows(runs[1] / f"{ports.vid(k)}.csv")
+        assert len(a) > 900, f"{ports.vid(k)}: {len(a)} rows"
+        diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
+        assert len(a) == len(b) and diff is None, f"{ports.vid(k)}: the runs differ at row {diff}"
+    rep = json.loads(subprocess.run(["fleet", "report", str(runs[1]), "--json"], capture_output=True, text=True,
+                                    env=cli_env, timeout=60).stdout)
+    sim = json.loads(subprocess.run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"],
+                                    capture_output=True, text=True, env=cli_env, timeout=60).stdout)
+    sim_rms = sim["laws"]["stt"]["followers"]["uav1"]["final_rms_m"]
+    for vid, f in rep["laws"]["stt"]["followers"].items():
+        print(f"{vid}: px4-zenoh lockstep final rms {f['final_rms_m'] * 1000:.3f} mm, fleet sim {sim_rms * 1000:.3f} mm")
+        assert f["final_rms_m"] <= max(2 * sim_rms, 0.01), f"{vid}: {f['final_rms_m']} m"
