@@ -46,6 +46,16 @@ def undeclare_all(entities) -> None:
             pass
 
 
+def close_all(sessions) -> None:
+    """Close Zenoh sessions, skipping None; one that fails (closing already) does not stop the others."""
+    for z in sessions:
+        if z is not None:
+            try:
+                z.close()
+            except Exception:
+                pass
+
+
 def _reason(exc: Exception) -> str:
     """Zenoh's complaint about a config file, on one line: where and what, no Rust source path."""
     text = str(exc).split(" at /")[0]

@@ -13,6 +13,9 @@ def add_arguments(p) -> None:
     p.add_argument("logdir", metavar="LOGDIR", help="a `fleet up --log-dir` directory (fleet.json, uav<I>.csv)")
     p.add_argument("--out", metavar="DIR", help="write figures (PNG) and report.json here")
     p.add_argument("--json", action="store_true", help="print exactly one JSON document on stdout")
+    p.add_argument("--mcap", action="store_true",
+                   help="instead: the topics of LOGDIR/fleet.mcap (or of LOGDIR itself, a .mcap file), their "
+                        "types, message counts and rates")
 
 
 def live_lines(doc: dict) -> list[str]:
@@ -25,7 +28,30 @@ def live_lines(doc: dict) -> list[str]:
             f"latency leader sample -> follower setpoint: p50 {fmt(lat['p50'], ' ms')}, p99 {fmt(lat['p99'], ' ms')}"]
 
 
+def run_mcap(args) -> int:
+    from flightlink.mcap_log import FILE_NAME, summary
+    path = Path(args.logdir)
+    path = path if path.suffix == ".mcap" else path / FILE_NAME
+    if not path.is_file():
+        raise UserError(f"{path}: no such file (`fleet up --log-dir` and `fleet sim --out` write it)")
+    try:
+        rows = summary(path)
+    except Exception as exc:               # a truncated or foreign file: one line naming it
+        raise UserError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {str(exc)[:80]})") from None
+    if args.json:
+        print(json.dumps({"mcap": str(path), "topics": rows}))
+        return 0
+    width = max(len(r["topic"]) for r in rows) if rows else 5
+    print(f"{'topic':<{width}}  {'type':<38} {'messages':>9} {'rate Hz':>8}")
+    for r in rows:
+        rate = "-" if r["rate_hz"] is None else f"{r['rate_hz']:.1f}"
+        print(f"{r['topic']:<{width}}  {r['schema']:<38} {r['messages']:>9} {rate:>8}")
+    return 0
+
+
 def run(args) -> int:
+    if args.mcap:
+        return run_mcap(args)
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and not out.is_dir():
         raise UserError(f"--out: {out} exists and is not a directory")

@@ -80,6 +80,9 @@ def run(args) -> int:
         write_all(runs, out)
         write_csv(runs, out / "timeseries.csv")
         write_ulogs(runs, scenario, out)
+        from flightlink.mcap_log import write_dir
+        for law in runs:
+            write_dir(out / law)
         (out / "summary.json").write_text(json.dumps(doc, indent=2) + "\n")
     if args.json:
         print(json.dumps(doc))
@@ -88,5 +91,5 @@ def run(args) -> int:
         if mission is not None:
             print(mission_table(doc))
         if args.out:
-            print(f"\nwrote figures, summary.json, timeseries.csv and <law>/uav<I>.ulg to {args.out}")
+            print(f"\nwrote figures, summary.json, timeseries.csv, <law>/uav<I>.ulg and <law>/fleet.mcap to {args.out}")
     return 0

@@ -31,11 +31,12 @@ from fleet.sim.user_law import law_choices, law_key
 from flightlink import gc_freeze as gcpause
 from flightlink import keys
 from flightlink import requests as rq
+from flightlink.mcap_log import export_quietly as export_mcap
 from flightlink.ports import GCS_REMOTE_PORT, PAYLOAD_REMOTE_BASE
 from flightlink.replies import AgentReply
 from flightlink.signing import load_key
 from flightlink.wire import SimStatus, WireError
-from flightlink.zsession import open_client, open_router, undeclare_all
+from flightlink.zsession import close_all, open_client, open_router, undeclare_all
 
 
 @dataclass
@@ -389,10 +390,7 @@ class Manager:
             self.hub.close()
         procs.stop_all(self.children)
         undeclare_all(self._entities)
-        for z in (self.session, self.router):
-            if z is not None:
-                try:
-                    z.close()
-                except Exception:
-                    pass
+        close_all((self.session, self.router))
+        if self.s.log_dir:                  # every agent's ULog closed: one MCAP of them all
+            export_mcap(Path(self.s.log_dir), self.say)
         procs.remove_run_file(self.endpoint, os.getpid())

@@ -33,6 +33,7 @@ def files(tmp_path_factory):
 
     write("ok.toml", BASE_SCENARIO)
     write("syntax.toml", "duration = 5.0\n[trajectory\nkind = 1\n")
+    write("bad.mcap", "garbage\n")
     write("unknown_key.toml", BASE_SCENARIO + "wobble = 3\n")
     write("unknown_top.toml", "colour = 'red'\n" + BASE_SCENARIO)
     write("nan.toml", BASE_SCENARIO.replace("radius = 2.0", "radius = nan"))
@@ -174,6 +175,8 @@ CASES = [
     ("report-no-fleet-json", ["fleet", "report", "{empty}"], ("{empty}", "fleet.json"), 2, ()),
     ("report-bad-fleet-json", ["fleet", "report", "{badjson}"], ("{badjson}", "fleet.json"), 2, ()),
     ("report-not-a-dir", ["fleet", "report", "{afile}"], ("{afile}",), 2, ()),
+    ("report-mcap-missing", ["fleet", "report", "{empty}", "--mcap"], ("{empty}", "fleet.mcap"), 2, ()),
+    ("report-mcap-not-mcap", ["fleet", "report", "{bad.mcap}", "--mcap"], ("bad.mcap", "not a readable MCAP"), 2, ()),
     ("report-out-is-a-file", ["fleet", "report", "{empty}", "--out", "{afile}"], ("--out",), 2, ()),
     ("status-no-fleet", ["fleet", "status", "--zenoh", E], (E,) + NO_FLEET, None, ()),
     ("status-json-no-fleet", ["fleet", "status", "--json", "--zenoh", E], (E,) + NO_FLEET, None, ()),

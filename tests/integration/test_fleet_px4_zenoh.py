@@ -9,6 +9,7 @@ import time
 
 import pytest
 import zenoh
+from pyulog import ULog
 
 from faults_helpers import Freezer, foreground, rows, wait_flying
 from fleet.analysis.report import read_fly_rows
@@ -18,6 +19,7 @@ from flightlink import zsession
 from flightlink.ports import PAYLOAD_REMOTE_BASE
 from flightlink.px4zenoh import rmw, topics
 from harness import run_fleet
+from mcap_reader import decode_all
 
 pytestmark = pytest.mark.integration
 GARBAGE = 40
@@ -33,12 +35,36 @@ def hold_udp(ports_: list[int]) -> list[socket.socket]:
     return out
 
 
+def check_fleet_mcap(logs, ports, vids, env) -> None:
+    """LOGDIR/fleet.mcap: every message decoded by mcap-ros2-support, each vehicle's topics under
+    PX4's namespace, its local position the ULog's to float32, and `fleet report --mcap` lists
+    them at their rates."""
+    topics_ = decode_all(logs / "fleet.mcap")
+    for k, vid in enumerate(vids):
+        ns = f"/px4_{ports.instance(k)}"
+        for topic, schema in ((f"{ns}/fmu/out/vehicle_local_position_v1", "px4_msgs/msg/VehicleLocalPosition"),
+                              (f"{ns}/fmu/out/sensor_combined", "px4_msgs/msg/SensorCombined"),
+                              (f"{ns}/fmu/in/vehicle_attitude_setpoint_v1", "px4_msgs/msg/VehicleAttitudeSetpoint"),
+                              (f"{ns}/fleet/formation_status", "stt_fleet_msgs/msg/FormationStatus")):
+            assert topics_[topic][0] == schema and len(topics_[topic][1]) > 500, (topic, topics_.get(topic, [0])[0])
+        ulog = next(d for d in ULog(str(logs / f"{vid}.ulg")).data_list if d.name == "vehicle_local_position")
+        last = topics_[f"{ns}/fmu/out/vehicle_local_position_v1"][1][-1]
+        assert last.timestamp == int(ulog.data["timestamp"][-1]) and last.x == float(ulog.data["x"][-1]), last
+    r = subprocess.run(["fleet", "report", str(logs), "--mcap", "--json"], capture_output=True, text=True, env=env,
+                       timeout=60)
+    assert r.returncode == 0, r.stderr
+    listed = {t["topic"]: t for t in json.loads(r.stdout)["topics"]}
+    assert set(listed) == set(topics_)
+    rate = listed[f"/px4_{ports.instance(1)}/fmu/out/vehicle_local_position_v1"]["rate_hz"]
+    assert 90 <= rate <= 110, rate
+
+
 def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tmp_path, ports):
     """GIVEN the UDP ports where every vehicle's payload link sends (14030+I, a MAVLink agent's)
     held by the test WHEN `fleet up --drones 3 --duration 8 --link px4-zenoh --log-dir` flies, and
     40 undecodable payloads come on a follower's vehicle_odometry key mid-flight THEN the fleet
-    flies and lands (exit 0, nothing left running) with no agent on MAVLink (no tlog); each agent
-    says link px4-zenoh, the follower counted the 40 and flew on; the followers sent >= 95
+    flies and lands (exit 0, nothing left running) with no agent on MAVLink (no tlog), each
+    agent's ULog whole and the fleet's MCAP read back by a ROS 2 decoder; each agent says link px4-zenoh, the follower counted the 40 and flew on; the followers sent >= 95
     setpoints per simulated second and converge as the MAVLink path's test asks (final rms < 1 cm)."""
     logs = tmp_path / "logs"
     held = hold_udp([PAYLOAD_REMOTE_BASE + ports.instance(k) for k in range(3)])
@@ -70,12 +96,16 @@ def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tm
         assert st["link"] == "px4-zenoh" and st["failures"] == 0, st
         assert st["link_counters"]["rx"] > 100, st
         assert not (logs / f"{vid}.tlog").exists(), f"{vid}: a MAVLink tlog, so MAVLink was flown"
+        assert not any("ulog stopped" in e for e in st["events"]), st["events"]
+        names = {d.name for d in ULog(str(logs / f"{vid}.ulg")).data_list}     # its PX4 log, read by PX4's reader
+        assert {"vehicle_local_position", "sensor_combined", "vehicle_status", "formation_status"} <= names, names
     assert statuses[vids[1]]["link_counters"]["bad"] == GARBAGE, statuses[vids[1]]
     assert statuses[vids[2]]["link_counters"]["bad"] == 0, statuses[vids[2]]
     for vid in vids[1:]:
         rows = read_fly_rows(logs / f"{vid}.csv")
         rate = (len(rows["sim_s"]) - 1) / (rows["sim_s"].max() - rows["sim_s"].min())
         assert rate >= 95.0, f"{vid}: {rate:.1f} setpoints per simulated second"
+    check_fleet_mcap(logs, ports, vids, cli_env)
     rep = subprocess.run(["fleet", "report", str(logs), "--json"], capture_output=True, text=True, env=cli_env,
                          timeout=60)
     assert rep.returncode == 0, rep.stderr

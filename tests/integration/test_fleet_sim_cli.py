@@ -4,6 +4,8 @@ import subprocess
 
 import pytest
 
+from mcap_reader import decode_all
+
 
 def run(args, env, timeout=120):
     return subprocess.run(args, capture_output=True, text=True, env=env, timeout=timeout)
@@ -73,6 +75,11 @@ def test_sim_table_and_out_dir(cli_env, tmp_path):
     lines = (out / "timeseries.csv").read_text().splitlines()
     assert lines[0].startswith("law,t_s,uav0_x") and len(lines) == 1 + 1001    # 100 Hz over 10 s
     assert json.loads((out / "summary.json").read_text())["laws"]["stt"]["followers"]["uav1"]["recovery_s"] <= 2.5
+    mcap = decode_all(out / "stt" / "fleet.mcap")          # the run as ROS 2 tools open it
+    assert {"/fmu/out/vehicle_local_position_v1", "/px4_1/fleet/formation_status",
+            "/px4_2/fmu/in/vehicle_attitude_setpoint_v1"} <= set(mcap), sorted(mcap)
+    assert all(len(msgs) > (10 if topic.endswith("vehicle_status_v1") else 1000)       # 2 Hz / 250 Hz over 10 s
+               for topic, (_schema, msgs) in mcap.items()), {t: len(m) for t, (_s, m) in mcap.items()}
 
 
 @pytest.mark.parametrize("args,needle", [

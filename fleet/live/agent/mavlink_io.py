@@ -27,7 +27,7 @@ from flightlink import param_encoding, signing
 from flightlink.fastframe import FastFrames
 from flightlink.fastpack import FastMav
 from flightlink.ports import PAYLOAD_REMOTE_BASE, agent_call_port
-from flightlink.px4modes import decode_custom_mode
+from flightlink.px4modes import STATE_CRITICAL, decode_custom_mode
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
 NAN = float("nan")
@@ -241,6 +241,11 @@ class VehicleLink(ClockedLink):
             m = decode_custom_mode(hb.custom_mode)
             self._mode_of = (hb, m.px4_name if m is not None else "UNKNOWN")
         return self._mode_of[1]
+
+    @property
+    def failsafe(self) -> bool:
+        """The vehicle says it is in a failsafe (HEARTBEAT system_status CRITICAL, as PX4's)."""
+        return self.heartbeat is not None and self.heartbeat.system_status == STATE_CRITICAL
 
     @property
     def ready(self) -> bool:

@@ -64,6 +64,7 @@ class Px4ZenohLink(ClockedLink):
         self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0, "dropped": 0}
         self._poll_in_c, self._setpoints = False, None      # no C path: FastFollower stays off
         self._armed, self._mode, self._status_seen, self._odometry_seen = False, "UNKNOWN", False, False
+        self._failsafe = False
         self._pending: deque = deque()       # odometries waiting for their instants' accelerometer
         self._last_sample_us: int | None = None
         self._ocm_ms: int | None = None
@@ -180,7 +181,7 @@ class Px4ZenohLink(ClockedLink):
                 estimates.append(self._estimate(*self._pending.popleft()))
         elif base == "vehicle_status":
             self._status_seen = True
-            self._armed = msg["arming_state"] == nav_state.ARMED
+            self._armed, self._failsafe = msg["arming_state"] == nav_state.ARMED, bool(msg["failsafe"])
             mode = nav_state.mode_of(msg["nav_state"])
             self._mode = mode.px4_name if mode is not None else "UNKNOWN"
         elif base == "home_position":
@@ -205,6 +206,10 @@ class Px4ZenohLink(ClockedLink):
     @property
     def mode(self) -> str:
         return self._mode
+
+    @property
+    def failsafe(self) -> bool:
+        return self._failsafe
 
     @property
     def peer(self):

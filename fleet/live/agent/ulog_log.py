@@ -31,7 +31,6 @@ from fleet.live.agent.setpoint import attitude_target
 from flightcore import frames
 from flightcore.thrust import ThrustParams
 from flightlink.logs import CSV_COLUMNS
-from flightlink.px4modes import STATE_CRITICAL
 from flightlink.ulog import ULogWriter, info_header, parameters
 from flightlink.ulog.topics import (
     ARMING_STATE_ARMED,
@@ -190,7 +189,7 @@ class AgentLog:
         nav_state = NAV_STATES.get(link.mode)
         if nav_state is None:
             return
-        failsafe = link.heartbeat is not None and link.heartbeat.system_status == STATE_CRITICAL
+        failsafe = link.failsafe
         status = (link.armed, nav_state, failsafe)
         if status == self.last_status and ts < self.next_status_us:
             return

@@ -26,7 +26,7 @@ class FakeAgent(SimpleNamespace):
 def make_agent(tmp_path, vid="uav5"):
     core = AgentCore(vid)
     core.configure_follower("uav4", (1.0, 1.0, 0.2))
-    link = SimpleNamespace(sysid=6, mode="OFFBOARD", armed=True, heartbeat=SimpleNamespace(system_status=4),
+    link = SimpleNamespace(sysid=6, mode="OFFBOARD", armed=True, failsafe=False,
                            imu_last=None, imu_prev=None, params={})
     agent = FakeAgent(vid=vid, core=core, link=link, max_thrust_n=25.3, events=[], lockstep=None)
     agent.log = AgentLog(tmp_path, agent)
