@@ -23,6 +23,9 @@ def add_arguments(p) -> None:
     b.add_argument("--engine", choices=("auto", "kernel", "scalar", "numpy"), default="auto",
                    help="closed-loop engine: the C kernel (auto, when a C compiler is there), plain floats "
                         f"(auto without one for N <= {SCALAR_MAX_N}), or numpy")
+    b.add_argument("--threads", type=int, default=1, metavar="K",
+                   help="run the C kernel's drones in K threads, one part each (default 1: the host-speed probe "
+                        "printed beside every figure is always 1 thread, N = 1000)")
     b.add_argument("--json", action="store_true", help="print one JSON document")
     b.set_defaults(func=run_batch)
     live = sub.add_parser("live", help="N live vehicles in formation: real-time factor, setpoint rate, latency, CPU")
@@ -54,11 +57,13 @@ def _timed(step, budget_s: float, min_steps: int = 5) -> tuple[int, float]:
             return n, elapsed
 
 
-def _engine(name: str, n: int, chi0, offsets, dt):
-    from fleet.sim.native.batch import KernelEngine, KernelUnavailable
+def _engine(name: str, n: int, chi0, offsets, dt, threads: int = 1):
+    from fleet.sim.native.batch import KernelEngine, KernelUnavailable, ThreadedKernelEngine
     note = None
     if name in ("auto", "kernel"):
         try:
+            if threads > 1:
+                return "kernel", ThreadedKernelEngine(chi0, offsets, dt, threads), None
             return "kernel", KernelEngine(chi0, offsets, dt), None
         except (KernelUnavailable, OSError) as exc:
             if name == "kernel":
@@ -69,11 +74,13 @@ def _engine(name: str, n: int, chi0, offsets, dt):
     return "numpy", NumpyEngine(chi0, offsets, dt), note
 
 
-def measure_batch(n: int, seconds: float, engine: str = "auto") -> dict:
+def measure_batch(n: int, seconds: float, engine: str = "auto", threads: int = 1) -> dict:
     dt = 0.001
     offsets = grid_offsets(n)
     chi0 = initial_states(offsets)
-    name, eng, note = _engine(engine, n, chi0, offsets, dt)
+    name, eng, note = _engine(engine, n, chi0, offsets, dt, threads)
+    if threads > 1 and name != "kernel":
+        note = (note + "; " if note else "") + f"--threads {threads}: only the C kernel runs in threads, 1 used"
     if name == "kernel":
         chunk = max(1, int(20000 / n))
         steps, wall = _timed(lambda: eng.run(chunk), seconds, min_steps=2)
@@ -88,7 +95,9 @@ def measure_batch(n: int, seconds: float, engine: str = "auto") -> dict:
         state["chi"] = plant_only_numpy(state["chi"], dt, chunk)
     chunks, pwall = _timed(plant_chunk, seconds, min_steps=1)
     plant = n * chunks * chunk / pwall
-    doc = {"drones": n, "engine": name, "dt_s": dt,
+    if hasattr(eng, "close"):
+        eng.close()
+    doc = {"drones": n, "engine": name, "threads": threads if name == "kernel" else 1, "dt_s": dt,
            "closed_loop_drone_steps_per_s": round(closed), "plant_only_drone_steps_per_s": round(plant),
            "closed_loop_real_time_factor": round(closed / n * dt, 2),
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
@@ -106,24 +115,34 @@ def run_batch(args) -> int:
         raise UserError(f"--drones: every N must be at least 1, got {args.drones}")
     if not args.seconds > 0:
         raise UserError(f"--seconds: must be positive, got {args.seconds}")
+    if not 1 <= args.threads <= 64:
+        raise UserError(f"--threads: must be 1..64, got {args.threads}")
     if len(sizes) == 1:
-        docs = [measure_batch(sizes[0], args.seconds, args.engine)]
+        docs = [measure_batch(sizes[0], args.seconds, args.engine, args.threads)]
     else:                       # a fresh process per N, so each peak RSS is its own
         import subprocess
         import sys
         docs = []
         for n in sizes:
             r = subprocess.run([sys.executable, "-m", "fleet.cli", "bench", "batch", "--drones", str(n), "--seconds",
-                                str(args.seconds), "--engine", args.engine, "--json"], capture_output=True, text=True)
+                                str(args.seconds), "--engine", args.engine, "--threads", str(args.threads), "--json"],
+                               capture_output=True, text=True)
             if r.returncode != 0:
                 raise UserError(f"bench batch N = {n} failed: {r.stderr.strip().splitlines()[-1:]}")
             docs.append(json.loads(r.stdout))
+    probe = batch_probe() if args.threads > 1 else None      # the host's speed as every figure quotes it
+    if probe is not None:
+        for doc in docs:
+            doc["probe_drone_steps_per_s"] = round(probe)
     if args.json:
         print(json.dumps(docs[0] if len(docs) == 1 else {"runs": docs}))
         return 0
+    if probe is not None:
+        print(f"probe (1 thread, N = 1000): {probe:,.0f} drone-steps/s")
     for doc in docs:
         n = doc["drones"]
-        print(f"N = {n} ({doc['engine']} engine, dt = 1 ms)" + (f"  [{doc['note']}]" if doc.get("note") else ""))
+        threads = f", {doc['threads']} threads" if doc.get("threads", 1) > 1 else ""
+        print(f"N = {n} ({doc['engine']} engine{threads}, dt = 1 ms)" + (f"  [{doc['note']}]" if doc.get("note") else ""))
         print(f"  closed loop (model + attitude + STT): {doc['closed_loop_drone_steps_per_s']:,} drone-steps/s "
               f"({doc['closed_loop_real_time_factor']}x real time per drone)")
         print(f"  plant only (numpy model + RK4):       {doc['plant_only_drone_steps_per_s']:,} drone-steps/s")

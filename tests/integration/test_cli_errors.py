@@ -149,6 +149,7 @@ CASES = [
     ("bench-drones-list-with-0", ["fleet", "bench", "batch", "--drones", "10,0"], ("--drones",), 2, ()),
     ("bench-seconds-negative", ["fleet", "bench", "batch", "--seconds", "-1"], ("--seconds", "-1"), 2, ()),
     ("bench-bad-engine", ["fleet", "bench", "batch", "--engine", "warp"], ("--engine", "'warp'"), 2, ()),
+    ("bench-threads-0", ["fleet", "bench", "batch", "--threads", "0"], ("--threads", "0"), 2, ()),
     ("bench-no-kind", ["fleet", "bench"], ("bench",), 2, ()),
     # -- fleet up (each on the test's unused router port and instances: a refusal must come before any start)
     ("up-drones-0", ["fleet", "up", "--drones", "0", *UP], ("--drones", "0"), 2, ()),

@@ -132,9 +132,11 @@ BENCH_FIGURES = ("closed_loop_drone_steps_per_s", "plant_only_drone_steps_per_s"
                  "peak_rss_mb")
 
 
-def assert_bench_run(doc, drones):
+def assert_bench_run(doc, drones, threads=1):
     shown = json.dumps(doc)
-    assert set(doc) == {"drones", "engine", "dt_s", *BENCH_FIGURES}, shown
+    extra = {"probe_drone_steps_per_s"} if threads > 1 else set()
+    assert set(doc) - {"note"} == {"drones", "engine", "threads", "dt_s", *BENCH_FIGURES, *extra}, shown
+    assert doc["threads"] == (threads if doc["engine"] == "kernel" else 1), shown
     assert doc["drones"] == drones and isinstance(doc["drones"], int), shown
     assert isinstance(doc["engine"], str) and doc["engine"], shown
     assert doc["dt_s"] == 0.001, shown
@@ -159,6 +161,16 @@ def test_bench_batch_list_gives_one_run_per_size_in_order(cli_env):
     assert set(doc) == {"runs"} and [x.get("drones") for x in doc["runs"]] == [20, 1], r.stdout
     for x, n in zip(doc["runs"], (20, 1)):
         assert_bench_run(x, n)
+
+
+def test_bench_batch_in_two_threads_says_so_and_prints_the_one_thread_probe(cli_env):
+    """GIVEN --threads 2 WHEN it runs THEN its document says 2 threads (the C kernel) and carries the
+    host-speed probe, which stays the 1-thread N = 1000 figure."""
+    r = run(["fleet", "bench", "batch", "--drones", "100", "--seconds", "0.3", "--threads", "2", "--json"], cli_env)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert_bench_run(doc, 100, threads=2)
+    assert doc["probe_drone_steps_per_s"] > 0
 
 
 def test_console_scripts_have_help(cli_env):

@@ -77,3 +77,35 @@ class KernelEngine:
 
     def step(self) -> None:
         self.run(1)
+
+
+class ThreadedKernelEngine:
+    """The batch kernel on `threads` cores: the drones split into contiguous parts, each a
+    KernelEngine of its own, run side by side in threads (ctypes lets the GIL go for the call).
+    The bench's drones do not interact, so a part flies exactly as it would in one engine: chi and
+    acc are the single engine's bit for bit (tests/unit/fleet/test_batch.py)."""
+
+    def __init__(self, chi: np.ndarray, offsets: np.ndarray, dt: float, threads: int = 2, **kw):
+        from concurrent.futures import ThreadPoolExecutor
+        n = chi.shape[1]
+        cuts = np.linspace(0, n, min(threads, n) + 1).astype(int)
+        self.parts = [KernelEngine(chi[:, a:b], offsets[:, a:b], dt, **kw) for a, b in zip(cuts, cuts[1:])]
+        self.pool = ThreadPoolExecutor(len(self.parts), thread_name_prefix="batch")
+
+    @property
+    def chi(self) -> np.ndarray:
+        return np.concatenate([p.chi for p in self.parts], axis=1)
+
+    @property
+    def acc(self) -> np.ndarray:
+        return np.concatenate([p.acc for p in self.parts], axis=1)
+
+    def run(self, steps: int) -> None:
+        for f in [self.pool.submit(p.run, steps) for p in self.parts]:
+            f.result()
+
+    def step(self) -> None:
+        self.run(1)
+
+    def close(self) -> None:
+        self.pool.shutdown()

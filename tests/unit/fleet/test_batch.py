@@ -51,3 +51,28 @@ def test_c_kernel_reproduces_the_scalar_engine():
     assert np.max(np.abs(k.chi - s.chi)) < 1e-12
     assert np.max(np.abs(k.acc - np.array(s.accs).T)) < 1e-9
     assert np.max(np.abs(k.chi - chi0)) > 0.5
+
+
+@pytest.mark.native
+@pytest.mark.parametrize("threads", [2, 4])
+def test_the_kernel_in_threads_flies_each_drone_as_one_kernel_does(threads):
+    """GIVEN 9 drones (parts of 5 and 4, or 3, 2, 2, 2) WHEN the threaded kernel and one kernel fly
+    1,500 steps THEN every state and acceleration is the same, bit for bit (the parts are the
+    same arithmetic on the same drones)."""
+    from fleet.sim.native.batch import KernelEngine, KernelUnavailable, ThreadedKernelEngine
+    offsets = grid_offsets(9)
+    chi0 = initial_states(offsets, perturbation=0.3, seed=5)
+    try:
+        one = KernelEngine(chi0, offsets, 0.001)
+    except KernelUnavailable as exc:
+        pytest.skip(f"no C kernel here: {exc}")
+    many = ThreadedKernelEngine(chi0, offsets, 0.001, threads)
+    try:
+        for _ in range(3):
+            one.run(500)
+            many.run(500)
+        assert len(many.parts) == threads
+        assert np.array_equal(many.chi, one.chi) and np.array_equal(many.acc, one.acc)
+        assert np.max(np.abs(one.chi - chi0)) > 0.5
+    finally:
+        many.close()
