@@ -32,18 +32,21 @@ def test_plant_only_holds_hover():
     assert np.allclose(plant_only_numpy(chi0, 0.001, 100), chi0, atol=1e-12)
 
 
+def nine_drones_in_the_kernel(seed: int):
+    """(offsets, chi0, a KernelEngine) for 9 perturbed drones; the test skips where no C kernel builds."""
+    from fleet.sim.native.batch import KernelEngine, KernelUnavailable
+    offsets = grid_offsets(9)
+    chi0 = initial_states(offsets, perturbation=0.3, seed=seed)
+    try:
+        return offsets, chi0, KernelEngine(chi0, offsets, 0.001)
+    except KernelUnavailable as exc:
+        pytest.skip(f"no C kernel here: {exc}")
+
+
 @pytest.mark.native
 def test_c_kernel_reproduces_the_scalar_engine():
     """The C batch kernel mirrors the Python engines: bit for bit on this compiler (1e-12 allowed)."""
-    import pytest
-
-    from fleet.sim.native.batch import KernelEngine, KernelUnavailable
-    offsets = grid_offsets(9)
-    chi0 = initial_states(offsets, perturbation=0.3, seed=2)
-    try:
-        k = KernelEngine(chi0, offsets, 0.001)
-    except KernelUnavailable as exc:
-        pytest.skip(f"no C kernel here: {exc}")
+    offsets, chi0, k = nine_drones_in_the_kernel(seed=2)
     s = ScalarEngine(chi0, offsets, 0.001)
     k.run(1500)
     for _ in range(1500):
@@ -59,13 +62,8 @@ def test_the_kernel_in_threads_flies_each_drone_as_one_kernel_does(threads):
     """GIVEN 9 drones (parts of 5 and 4, or 3, 2, 2, 2) WHEN the threaded kernel and one kernel fly
     1,500 steps THEN every state and acceleration is the same, bit for bit (the parts are the
     same arithmetic on the same drones)."""
-    from fleet.sim.native.batch import KernelEngine, KernelUnavailable, ThreadedKernelEngine
-    offsets = grid_offsets(9)
-    chi0 = initial_states(offsets, perturbation=0.3, seed=5)
-    try:
-        one = KernelEngine(chi0, offsets, 0.001)
-    except KernelUnavailable as exc:
-        pytest.skip(f"no C kernel here: {exc}")
+    from fleet.sim.native.batch import ThreadedKernelEngine
+    offsets, chi0, one = nine_drones_in_the_kernel(seed=5)
     many = ThreadedKernelEngine(chi0, offsets, 0.001, threads)
     try:
         for _ in range(3):
