@@ -121,15 +121,17 @@ def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tm
 
 
 def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_the_bound(cli_env, tmp_path, ports):
-    """GIVEN `fleet up --drones 3 --scenario paper-6pi-10s --duration 10 --lockstep --link px4-zenoh`
+    """GIVEN `fleet up --drones 3 --scenario paper-6pi-10s --duration 10 --lockstep --speed 2 --link px4-zenoh`
     twice WHEN every process of the second run is frozen 100 ms every 500 ms THEN each vehicle's CSV
     is the same row for row (the frames are vehicle_odometry's, the setpoints fly at their stamped
     instants), and the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm)."""
     runs = []
     for k, frozen in enumerate((False, True)):
         logs = tmp_path / f"run{k}"
+        # --speed 2, not max: the same rows at any speed, and the tests beside it on the other core
+        # (the real-time latency ones) keep their share of the CPU
         args = ["fleet", "up", "--drones", "3", "--scenario", "paper-6pi-10s", "--duration", "10", "--lockstep",
-                "--link", "px4-zenoh", "--log-dir", logs, *ports.fleet_args()]
+                "--speed", "2", "--link", "px4-zenoh", "--log-dir", logs, *ports.fleet_args()]
         if frozen:
             with Freezer(ports.router) as fz:
                 r, _ = run_fleet(args, cli_env, 300, ports.router)
