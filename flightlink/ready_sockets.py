@@ -8,6 +8,7 @@ select(). Either way a socket with an error pending counts as readable (its read
 """
 from __future__ import annotations
 
+import os
 import select
 
 
@@ -52,3 +53,43 @@ class ReadySockets:
     def close(self) -> None:
         if self._epoll is not None:
             self._epoll.close()
+
+
+class WakePipe:
+    """A pipe that wakes a waiting loop (its read end among the fds it waits on) from any thread,
+    with one byte per wake-up however many signals came: signal() writes only while no byte is
+    pending. The loop calls drain() when the read end is ready, before it reads the queue the
+    signals were for: the flag is reset after the pipe is emptied, so a signal that saw it still
+    set had queued its item before the reset and the read that follows serves it, and one after
+    writes again. Reset before the drain, a signal in between had its byte drained and left the
+    flag set with the pipe empty: no wake-up ever came again."""
+
+    def __init__(self):
+        self.r, self.w = os.pipe()
+        os.set_blocking(self.r, False)
+        os.set_blocking(self.w, False)
+        self._signalled = False
+
+    def signal(self) -> None:
+        if not self._signalled:
+            self._signalled = True
+            try:
+                os.write(self.w, b"x")
+            except (BlockingIOError, OSError):
+                pass
+
+    def drain(self) -> None:
+        try:
+            while os.read(self.r, 4096):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+        self._signalled = False
+
+    def close(self) -> None:
+        for fd in (self.r, self.w):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+

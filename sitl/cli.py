@@ -231,9 +231,8 @@ def run(args) -> int:
                 except OSError as exc:
                     mav.close()
                     raise UserError(f"--truth-dir: {exc.strerror}: {args.truth_dir}") from None
-            px4 = Px4Plane(inst, vehicle.sysid, args.ros_domain) if shared and args.px4_zenoh == "on" else None
-            if px4 is not None:
-                px4.agent_frames, px4.lockstep = args.agent_link == "px4-zenoh", args.lockstep
+            px4 = Px4Plane(inst, vehicle.sysid, args.ros_domain, agent_frames=args.agent_link == "px4-zenoh",
+                           lockstep=args.lockstep) if shared and args.px4_zenoh == "on" else None
             units.append(Unit(vehicle, mav, shared.plane(inst, px4) if shared else None, truth, px4=px4))
     except BaseException:
         for u in units:

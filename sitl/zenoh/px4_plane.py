@@ -52,7 +52,10 @@ def guid(instance: int) -> bytes:
 
 
 class Px4Plane:
-    def __init__(self, instance: int, sysid: int, domain: int = DEFAULT_DOMAIN):
+    def __init__(self, instance: int, sysid: int, domain: int = DEFAULT_DOMAIN, agent_frames: bool = False,
+                 lockstep: bool = False):
+        """agent_frames: an agent flies over this interface (`sitl --agent-link px4-zenoh`); lockstep:
+        the vehicle runs on the fleet's clock (sitl/loop/lockstep.py)."""
         self.instance, self.sysid, self.domain = instance, sysid, domain
         self.namespace = topics.namespace(instance)
         self.node_name = "px4_" + guid(instance).hex()
@@ -73,10 +76,9 @@ class Px4Plane:
         self.setpoint_seen: set = set()
         self.last_ack: tuple | None = None   # (command, result) of the last vehicle_command
         self.active = False                # a subscriber matches one of our publishers (the loop reads it)
-        # lockstep (sitl/loop/lockstep.py): an agent flies over this interface (`sitl --agent-link
-        # px4-zenoh`): its frames are our vehicle_odometry instants; its setpoints wait for theirs
-        self.agent_frames = False
-        self.lockstep = False              # set before attach (sitl/cli.py): the vehicle runs on the fleet's clock
+        # lockstep with an agent on this interface: its frames are our vehicle_odometry instants,
+        # its setpoints wait for theirs
+        self.agent_frames, self.lockstep = agent_frames, lockstep
         self.frame_ms: int | None = None   # time_boot_ms of the vehicle_odometry just put
         self.last_setpoint_ms = -1         # the newest setpoint's timestamp, ms (what lockstep waits for)
         self.deferred = None               # a sitl/mav/deferral.py Deferral in lockstep

@@ -2,7 +2,6 @@
 over their vehicle links and one wake pipe (flightlink/ready_sockets.py: epoll on Linux, else select())."""
 from __future__ import annotations
 
-import os
 import threading
 import time
 from collections import deque
@@ -10,7 +9,7 @@ from collections import deque
 from fleet.live.agent.mavlink_io import TELEMETRY_READER
 from fleet.live.agent.native.follower import FollowerBatch
 from fleet.live.agent.zenoh_io import LeaderFeeds
-from flightlink.ready_sockets import ReadySockets
+from flightlink.ready_sockets import ReadySockets, WakePipe
 
 
 def name_os_thread(name: bytes) -> None:
@@ -37,13 +36,11 @@ class AgentHub:
         self.pending: deque = deque()
         self.asking: deque = deque()         # agents with a control query queued (Zenoh's threads add)
         self._next_query_sweep = 0.0
-        self.wake_r, self.wake_w = os.pipe()
-        os.set_blocking(self.wake_r, False)
-        os.set_blocking(self.wake_w, False)
+        self._wake = WakePipe()
+        self.wake_r = self._wake.r
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.run, name="agents", daemon=True)
         self._next_timer = 0.0
-        self._signalled = False              # a byte is in the wake pipe
         self._feeds: LeaderFeeds | None = None
         # epoll: select() rebuilt and scanned every fd at each of ~100 wake-ups per agent per second
         # (14 % of the manager's CPU at N = 30); epoll returns only the ready ones
@@ -67,20 +64,12 @@ class AgentHub:
         """From any thread: `agent` has news; wake the loop. One byte per wake-up, not per agent:
         a leader sample wakes its thirty followers with one write, not thirty system calls."""
         self.pending.append(agent)
-        self._signal()
+        self._wake.signal()
 
     def asked(self, agent) -> None:
         """From any thread: a control query for `agent` is queued; the loop serves it next."""
         self.asking.append(agent)
-        self._signal()
-
-    def _signal(self) -> None:
-        if not self._signalled:
-            self._signalled = True
-            try:
-                os.write(self.wake_w, b"x")
-            except (BlockingIOError, OSError):
-                pass
+        self._wake.signal()
 
     def start(self) -> "AgentHub":
         self.thread.start()
@@ -92,17 +81,9 @@ class AgentHub:
             return
         now = time.time()
         if self.wake_r in ready:
-            try:
-                while os.read(self.wake_r, 4096):
-                    pass
-            except (BlockingIOError, OSError):
-                pass
-            # after the drain, before the pending queue: a wake that saw the flag still set queued
-            # its agent before this line, so the queue read below serves it; one after writes a byte
-            # again. Reset before the drain, a wake in between had its byte drained and left the
-            # flag set with the pipe empty: no wake-up ever came again, and every leader sample
-            # waited for the next telemetry datagram of any agent (the latency drawn at start-up)
-            self._signalled = False
+            # before the pending queue (WakePipe.drain): a wake-up lost there left every leader
+            # sample waiting for the next telemetry datagram of any agent (the latency drawn at start-up)
+            self._wake.drain()
         self._serve_leaders(now)             # leader samples first: the followers' setpoints wait on them
         for fd in ready:
             agent = self.by_fd.get(fd)
@@ -187,5 +168,4 @@ class AgentHub:
             agent.close()
         self.agents.clear()
         self._ready.close()
-        os.close(self.wake_r)
-        os.close(self.wake_w)
+        self._wake.close()

@@ -20,12 +20,11 @@ What differs from the MAVLink link, as on a real PX4:
   instant (microseconds; up to PENDING_MAX odometries wait, as in a burst after a stall), then
   takes the specific force interpolated to its instant (telemetry_clock.py imu_at), as over MAVLink.
 
-Zenoh threads only queue the payloads and write one byte to a pipe (the hub's wait reads it,
+Zenoh threads only queue the payloads and signal a WakePipe (the hub's wait reads it,
 AgentHub.add); the hub's thread decodes. A payload that does not decode is dropped and counted.
 """
 from __future__ import annotations
 
-import os
 import time
 from collections import deque
 from dataclasses import replace
@@ -35,6 +34,7 @@ import zenoh
 from fleet.live.agent.telemetry_clock import ClockedLink, TelemetryClock
 from flightcore import frames
 from flightlink.px4zenoh import cdr, nav_state, rmw, topics
+from flightlink.ready_sockets import WakePipe
 from flightlink.zsession import undeclare_all
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # as the MAVLink link's: a companion computer's ids
@@ -70,10 +70,7 @@ class Px4ZenohLink(ClockedLink):
         self._ocm_ms: int | None = None
         self._seq = 0
         self.inbox: deque = deque()
-        self._r, self._w = os.pipe()
-        os.set_blocking(self._r, False)
-        os.set_blocking(self._w, False)
-        self._signalled = False
+        self._wake = WakePipe()             # the hub waits on its read end (AgentHub.add)
         self._entities: list = []
         self._pubs: dict = {}
         self._attach(session)
@@ -111,25 +108,16 @@ class Px4ZenohLink(ClockedLink):
             self.counters["dropped"] += 1
             return
         self.inbox.append((base, sample.payload.to_bytes()))
-        if not self._signalled:
-            self._signalled = True
-            try:
-                os.write(self._w, b"x")
-            except (BlockingIOError, OSError):
-                pass
+        self._wake.signal()
 
     def fileno(self) -> int:
-        return self._r
+        return self._wake.r
 
     def close(self) -> None:
         undeclare_all(self._entities)
         self._entities.clear()
         self._pubs.clear()
-        for fd in (self._r, self._w):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
+        self._wake.close()
 
     def reset_clock(self) -> None:
         self.telemetry_clock.reset()
@@ -140,12 +128,7 @@ class Px4ZenohLink(ClockedLink):
 
     def poll(self) -> list:
         """Decode what is queued; the own-state estimates (one per vehicle_odometry), oldest first."""
-        try:
-            while os.read(self._r, 4096):
-                pass
-        except (BlockingIOError, OSError):
-            pass
-        self._signalled = False              # after the drain: a sample queued from here on writes again
+        self._wake.drain()                   # before the inbox is read: what comes after wakes again
         estimates, now = [], self.wall_clock()
         for _ in range(len(self.inbox)):
             base, payload = self.inbox.popleft()
