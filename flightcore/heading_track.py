@@ -20,14 +20,26 @@ sim` (every physics step) fly the same heading for the same turn.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from flightcore.backend import wrap_pi
+from flightcore.paramspec import param
 
 MAX_STEP_S = 0.002
-# w trades the followers' error in a PX4 turn (the slots' acceleration grows with w) against the
-# heading's lag and overshoot there (they shrink as 1/w); docs/reference/fleet-sim.md has both.
-BANDWIDTH_RAD_S = 6.0
+
+
+@dataclass(frozen=True)
+class HeadingParams:
+    """[formation] keys of a heading-frame formation (fleet/planning/scenario.py)."""
+
+    # w trades the followers' error in a PX4 turn (the slots' acceleration grows with w) against the
+    # heading's lag and overshoot there (they shrink as 1/w); docs/reference/fleet-sim.md has both.
+    heading_bandwidth_rad_s: float = param(6.0, "rad/s", 1.0, 30.0,
+                                           "w of the filter the formation's heading tracks the leader's yaw with")
+
+
+BANDWIDTH_RAD_S = HeadingParams().heading_bandwidth_rad_s     # the default w
 
 
 class HeadingTrack(NamedTuple):

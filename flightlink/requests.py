@@ -11,11 +11,12 @@ context (fleet/planning/formation.py, the operator desk).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import ClassVar
 
-from flightlink.keys import instance_of
-from flightlink.wire import finite_float, finite_vector
+from flightcore.heading_track import BANDWIDTH_RAD_S, HeadingParams
+from flightcore.paramspec import specs
+from flightlink.request_fields import RequestError, finite, number, request_wire, vector, vehicle
 
 # -- the limits, once ------------------------------------------------------------------------------
 MAX_OFFSET_M = 1000.0            # any component of an offset or a lift (a scenario's max_offset_m is tighter)
@@ -34,44 +35,8 @@ DEFAULT_SPACING_M = 1.5          # presets, and the grid that seats followers be
 MAX_TEXT = 200                   # a STATUSTEXT request (the vehicle sends the first 50 characters)
 PRESETS = ("line", "wedge", "triangle", "square", "circle")
 FRAMES = ("world", "heading")    # a formation's frame: d_i in ENU, or in FLU turned by the leader's yaw
+HEADING_W = next((s.lo, s.hi) for s in specs(HeadingParams) if s.name == "heading_bandwidth_rad_s")
 TRAJECTORY_KINDS = ("circle", "hover", "goto")
-
-
-class RequestError(ValueError):
-    """A request that does not match its definition: the message names the field."""
-
-
-def _number(value, name: str, lo: float, hi: float, lo_open: bool = True) -> float:
-    f = finite_float(value)
-    if f is None or not (lo < f if lo_open else lo <= f) or not f <= hi:
-        raise RequestError(f"{name}: expected a number in {'(' if lo_open else '['}{lo:g}, {hi:g}]")
-    return f
-
-
-def _finite(value, name: str, limit: float = math.inf) -> float:
-    f = finite_float(value)
-    if f is None or abs(f) > limit:
-        raise RequestError(f"{name}: expected a finite number" + (f" within +-{limit:g}" if limit < math.inf else ""))
-    return f
-
-
-def _vector(value, name: str, limit: float) -> tuple:
-    v = finite_vector(list(value) if isinstance(value, tuple) else value, 3, limit)
-    if v is None:
-        raise RequestError(f"{name}: expected three finite numbers within +-{limit:g}")
-    return v
-
-
-def _vehicle(value, name: str) -> str:
-    if not isinstance(value, str) or instance_of(value) is None:
-        raise RequestError(f"{name}: expected a vehicle id (uav<I>)")
-    return value
-
-
-def _wire(req) -> dict:
-    out = {"op": req.OP}
-    out.update({f.name: getattr(req, f.name) for f in fields(req)})
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
 
 
 # -- the leader's trajectory, as the operator changes it --------------------------------------------
@@ -91,13 +56,13 @@ class TrajectoryChange:
         if self.kind not in TRAJECTORY_KINDS:
             raise RequestError(f"trajectory: expected kind {', '.join(TRAJECTORY_KINDS)}, got {str(self.kind)[:20]!r}")
         if self.kind == "circle":
-            object.__setattr__(self, "radius_m", _number(self.radius_m, "radius", 0.0, MAX_RADIUS_M))
-            object.__setattr__(self, "period_s", _number(self.period_s, "period", 0.0, MAX_PERIOD_S))
-            object.__setattr__(self, "climb_rate_m_s", _finite(self.climb_rate_m_s, "climb rate", MAX_CLIMB_RATE_M_S))
+            object.__setattr__(self, "radius_m", number(self.radius_m, "radius", 0.0, MAX_RADIUS_M))
+            object.__setattr__(self, "period_s", number(self.period_s, "period", 0.0, MAX_PERIOD_S))
+            object.__setattr__(self, "climb_rate_m_s", finite(self.climb_rate_m_s, "climb rate", MAX_CLIMB_RATE_M_S))
             if not isinstance(self.clockwise, bool):
                 raise RequestError("clockwise: expected true or false")
         elif self.kind == "goto" or self.point_enu_m is not None:
-            object.__setattr__(self, "point_enu_m", _vector(self.point_enu_m, "point", MAX_POINT_M))
+            object.__setattr__(self, "point_enu_m", vector(self.point_enu_m, "point", MAX_POINT_M))
 
     @classmethod
     def from_wire(cls, kind, params) -> "TrajectoryChange":
@@ -175,14 +140,14 @@ class ConfigureLeader:
     def __post_init__(self):
         if not isinstance(self.trajectory, dict):
             raise RequestError("trajectory: expected a table")
-        object.__setattr__(self, "duration_s", _number(self.duration_s, "duration_s", 0.0, MAX_MISSION_S))
-        object.__setattr__(self, "lift_m", _vector(self.lift_m, "lift_m", MAX_OFFSET_M))
-        object.__setattr__(self, "yaw_rad", _finite(self.yaw_rad, "yaw_rad"))
-        object.__setattr__(self, "yaw_rate_rad_s", _finite(self.yaw_rate_rad_s, "yaw_rate_rad_s", MAX_YAW_RATE_RAD_S))
+        object.__setattr__(self, "duration_s", number(self.duration_s, "duration_s", 0.0, MAX_MISSION_S))
+        object.__setattr__(self, "lift_m", vector(self.lift_m, "lift_m", MAX_OFFSET_M))
+        object.__setattr__(self, "yaw_rad", finite(self.yaw_rad, "yaw_rad"))
+        object.__setattr__(self, "yaw_rate_rad_s", finite(self.yaw_rate_rad_s, "yaw_rate_rad_s", MAX_YAW_RATE_RAD_S))
 
     def wire(self) -> dict:
         """A fixed yaw is left off the wire: the request agents have always read."""
-        out = {"role": "leader", **_wire(self)}
+        out = {"role": "leader", **request_wire(self)}
         if self.yaw_rate_rad_s == 0.0:
             del out["yaw_rate_rad_s"]
         return out
@@ -190,25 +155,29 @@ class ConfigureLeader:
 
 @dataclass(frozen=True)
 class ConfigureFollower:
-    """Follow `leader` at offset_m (p = p_leader - d), d (and later SetOffsets) in `frame` (FRAMES)."""
+    """Follow `leader` at offset_m (p = p_leader - d), d (and later SetOffsets) in `frame` (FRAMES),
+    a heading frame's heading tracked at heading_bandwidth_rad_s (flightcore/heading_track.py)."""
     OP: ClassVar[str] = "configure"
     leader: str
     offset_m: tuple
     yaw_rad: float = 0.0
     frame: str = "world"           # absent from older managers' requests: the world frame
+    heading_bandwidth_rad_s: float = BANDWIDTH_RAD_S
 
     def __post_init__(self):
-        _vehicle(self.leader, "leader")
-        object.__setattr__(self, "offset_m", _vector(self.offset_m, "offset_m", MAX_OFFSET_M))
-        object.__setattr__(self, "yaw_rad", _finite(self.yaw_rad, "yaw_rad"))
+        vehicle(self.leader, "leader")
+        object.__setattr__(self, "offset_m", vector(self.offset_m, "offset_m", MAX_OFFSET_M))
+        object.__setattr__(self, "yaw_rad", finite(self.yaw_rad, "yaw_rad"))
         if not isinstance(self.frame, str) or self.frame not in FRAMES:
             raise RequestError(f"frame: expected {' or '.join(FRAMES)}")
+        object.__setattr__(self, "heading_bandwidth_rad_s", number(
+            self.heading_bandwidth_rad_s, "heading_bandwidth_rad_s", *HEADING_W, lo_open=False))
 
     def wire(self) -> dict:
-        """The world frame is left off the wire: the request agents have always read."""
-        out = {"role": "follower", **_wire(self)}
+        """The world frame (and its unused w) is left off the wire: the request agents have always read."""
+        out = {"role": "follower", **request_wire(self)}
         if self.frame == "world":
-            del out["frame"]
+            del out["frame"], out["heading_bandwidth_rad_s"]
         return out
 
 
@@ -219,7 +188,7 @@ class Takeoff:
     altitude_m: float
 
     def __post_init__(self):
-        object.__setattr__(self, "altitude_m", _number(self.altitude_m, "altitude_m", *TAKEOFF_ALTITUDE_M,
+        object.__setattr__(self, "altitude_m", number(self.altitude_m, "altitude_m", *TAKEOFF_ALTITUDE_M,
                                                        lo_open=False))
 
 
@@ -231,9 +200,9 @@ class SetOffset:
     duration_s: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "offset_m", _vector(self.offset_m, "offset_m", MAX_OFFSET_M))
+        object.__setattr__(self, "offset_m", vector(self.offset_m, "offset_m", MAX_OFFSET_M))
         if self.duration_s is not None:
-            object.__setattr__(self, "duration_s", _number(self.duration_s, "duration_s", 0.0, MAX_TRANSITION_S))
+            object.__setattr__(self, "duration_s", number(self.duration_s, "duration_s", 0.0, MAX_TRANSITION_S))
 
 
 @dataclass(frozen=True)
@@ -259,7 +228,7 @@ class ChangeTrajectory:
     blend_s: float = DEFAULT_BLEND_S
 
     def __post_init__(self):
-        object.__setattr__(self, "blend_s", _number(self.blend_s, "blend_s", 0.0, MAX_BLEND_S))
+        object.__setattr__(self, "blend_s", number(self.blend_s, "blend_s", 0.0, MAX_BLEND_S))
 
     def wire(self) -> dict:
         return {"op": self.OP, "kind": self.change.kind, "params": self.change.params(), "blend_s": self.blend_s}
@@ -297,7 +266,7 @@ def decode_agent_request(d: dict) -> AgentRequest:
                                        d.get("yaw_rad", 0.0), d.get("yaw_rate_rad_s", 0.0))
             if d.get("role") == "follower":
                 return ConfigureFollower(d.get("leader"), d.get("offset_m"), d.get("yaw_rad", 0.0),
-                                         d.get("frame", "world"))
+                                         d.get("frame", "world"), d.get("heading_bandwidth_rad_s", BANDWIDTH_RAD_S))
             raise RequestError("role: expected leader or follower")
         if op == "takeoff":
             return Takeoff(d.get("altitude_m"))
@@ -316,7 +285,7 @@ def decode_agent_request(d: dict) -> AgentRequest:
 
 
 def agent_wire(req: AgentRequest) -> dict:
-    return req.wire() if hasattr(req, "wire") else _wire(req)
+    return req.wire() if hasattr(req, "wire") else request_wire(req)
 
 
 # -- the operator's requests to the manager ---------------------------------------------------------
@@ -333,9 +302,9 @@ class OffsetSet:                          # fleet/<vid>/offset
     duration_s: float | None = None
 
     def __post_init__(self):
-        object.__setattr__(self, "offset_m", _vector(self.offset_m, "offset", MAX_OFFSET_M))
+        object.__setattr__(self, "offset_m", vector(self.offset_m, "offset", MAX_OFFSET_M))
         if self.duration_s is not None:
-            object.__setattr__(self, "duration_s", _number(self.duration_s, "duration", 0.0, MAX_TRANSITION_S))
+            object.__setattr__(self, "duration_s", number(self.duration_s, "duration", 0.0, MAX_TRANSITION_S))
 
 
 @dataclass(frozen=True)
@@ -349,7 +318,7 @@ class SetLeader:                          # fleet/formation
     vehicle: str
 
     def __post_init__(self):
-        _vehicle(self.vehicle, "leader")
+        vehicle(self.vehicle, "leader")
 
 
 @dataclass(frozen=True)
@@ -361,7 +330,7 @@ class Preset:                             # fleet/formation
     def __post_init__(self):
         if self.name not in PRESETS:
             raise RequestError(f"unknown preset {str(self.name)[:20]!r} (known: {', '.join(PRESETS)})")
-        object.__setattr__(self, "spacing_m", _number(self.spacing_m, "spacing", 0.0, MAX_SPACING_M))
+        object.__setattr__(self, "spacing_m", number(self.spacing_m, "spacing", 0.0, MAX_SPACING_M))
 
 
 @dataclass(frozen=True)
@@ -396,4 +365,4 @@ def decode_formation_request(d: dict) -> FormationShow | SetLeader | Preset | Le
 
 
 def operator_wire(req) -> dict:
-    return req.wire() if hasattr(req, "wire") else _wire(req)
+    return req.wire() if hasattr(req, "wire") else request_wire(req)

@@ -257,7 +257,7 @@ class Manager:
                 r = self.call(vid, rq.ConfigureLeader(table, sc.duration_s, self.lift, sc.yaw_rad,
                                                       0.0 if external else sc.yaw_rate_rad_s))
             else:
-                r = self.call(vid, rq.ConfigureFollower(self.fleet.leader, self.fleet.slot(vid), sc.yaw_rad, sc.frame))
+                r = self.call(vid, sc.follower_request(self.fleet.leader, self.fleet.slot(vid)))
             self._ok(r)
         self.phase = "takeoff"
         statuses = self._statuses()

@@ -118,8 +118,7 @@ class Supervisor:
                 r["altitude_m"] = self._slot_altitude(vid)
                 m.say(f"fleet: {vid} taking off to {r['altitude_m']:.1f} m, its slot's altitude")
                 if vid != m.fleet.leader:    # the formation may have changed while it was down
-                    m.call(vid, rq.ConfigureFollower(m.fleet.leader, m.fleet.slot(vid), m.s.scenario.yaw_rad,
-                                                     m.s.scenario.frame))
+                    m.call(vid, m.s.scenario.follower_request(m.fleet.leader, m.fleet.slot(vid)))
                 if m.call(vid, rq.Takeoff(r["altitude_m"])).get("ok"):
                     r["stage"] = "takeoff"
         elif r["stage"] == "takeoff":
@@ -188,7 +187,7 @@ def _change_leader(m, new: str, fleet, st) -> LeaderReply | None:
         if vid == new:
             continue
         try:       # lost ones too: one that is coming back must come back as a follower of `new`
-            r = m.call(vid, rq.ConfigureFollower(new, fleet.slot(vid), m.s.scenario.yaw_rad, m.s.scenario.frame),
+            r = m.call(vid, m.s.scenario.follower_request(new, fleet.slot(vid)),
                        timeout=5.0 if vid in fleet.followers else 1.0)
         except FleetError:
             continue                     # a lost agent process: recovery configures it when it is back

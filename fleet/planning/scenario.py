@@ -16,6 +16,7 @@
     [formation]
     offsets = [[1.0, 1.0, 0.2], [-1.0, -1.0, 0.4]]   # d_i (m) of followers uav1, uav2, ...
     frame = "world"                  # or "heading": d_i in FLU turned by the leader's yaw (optional)
+    heading_bandwidth_rad_s = 6.0    # "heading": w of the leader's yaw tracked (flightcore/heading_track.py)
     [[disturbance]]                  # optional, repeatable
     at = 3.0                         # s
     duration = 0.5                   # s
@@ -58,12 +59,13 @@ from fleet.planning.wind import wind_from_table
 from flightcore.dynamics.motors import MotorParams
 from flightcore.errors import ConfigError
 from flightcore.gains import BacksteppingGains, PidGains
+from flightcore.heading_track import HeadingParams
 from flightcore.laws.registry import LAW_NAMES
 from flightcore.laws.stt_dob import DobGains
-from flightcore.paramspec import load_group, read_toml
+from flightcore.paramspec import load_group, read_toml, specs
 from flightcore.sensors.params import SensorParams, load_sensor_params
 from flightcore.vehicle_params import AttitudeGains, MixerParams, ModelParams
-from flightlink.requests import MAX_YAW_RATE_RAD_S
+from flightlink.requests import MAX_YAW_RATE_RAD_S, ConfigureFollower
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 LIVE_SCENARIO = "live-circle"        # what `fleet up` flies by default (and `fleet sim --mission` forms)
@@ -114,6 +116,7 @@ class Scenario:
     sensors: SensorParams = field(default_factory=SensorParams)  # [vehicle.sensors]: profile, noise, seed
     law_params: dict = field(default_factory=dict)   # [laws.<name>.params] as written: user law name -> table
     frame: str = "world"                  # [formation] frame: "world" (d_i ENU) or "heading" (d_i FLU about psi)
+    heading: HeadingParams = field(default_factory=HeadingParams)   # [formation] heading_bandwidth_rad_s
     yaw_rate_rad_s: float = 0.0           # the leader's yaw reference turns at this rate from the start
 
     def leader_yaw(self, t: float) -> tuple:
@@ -125,6 +128,10 @@ class Scenario:
         """The d_i in ENU with the leader at the yaw reference's start (where followers spawn, what
         `fleet sim` flies while it does not turn): Rz(yaw) d_h in the heading frame, else as written."""
         return tuple(enu_offsets(self.offsets, self.frame, self.yaw_rad))
+
+    def follower_request(self, leader: str, offset) -> ConfigureFollower:
+        """The request that makes an agent a follower of `leader` in slot `offset` of this formation."""
+        return ConfigureFollower(leader, offset, self.yaw_rad, self.frame, self.heading.heading_bandwidth_rad_s)
 
     @property
     def follower_ids(self) -> list[str]:
@@ -285,6 +292,10 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
     frame = formation.pop("frame", "world")
     if frame not in FORMATION_FRAMES:
         raise ConfigError(f"{source}.formation.frame: expected \"world\" or \"heading\", got {frame!r}")
+    _only(formation, {s.name for group in (FormationLimits, HeadingParams) for s in specs(group)},
+          f"{source}.formation")
+    heading = load_group(HeadingParams, {k: formation.pop(k) for k in list(formation)
+                                         if k in {s.name for s in specs(HeadingParams)}}, f"{source}.formation")
     limits = load_group(FormationLimits, formation, f"{source}.formation")
     world = _table(doc, "world", source)
     _only(world, {"ground"}, f"{source}.world")
@@ -313,7 +324,8 @@ def parse_scenario(doc: dict, source: str, name: str, base_dir: Path | None = No
         description=description, trajectory_table=dict(trajectory_table), limits=limits,
         wind=wind_from_table(doc.get("wind"), f"{source}.wind"),
         dob=_dob(doc.get("dob"), motors, f"{source}.dob"),
-        law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"), frame=frame)
+        law_params=_law_tables(_table(doc, "laws", source), f"{source}.laws"), frame=frame,
+        heading=heading)
 
 
 MAX_YAW_RATE_DEG_S = round(math.degrees(MAX_YAW_RATE_RAD_S), 9)    # the request's limit: a turn a second

@@ -208,6 +208,7 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
         nav_cfg, max_thrust = NavConfig(), ThrustParams().max_thrust_n
         hover = c.mass_kg * c.gravity / max_thrust
         mstate, ended, heading = None, None, None     # heading: the formation's (heading_track.py)
+        w = scenario.heading.heading_bandwidth_rad_s
     try:
         law_states = [law.initial() for _ in offsets]
     except LawFault as fault:
@@ -236,8 +237,8 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
                 if turning:                     # the heading frame turns with its yaw, tracked as live
                     psi, rate = leader.chi[10], leader.chi[11]
                     heading = ht.start(psi, rate, t) if heading is None else heading
-                    heading = ht.advance(heading, psi, rate, t, ht.BANDWIDTH_RAD_S)
-                    lead_yaw = ht.heading(heading, psi, rate, ht.BANDWIDTH_RAD_S)
+                    heading = ht.advance(heading, psi, rate, t, w)
+                    lead_yaw = ht.heading(heading, psi, rate, w)
             else:
                 ref = scenario.trajectory.sample(t)
                 lead_yaw = scenario.leader_yaw(t)

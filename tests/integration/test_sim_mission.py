@@ -127,8 +127,10 @@ def test_a_mission_without_a_planned_home_is_refused(tmp_path, cli_env):
                                "about it)", r.stderr
 
 
-def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path):
-    """GIVEN fleet up's formation in the heading frame and a mission whose waypoint faces north
+@pytest.mark.parametrize("w", [None, 4.0])
+def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path, w):
+    """GIVEN fleet up's formation in the heading frame (w: the default [formation]
+    heading_bandwidth_rad_s, or 4 rad/s) and a mission whose waypoint faces north
     (param4 0 deg NED: ENU yaw 90 deg), which PX4 turns at a stepped rate (MPC_YAWRAUTO_MAX)
     WHEN flown
     THEN the leader turns to 90 deg; every step's error is against d = Rz(psi_f) d_h, psi_f the
@@ -139,6 +141,9 @@ def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path)
 
     from flightcore import heading_track as ht
     scenario = dataclasses.replace(load_scenario("live-circle"), frame="heading")
+    if w is not None:
+        scenario = dataclasses.replace(scenario, heading=ht.HeadingParams(w))
+    w = scenario.heading.heading_bandwidth_rad_s
     path = tmp_path / "north.plan"
     write_plan(path, [item(1, 22, [0, 0, 0, None, 0, 0, ALT_M]),
                       item(2, 16, [0, RADIUS_M, 0, 0.0, *lat_lon(0.0, 6.0), ALT_M])])
@@ -149,7 +154,7 @@ def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path)
     track, tracked = None, []
     for k, t in enumerate(run.t):
         track = ht.start(yaw[k], rate[k], t) if track is None else track
-        track = ht.advance(track, yaw[k], rate[k], t, ht.BANDWIDTH_RAD_S)
+        track = ht.advance(track, yaw[k], rate[k], t, w)
         tracked.append(track.psi[0])
     tracked = np.array(tracked)
     lag = np.abs(np.angle(np.exp(1j * (tracked - yaw))))
@@ -160,6 +165,6 @@ def test_heading_frame_slots_turn_with_the_mission_leaders_tracked_yaw(tmp_path)
                             np.sin(tracked) * d[0] + np.cos(tracked) * d[1], np.full_like(yaw, d[2])], axis=1)
         np.testing.assert_allclose(run.formation_errors()[:, i], pos[:, 0] - pos[:, i + 1] - d_world, atol=1e-9)
     e = np.linalg.norm(run.formation_errors(), axis=2)
-    print(f"heading frame, one 90-degree PX4 turn: rms {np.sqrt((e ** 2).mean(axis=0)) * 1000} mm, "
+    print(f"heading frame at w = {w:g} rad/s, one 90-degree PX4 turn: rms {np.sqrt((e ** 2).mean(axis=0)) * 1000} mm, "
           f"max {e.max(axis=0) * 1000} mm, heading lag max {math.degrees(lag.max()):.1f} deg")
     assert e.max() <= 0.05 and np.sqrt((e ** 2).mean(axis=0)).max() <= 0.01, (e.max(), np.sqrt((e ** 2).mean(axis=0)))

@@ -32,6 +32,7 @@ from flightcore.dynamics.model import Coefficients
 from flightcore.estimation import leader_derivatives
 from flightcore.flat import REST, Flat
 from flightcore.gains import BacksteppingGains, PidGains
+from flightcore.heading_track import BANDWIDTH_RAD_S
 from flightcore.laws.registry import leader_law_name, make_law
 from flightcore.laws.stt import Command, OwnState
 from flightcore.laws.stt_dob import DobGains
@@ -166,11 +167,10 @@ class AgentCore:
         if self.phase in ("formup", "fly") and self.own is not None:
             self.hold_here()
 
-    def configure_follower(self, leader: str, offset, frame: str = "world") -> None:
+    def configure_follower(self, leader: str, offset, frame: str = "world", heading_w: float = BANDWIDTH_RAD_S) -> None:
         self._hold_if_flying()
         self.role, self.leader, self.slot_offset = "follower", leader, tuple(offset)
-        self.frame, self.yaw_held = frame, None
-        self.heading.clear()
+        self.frame, self.yaw_held, self.heading = frame, None, FormationHeading(heading_w)   # w: [formation]'s
         self.offset_path = None
 
     def start_point(self) -> tuple:

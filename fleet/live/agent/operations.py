@@ -30,7 +30,7 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
             core.yaw_rad, core.yaw_rate_rad_s = req.yaw_rad, req.yaw_rate_rad_s
             return {"ok": True}
         case rq.ConfigureFollower():
-            core.configure_follower(req.leader, req.offset_m, req.frame)
+            core.configure_follower(req.leader, req.offset_m, req.frame, req.heading_bandwidth_rad_s)
             if agent.lockstep is not None and req.leader != agent.bus.leader:
                 agent.lockstep.reset_leader()
             agent.bus.follow(req.leader)

@@ -62,6 +62,9 @@ def test_good_file_parses(tmp_path):
     ("[formation]", "[formation]\nframe = 1", 'formation.frame: expected "world" or "heading", got 1'),
     ("duration = 10.0", "duration = 10.0\nyaw_rate_deg_s = 400.0", "yaw_rate_deg_s: 400.0 is outside [-360, 360]"),
     ("duration = 10.0", 'duration = 10.0\nyaw_rate_deg_s = "fast"', "yaw_rate_deg_s: expected a number"),
+    ("[formation]", "[formation]\nheading_bandwidth_rad_s = 0.5", "formation.heading_bandwidth_rad_s: 0.5 is outside"),
+    ("[formation]", "[formation]\nheading_bandwith_rad_s = 4.0",
+     "formation.heading_bandwith_rad_s: unknown key (known: heading_bandwidth_rad_s, max_offset_m, min_separation_m)"),
 ])
 def test_bad_values_name_file_and_key(tmp_path, old, new, where):
     assert old in GOOD
@@ -81,6 +84,18 @@ def test_the_formation_frame_is_world_by_default_and_heading_turns_the_offsets_b
     assert heading.frame == "heading" and heading.offsets == world.offsets
     assert heading.world_offsets[0] == pytest.approx((-1.0, 1.0, 0.2), abs=1e-12)
     assert heading.world_offsets[1] == pytest.approx((1.0, -1.0, 0.4), abs=1e-12)
+
+
+def test_the_heading_frames_bandwidth_is_a_formation_key_with_its_declared_default(tmp_path):
+    """GIVEN [formation] without and with heading_bandwidth_rad_s THEN the default w is the one
+    flightcore/heading_track.py declares (6 rad/s), and a written one is the scenario's and its
+    follower requests' (what the agents track the leader's yaw with)."""
+    assert load_scenario(write(tmp_path, GOOD)).heading.heading_bandwidth_rad_s == 6.0
+    sc = load_scenario(write(tmp_path, GOOD.replace("[formation]", '[formation]\nframe = "heading"\n'
+                                                                   "heading_bandwidth_rad_s = 4.0")))
+    assert sc.heading.heading_bandwidth_rad_s == 4.0 and sc.limits.min_separation_m == 0.5
+    req = sc.follower_request("uav0", sc.offsets[0])
+    assert (req.frame, req.heading_bandwidth_rad_s, req.yaw_rad) == ("heading", 4.0, sc.yaw_rad)
 
 
 def test_parameter_overrides_are_range_checked(tmp_path):

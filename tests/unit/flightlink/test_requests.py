@@ -15,6 +15,7 @@ AGENT_REQUESTS = [
     rq.ConfigureLeader(LEADER_TABLE, 20.0, (0.0, 0.0, 2.0), 0.5, -0.6),
     rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0),
     rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.5, "heading"),
+    rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.5, "heading", 4.0),
     rq.Takeoff(2.4), rq.SetOffset((1.0, -1.0, 0.2), 3.0), rq.SetOffset((1.0, -1.0, 0.2)),
     rq.StatusText("Separation: uav2 0.42 m", 2),
     rq.ChangeTrajectory(rq.TrajectoryChange("circle", 3.0, 12.0, 0.1)),
@@ -36,6 +37,7 @@ def test_the_wire_shape_is_what_agents_have_always_read():
     assert rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4))) == {
         "op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1.0, 1.0, 0.4], "yaw_rad": 0.0}
     assert rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0, "heading"))["frame"] == "heading"
+    assert "heading_bandwidth_rad_s" not in rq.agent_wire(rq.ConfigureFollower("uav0", (1.0, 1.0, 0.4), 0.0, "world", 4.0))
     assert "yaw_rate_rad_s" not in rq.agent_wire(rq.ConfigureLeader(LEADER_TABLE, 20.0))
     assert rq.agent_wire(rq.ConfigureLeader(LEADER_TABLE, 20.0, yaw_rate_rad_s=0.3))["yaw_rate_rad_s"] == 0.3
     assert rq.decode_agent_request({"op": "configure", "role": "follower", "leader": "uav0",
@@ -58,6 +60,8 @@ BAD_AGENT = [
      "frame: expected world or heading"),
     ({"op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1, 1, 0], "frame": ["world"]},
      "frame: expected world or heading"),
+    ({"op": "configure", "role": "follower", "leader": "uav0", "offset_m": [1, 1, 0], "frame": "heading",
+      "heading_bandwidth_rad_s": 40.0}, "heading_bandwidth_rad_s: expected a number in [1, 30]"),
     ({"op": "configure", "role": "leader", "trajectory": [], "duration_s": 1}, "trajectory: expected a table"),
     ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 0}, "duration_s: expected a number in (0"),
     ({"op": "configure", "role": "leader", "trajectory": {}, "duration_s": 5, "yaw_rad": "x"}, "yaw_rad"),

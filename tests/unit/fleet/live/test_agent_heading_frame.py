@@ -126,3 +126,26 @@ def test_a_leaders_yaw_reference_turns_from_the_missions_start_and_holds_where_i
     core.own = core.own._replace(sim_time_s=110.0)
     core.fly()
     assert core.yaw_reference(111.0) == pytest.approx((cmd.attitude.angles[2] + 0.5, 0.5, 0.0))
+
+
+def test_the_heading_is_tracked_at_the_bandwidth_the_follower_was_configured_with():
+    """GIVEN two heading-frame followers configured at w = 3 and 12 rad/s (the scenario's
+    [formation] heading_bandwidth_rad_s, through ConfigureFollower) WHEN the leader, level at
+    psi = 0, turns to 60 deg and each follower commands 0.2 s later THEN each formation heading is
+    flightcore/heading_track.py's at its own w, by hand, so the slower one has turned less."""
+    from flightcore import heading_track as ht
+    turned = {}
+    for w in (3.0, 12.0):
+        core = AgentCore("uav1")
+        core.configure_follower("uav0", D_H, "heading", w)
+        core.own = OwnEstimate(19.999, 100.0, (-2.0, 0.0, 0.0, 0.0, 2.0, 0.0) + (0.0,) * 6, (0.0,) * 3, (0.0,) * 3,
+                               20.0)
+        core.phase = "fly"
+        for t, psi in ((20.0, 0.0), (20.2, math.radians(60.0))):
+            assert core.on_leader_state(leader(psi, 0.0, t), t)
+            core.own = core.own._replace(stamp_unix_s=t - 0.001, rx_unix_s=t)
+            assert core.command(t) is not None
+        track = ht.advance(ht.start(0.0, 0.0, 20.0), math.radians(60.0), 0.0, 20.2, w)
+        assert core.heading.w == w and core.heading.track.psi == pytest.approx(track.psi, abs=1e-12)
+        turned[w] = core.heading.track.psi[0]
+    assert 0.0 < turned[3.0] < turned[12.0] < math.radians(60.0)
