@@ -18,7 +18,10 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from flightlink.native import build as native_build  # noqa: E402
 from harness import BIN, FleetProcesses, Proc, TestPorts, allocate_ports, fleet_status  # noqa: E402
+
+native_build.CHECK_CALLS = True     # in this process, every C kernel call converted by its argtypes
 
 
 def pytest_collection_modifyitems(items):

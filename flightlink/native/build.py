@@ -154,3 +154,24 @@ def load(source: Path) -> ctypes.CDLL:
     if source not in _LIBS:
         _LIBS[source] = ctypes.CDLL(str(build(source)))
     return _LIBS[source]
+
+
+# -- binding a kernel's functions ----------------------------------------------------------------
+
+PTR = ctypes.c_void_p          # any pointer argument: the bindings pass ready c_void_p references
+CHECK_CALLS = False            # the test suite sets it: every bound call then converts by its argtypes
+
+
+def bind(lib: ctypes.CDLL, name: str, signatures: dict, checked: bool = False):
+    """lib's function `name` with its C prototype from `signatures` ({name: (restype, argtypes)}, the
+    binding module's one declaration, held against the C source by
+    tests/unit/flightlink/test_native_signatures.py). The restype is always set; the argtypes when
+    `checked` (a call made once, or with Python numbers) or CHECK_CALLS: on the per-step calls
+    ctypes converting argtypes costs ~2.2 us a call against ~0.8 us without, so they pass ready
+    ctypes pointers and numbers, which the suite, checking every call, holds to the prototype."""
+    restype, argtypes = signatures[name]
+    fn = getattr(lib, name)
+    fn.restype = restype
+    if checked or CHECK_CALLS:
+        fn.argtypes = argtypes
+    return fn

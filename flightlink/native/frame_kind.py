@@ -9,9 +9,17 @@ import socket
 import struct
 
 from flightlink.fastpack import wire_layout
+from flightlink.native.build import bind
 
 MAX_FIELDS = 16                      # frame_reader.h's
 UDP_MAX_DATAGRAMS = 64               # udp_batch.h's: the datagrams one recvmmsg reads
+UDP_BUFFER = {"udp_buffer": (ctypes.c_void_p, (ctypes.c_int,))}   # udp_batch.h's, in each kernel including it
+
+
+def udp_buffers(lib, n: int = UDP_MAX_DATAGRAMS) -> list[int]:
+    """The addresses of the first n datagram buffers udp_batch.h's recvmmsg fills in kernel lib."""
+    buffer = bind(lib, "udp_buffer", UDP_BUFFER, checked=True)
+    return [buffer(k) for k in range(n)]
 TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}     # float32, uint64, uint8, uint32
 
 

@@ -31,11 +31,11 @@ import math
 import time
 
 from flightlink.native import build as native_build
-from flightlink.native.frame_kind import UDP_MAX_DATAGRAMS
+from flightlink.native.frame_kind import UDP_MAX_DATAGRAMS, udp_buffers
 from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
 from sitl.native.batch_links import BatchLinks, MemberTelemetry
 from sitl.native.link_reader import LinkRead, rest_messages, setpoint_kind
-from sitl.native.step import SOURCE, NativeTick
+from sitl.native.step import SIGNATURES, SOURCE, NativeTick
 
 EV_STALE, EV_GROUND, EV_DUE = 1, 2, 8    # vehicle_fast_batch's events
 NO_EVENTS = ()
@@ -88,8 +88,7 @@ class FastBatch:
     def __init__(self, vehicles: list, battery_period_s: float, costs: list | None = None,
                  endpoints: list | None = None):
         lib = native_build.load(SOURCE)
-        self._fn = lib.vehicle_fast_batch
-        self._fn.restype = ctypes.c_int
+        self._fn = native_build.bind(lib, "vehicle_fast_batch", SIGNATURES)
         n = len(vehicles)
         self.vehicles, self.costs, self.battery_period_s = list(vehicles), costs, battery_period_s
         self._slots = (_Slot * n)()
@@ -103,11 +102,8 @@ class FastBatch:
         self._ns = self._slot_steps = 0  # the batch's time and slot-steps, for each vehicle's share
         self.links = BatchLinks(endpoints) if endpoints is not None else None
         if self.links is not None:      # the members' agent links read in C (vehicle_batch_read)
-            self._read = lib.vehicle_batch_read
-            self._read.restype = ctypes.c_int
-            buffer = lib.udp_buffer
-            buffer.restype, buffer.argtypes = ctypes.c_void_p, [ctypes.c_int]
-            self._buffers = [buffer(k) for k in range(UDP_MAX_DATAGRAMS)]
+            self._read = native_build.bind(lib, "vehicle_batch_read", SIGNATURES)
+            self._buffers = udp_buffers(lib)
             self._scratch, self._kind = LinkRead(), setpoint_kind()
             self._scratch.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, UDP_MAX_DATAGRAMS)
             self._read_refs = (ctypes.c_void_p(ctypes.addressof(self._scratch)),
@@ -274,8 +270,7 @@ class FastBatch:
         L = self._loop = _Loop()
         L.fd_slot, L.n_fd, L.epoll_fd = ctypes.addressof(table), len(table), epoll_fd
         L.alert = ctypes.addressof(alert)
-        self._run = native_build.load(SOURCE).vehicle_batch_run
-        self._run.restype = ctypes.c_int
+        self._run = native_build.bind(native_build.load(SOURCE), "vehicle_batch_run", SIGNATURES)
         self._loop_ref = ctypes.c_void_p(ctypes.addressof(L))
 
     def run(self, pacer, deadline: float, now: float | None = None) -> tuple:

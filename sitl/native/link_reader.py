@@ -13,11 +13,12 @@ from pathlib import Path
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightlink.native import build as native_build
+from flightlink.native.frame_kind import UDP_BUFFER, ReadKind, address, fill_kind, sender, udp_buffers
 from flightlink.native.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
-from flightlink.native.frame_kind import ReadKind, address, fill_kind, sender
 from sitl.mav.link import MAX_DATAGRAMS_PER_POLL
 
 SOURCE = Path(__file__).resolve().parent / "link_reader.c"
+SIGNATURES = {"link_read": (ctypes.c_int, (native_build.PTR,) * 3), **UDP_BUFFER}   # link_reader.c's
 # the fields link_reader.c reads, in its order (F_TIME_BOOT_MS ...)
 FIELDS = ("time_boot_ms", "q", "body_roll_rate", "body_pitch_rate", "body_yaw_rate", "thrust", "type_mask",
           "target_system", "target_component")
@@ -45,15 +46,12 @@ class LinkReader:
 
     def __init__(self):
         lib = native_build.load(SOURCE)
-        self._read, self._buffer = lib.link_read, lib.udp_buffer
-        self._read.restype = ctypes.c_int
-        self._buffer.restype = ctypes.c_void_p
-        self._buffer.argtypes = [ctypes.c_int]
+        self._read = native_build.bind(lib, "link_read", SIGNATURES)
         self._kind = setpoint_kind()
         self.c = LinkRead()
         self.c.max_datagrams = min(MAX_DATAGRAMS_PER_POLL, MAX_DATAGRAMS)
         self._c_ref, self._kind_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self.c, self._kind))
-        self._buffers = [self._buffer(i) for i in range(MAX_DATAGRAMS)]
+        self._buffers = udp_buffers(lib, MAX_DATAGRAMS)
 
     def read(self, endpoint, link) -> list:
         """What arrived on `link` of `endpoint`: the (message, addr) pairs for the handlers, after

@@ -28,9 +28,23 @@ from flightcore.control.refderiv import WINDOW, EstimatorState, Sample
 from flightcore.dynamics.plant import Plant, PlantState, plant_step
 from flightcore.vehicle_params import AttitudeGains
 from flightlink.native import build as native_build
-from flightlink.native.build import KernelUnavailable
+from flightlink.native.build import KernelUnavailable, bind
+from flightlink.native.frame_kind import UDP_BUFFER
 
 SOURCE = Path(__file__).resolve().parent / "vehicle_kernel.c"
+_P, _I, _D = native_build.PTR, ctypes.c_int, ctypes.c_double
+SIGNATURES = {                   # vehicle_kernel.c's (and its headers') functions: (restype, argtypes)
+    "vehicle_tick": (None, (_P, _P, _D)),
+    "vehicle_fast_step": (_D, (_P, _P, _P)),
+    "vehicle_fast_setpoint": (_I, (_P, _P)),
+    "vehicle_telemetry": (_I, (_P, _P, _P)),
+    "vehicle_telemetry_frames": (_I, (_P, _P, _P, _I, _P, _P)),
+    "vehicle_stream_frames": (_I, (_P, _P, _P, _P, _I, _P, _P)),
+    "vehicle_fast_batch": (_I, (_P, _P, _P)),                       # sitl/native/batch.py's
+    "vehicle_batch_read": (_I, (_P, _P, ctypes.c_int32, _P, _P)),
+    "vehicle_batch_run": (_I, (_P, _P, _P, _P, _P, _P)),
+    **UDP_BUFFER,
+}
 ENGINES = ("auto", "c", "python")
 ZERO_TORQUES = (0.0, 0.0, 0.0)
 _IN = struct.Struct("=28d")      # the kernel's io layout, documented in vehicle_kernel.c
@@ -82,9 +96,7 @@ class NativeTick:
 
     def __init__(self, plant: Plant, gains: AttitudeGains):
         lib = native_build.load(SOURCE)
-        fn = lib.vehicle_tick
-        fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_double]
-        fn.restype = None
+        fn = bind(lib, "vehicle_tick", SIGNATURES, checked=True)     # once a slow step: dt a Python float
         c, m = plant.coefficients, plant.mixer
         self._params = _Params(c.inv_mass, c.gravity, c.roll_coupling, c.pitch_coupling, c.yaw_coupling,
                                c.roll_gyro, c.pitch_gyro, c.inv_ixx, c.inv_iyy, c.inv_izz, c.ixx, c.iyy, c.izz,
@@ -94,14 +106,13 @@ class NativeTick:
                                float(plant.ground))
         self._io = (ctypes.c_double * (_OUT.size // 8))()
         self._fn, self._io_ptr, self._params_ptr = fn, ctypes.addressof(self._io), ctypes.addressof(self._params)
-        # The calls of every step and message take pointers only and no argtypes: ctypes converting
-        # argtypes cost 2.2 us a call against 0.8 without (the fast step's times go in its buffer).
-        fast, take, values = lib.vehicle_fast_step, lib.vehicle_fast_setpoint, lib.vehicle_telemetry
-        fast.restype = ctypes.c_double
-        take.restype = values.restype = ctypes.c_int
+        # The calls of every step and message take ready pointers (native_build.bind says why);
+        # the fast step's times go in its buffer.
+        fast, take, values = (bind(lib, name, SIGNATURES) for name in (
+            "vehicle_fast_step", "vehicle_fast_setpoint", "vehicle_telemetry"))
         self._values, self._telemetry = values, (ctypes.c_double * (_TELEMETRY.size // 8))()
-        self._frames, self._stream_frames = lib.vehicle_telemetry_frames, lib.vehicle_stream_frames
-        self._frames.restype = self._stream_frames.restype = ctypes.c_int
+        self._frames, self._stream_frames = (bind(lib, name, SIGNATURES) for name in (
+            "vehicle_telemetry_frames", "vehicle_stream_frames"))
         self._frame_spec, self._frame_out = (ctypes.c_double * 4)(), ctypes.create_string_buffer(FRAMES_BYTES)
         self._frame_spec_ref, self._frame_out_ref = (ctypes.c_void_p(ctypes.addressof(x))
                                                      for x in (self._frame_spec, self._frame_out))

@@ -29,13 +29,14 @@ class Params(ctypes.Structure):
     _fields_ = [(name, ctypes.c_double) for name in FIELDS]
 
 
+_DP = ctypes.POINTER(ctypes.c_double)
+SIGNATURES = {"closed_loop": (None, (ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, _DP, _DP, _DP,
+                                     ctypes.POINTER(Params)))}           # batch_kernel.c's: (restype, argtypes)
+
+
 def load():
     lib = native_build.load(SOURCE)
-    if lib.closed_loop.argtypes is None:
-        dp = ctypes.POINTER(ctypes.c_double)
-        lib.closed_loop.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.c_double, ctypes.c_double, dp, dp, dp,
-                                    ctypes.POINTER(Params)]
-        lib.closed_loop.restype = None
+    native_build.bind(lib, "closed_loop", SIGNATURES, checked=True)     # one call flies many steps
     return lib
 
 

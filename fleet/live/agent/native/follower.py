@@ -15,9 +15,10 @@ from __future__ import annotations
 import ctypes
 import struct
 
-from fleet.live.agent.native.telemetry import ESTIMATE_SIZE, estimate
+from fleet.live.agent.native.telemetry import ESTIMATE_SIZE, SIGNATURES, estimate
 from flightcore.control.attitude import AttitudeReference
 from flightcore.laws.stt import Command
+from flightlink.native.build import bind
 from flightlink.native.frame_kind import address, sender
 
 LATENCY_RING, STATE_TAIL_MAX, LEADER_SIZE, COMMAND_SIZE = 512, 800, 16, 35     # follower_cycle.h's
@@ -57,8 +58,7 @@ class FastFollower:
         self.agent, self.reader, self.active, self.holds = agent, reader, False, 0
         self.c = _Slot()
         self.ref = ctypes.c_void_p(ctypes.addressof(self.c))
-        self._telemetry = reader.lib.follower_telemetry
-        self._telemetry.restype = ctypes.c_int
+        self._telemetry = bind(reader.lib, "follower_telemetry", SIGNATURES)
         self._msg = (ctypes.c_uint8 * (12 + 30 * 8 + STATE_TAIL_MAX))()
         self._msg_ref = ctypes.c_void_p(ctypes.addressof(self._msg))
         self.entered = self.served = 0          # how often it entered, and the events C served
@@ -169,8 +169,7 @@ class FollowerBatch:
     """The setpoints of every follower a leader sample moves, in one C call (follower_commands)."""
 
     def __init__(self, reader):
-        self._fn = reader.lib.follower_commands
-        self._fn.restype = ctypes.c_int
+        self._fn = bind(reader.lib, "follower_commands", SIGNATURES)
         self._size = 0
         self._grow(64)
 

@@ -23,6 +23,7 @@ from flightlink.native import build as native_build
 from flightlink.native.build import KernelUnavailable
 
 SOURCE = Path(__file__).resolve().parent / "stt_kernel.c"
+SIGNATURES = {name: (None, (native_build.PTR,) * 3) for name in ("stt_command", "follower_command")}  # stt_kernel.c's
 _IN = struct.Struct("=48d")
 _OUT = struct.Struct("=25d")
 _FOLLOW_IN = struct.Struct("=53d")
@@ -42,12 +43,10 @@ class NativeStt:
     """stt_law(leader, offset, own, yaw_ref, gains, c) for fixed gains and coefficients."""
 
     def __init__(self, gains: BacksteppingGains, c: Coefficients):
-        self._fn = native_build.load(SOURCE).stt_command
-        self._fn.restype = None         # pointers only, no argtypes (their conversion cost 1.4 us a call)
+        self._fn = native_build.bind(native_build.load(SOURCE), "stt_command", SIGNATURES)     # pointers only
         self.params = (ctypes.c_double * 8)(gains.k1, gains.k2, gains.k3, gains.k4, gains.min_collective_m_s2,
                                              gains.max_tilt_deg, c.gravity, c.inv_mass)
-        self._follow = native_build.load(SOURCE).follower_command
-        self._follow.restype = None
+        self._follow = native_build.bind(native_build.load(SOURCE), "follower_command", SIGNATURES)
         self._in = (ctypes.c_double * (_FOLLOW_IN.size // 8))()      # room for either call's
         self._out = (ctypes.c_double * (_FOLLOW_OUT.size // 8))()
 

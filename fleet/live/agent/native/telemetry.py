@@ -25,10 +25,23 @@ from fleet.live.agent.estimate import OwnEstimate
 from fleet.live.agent.telemetry_clock import CLOCK_JUMP_S, CLOCK_WINDOW_S, IMU_EXTRAPOLATION_S, TelemetryClock
 from flightlink.native import build as native_build
 from flightlink.native.build import KernelUnavailable
+from flightlink.native.frame_kind import UDP_BUFFER, ReadKind, address, fill_kind, sender, udp_buffers
 from flightlink.native.frame_kind import UDP_MAX_DATAGRAMS as MAX_DATAGRAMS
-from flightlink.native.frame_kind import ReadKind, address, fill_kind, sender
 
 SOURCE = Path(__file__).resolve().parent / "frames_kernel.c"
+_P, _I, _D = native_build.PTR, ctypes.c_int, ctypes.c_double
+SIGNATURES = {                   # frames_kernel.c's (and follower_cycle.h's) functions: (restype, argtypes)
+    "read_frames": (_I, (_P, _I, _P, _I, _P, _I, _I)),
+    "agent_receive": (_I, (_P, _P, _P)),
+    "agent_poll": (_I, (_P, _P, _P, _P, _D, _P)),
+    "own_state": (None, (_P, _P)),
+    "clock_imu": (None, (_P, _P)),
+    "clock_odometry": (None, (_P, _P, _D, _P)),
+    "send_attitude_target": (_I, (_P, _P)),
+    "follower_telemetry": (_I, (_P, _P, _P, _P, _D, _P, _P)),           # fleet/live/agent/native/follower.py's
+    "follower_commands": (_I, (_P, _P, _P, _I, _D, _P)),
+    **UDP_BUFFER,
+}
 MAX_FRAMES = 8
 _OWN_IN, _OWN_OUT = struct.Struct("=17d"), struct.Struct("=18d")
 CLOCK_RING = 2048                    # frames_kernel.c's
@@ -153,8 +166,7 @@ class TelemetryReader:
             self.available = False
             return
         self.lib = lib                  # fast_follower.py's calls share this library's datagram buffers
-        fn = lib.read_frames
-        fn.restype = ctypes.c_int       # no argtypes: bytes, ints and pointers only (argtypes cost 1.4 us a call)
+        fn = native_build.bind(lib, "read_frames", SIGNATURES)     # bytes, ints and pointers
         table = (ReadKind * len(kinds))()
         widest = 0
         for k, (cls, fields) in zip(table, kinds):
@@ -165,25 +177,19 @@ class TelemetryReader:
         self._rows = [struct.Struct(f"={n * self.stride}d") for n in range(MAX_FRAMES + 1)]
         self._fn, self._table, self._n = fn, table, len(kinds)
         self._out_ref, self._table_ref = (ctypes.c_void_p(ctypes.addressof(x)) for x in (self._out, table))
-        self._receive, buffer = lib.agent_receive, lib.udp_buffer
-        self._receive.restype = ctypes.c_int
-        buffer.restype, buffer.argtypes = ctypes.c_void_p, [ctypes.c_int]
-        self._buffers = [buffer(i) for i in range(MAX_DATAGRAMS)]
+        self._receive = native_build.bind(lib, "agent_receive", SIGNATURES)
+        self._buffers = udp_buffers(lib, MAX_DATAGRAMS)
         self._recv = _AgentRead(0, MAX_DATAGRAMS, len(kinds), MAX_FRAMES, self.stride)
         self._recv_rows = (ctypes.c_double * (self.stride * MAX_FRAMES * MAX_DATAGRAMS))()
         self._recv_ref, self._recv_rows_ref = (ctypes.c_void_p(ctypes.addressof(x))
                                                for x in (self._recv, self._recv_rows))
-        self._own = lib.own_state
-        self._own.restype = None
+        self._own = native_build.bind(lib, "own_state", SIGNATURES)
         self._own_in, self._own_out = (ctypes.c_double * 17)(), (ctypes.c_double * 18)()
-        self._poll = lib.agent_poll
-        self._poll.restype = ctypes.c_int
-        self._clock_imu, self._clock_odometry = lib.clock_imu, lib.clock_odometry
-        self._clock_imu.restype = self._clock_odometry.restype = None
+        self._poll, self._clock_imu, self._clock_odometry = (native_build.bind(lib, name, SIGNATURES) for name in (
+            "agent_poll", "clock_imu", "clock_odometry"))
         self._est = (ctypes.c_double * (ESTIMATE_SIZE * MAX_FRAMES * MAX_DATAGRAMS))()
         self._ests = [struct.Struct(f"={n * ESTIMATE_SIZE}d") for n in range(MAX_FRAMES * MAX_DATAGRAMS + 1)]
-        self._send_setpoint = lib.send_attitude_target
-        self._send_setpoint.restype = ctypes.c_int
+        self._send_setpoint = native_build.bind(lib, "send_attitude_target", SIGNATURES)
 
     def setpoint_sender(self, fd: int, cls, sysid: int, compid: int, target_system: int,
                         target_component: int) -> "SetpointSender | None":
