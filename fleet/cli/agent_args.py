@@ -2,6 +2,9 @@
 the manager or in processes of their own (`fleet agent --vehicle I,I,...`, fleet/live/spawn.py)."""
 from __future__ import annotations
 
+from flightcore.errors import UserError
+from flightlink.px4zenoh.topics import FRAME_HZ
+
 ONE_EACH = -1               # `--agent-processes` without K: one process per agent
 LINKS = ("mavlink", "px4-zenoh")
 
@@ -11,6 +14,14 @@ def add_link(p) -> None:
                    help="how each agent talks to its vehicle: mavlink (its payload link, default) or px4-zenoh "
                         "(PX4's own Zenoh interface, px4_msgs CDR on rmw_zenoh keys: no MAVLink; "
                         "docs/reference/px4-zenoh.md)")
+
+
+def check_link_rate(link: str, rate_hz: float) -> None:
+    """--rate sets the rates the MAVLink link asks its vehicle for; over px4-zenoh the vehicle
+    publishes at PX4's rates (as a real PX4's zenoh module does) and the agent flies each sample."""
+    if link == "px4-zenoh" and rate_hz != FRAME_HZ:
+        raise UserError(f"--rate: over --link px4-zenoh the vehicle publishes vehicle_odometry at {FRAME_HZ:g} Hz "
+                        f"and the agents fly on each sample; --rate sets the MAVLink link's rates (got {rate_hz:g})")
 
 
 def add_agent_processes(p) -> None:

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from fleet.cli.agent_args import add_agent_processes, add_link, agent_processes
+from fleet.cli.agent_args import add_agent_processes, add_link, agent_processes, check_link_rate
 from fleet.cli.clock import lockstep_speed
 from fleet.cli.instance_args import add_instances, check_instances
 from fleet.live import processes as procs
@@ -199,6 +199,7 @@ def run_up(args) -> int:
         raise UserError(f"--duration: must be positive, got {args.duration}")
     if not 10.0 <= args.rate <= 1000.0:
         raise UserError(f"--rate: must be 10..1000 Hz, got {args.rate}")
+    check_link_rate(args.link, args.rate)
     if not 1024 <= args.agent_port_base <= 65000:
         raise UserError(f"--agent-port-base: must be 1024..65000, got {args.agent_port_base}")
     check_motor_tau(args.motor_tau)
@@ -358,6 +359,7 @@ def run_agent(args) -> int:
     from flightlink.zsession import open_client
     check_zenoh_config(args.zenoh_config)
     args.law = check_law(args.law)
+    check_link_rate(args.link, args.rate)
     law_params_table = parse_law_params(args.law_params)
     check_motor_tau(args.motor_tau)
     from flightlink.signing import load_key

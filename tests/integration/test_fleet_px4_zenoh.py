@@ -154,3 +154,18 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
     for vid, f in rep["laws"]["stt"]["followers"].items():
         print(f"{vid}: px4-zenoh lockstep final rms {f['final_rms_m'] * 1000:.3f} mm, fleet sim {sim_rms * 1000:.3f} mm")
         assert f["final_rms_m"] <= max(2 * sim_rms, 0.01), f"{vid}: {f['final_rms_m']} m"
+
+
+def test_a_rate_other_than_the_vehicles_is_refused_over_px4_zenoh(cli_env, ports):
+    """GIVEN --link px4-zenoh, whose vehicles publish vehicle_odometry at PX4's 100 Hz (the agents
+    cannot set it, as a companion of a real PX4 cannot) WHEN `fleet up` or `fleet agent` is given
+    --rate 50 THEN each refuses in one line naming --rate and the vehicle's rate, exit 2, no
+    traceback, nothing started."""
+    for args in (["fleet", "up", "--drones", "2", "--duration", "1", *ports.fleet_args()],
+                 ["fleet", "agent", "--vehicle", str(ports.instance(0)), "--zenoh", ports.router]):
+        r = subprocess.run([str(a) for a in args] + ["--link", "px4-zenoh", "--rate", "50"], capture_output=True,
+                           text=True, env=cli_env, timeout=60)
+        assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr, (args, r.stderr)
+        assert r.stderr.strip() == ("fleet: error: --rate: over --link px4-zenoh the vehicle publishes "
+                                    "vehicle_odometry at 100 Hz and the agents fly on each sample; --rate sets the "
+                                    "MAVLink link's rates (got 50)"), r.stderr
