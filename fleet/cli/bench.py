@@ -5,7 +5,7 @@ import json
 import resource
 import time
 
-from fleet.cli.agent_args import add_agent_processes, agent_processes
+from fleet.cli.agent_args import add_agent_processes, add_link, agent_processes
 from fleet.cli.instance_args import add_instances, check_instances
 from fleet.sim.batch import NumpyEngine, ScalarEngine, grid_offsets, initial_states, plant_only_numpy
 from flightcore.errors import UserError
@@ -42,6 +42,10 @@ def add_arguments(p) -> None:
     live.add_argument("--json", action="store_true", help="print one JSON document")
     add_agent_processes(live)
     add_instances(live)
+    add_link(live)
+    live.add_argument("--px4-zenoh", choices=("on", "off"), default="on",
+                      help="the vehicles' PX4 Zenoh interface (sitl --px4-zenoh; default on, as `fleet up`): off "
+                           "measures what it costs while no one reads it")
     live.set_defaults(func=run_live)
 
 
@@ -172,7 +176,8 @@ def run_live_sweep(args) -> int:
                 "--first-instance", str(args.first_instance), "--gcs-port", str(args.gcs_port), "--json"]
         argv += (["--router", args.router] if args.router else []) + (["--lockstep", "--speed", args.speed]
                                                                       if args.lockstep else [])
-        argv += ["--agent-processes", str(agent_processes(args.agent_processes, n))]
+        argv += ["--agent-processes", str(agent_processes(args.agent_processes, n)), "--link", args.link,
+                 "--px4-zenoh", args.px4_zenoh]
         r = subprocess.run(argv, capture_output=True, text=True)
         if r.returncode != 0:
             raise UserError(f"bench live N = {n} failed: {(r.stderr.strip().splitlines() or ['?'])[-1]}")
@@ -206,13 +211,16 @@ def run_live(args) -> int:
         raise UserError(f"--seconds: must be positive, got {args.seconds}")
     check_instances(args.first_instance, args.drones)
     check_port("--gcs-port", args.gcs_port)
+    if args.link == "px4-zenoh" and args.px4_zenoh == "off":
+        raise UserError("--link px4-zenoh: the agents fly over the vehicles' PX4 Zenoh interface; not with --px4-zenoh off")
     from fleet.cli.clock import parse_speed
     speed = parse_speed(args.speed) if args.lockstep else 0.0
     probe = batch_probe()
     try:
         doc = measure(args.drones, args.seconds, router=args.router, vehicles_per_sitl=args.vehicles_per_sitl,
                       first_instance=args.first_instance, gcs_port=args.gcs_port, lockstep=args.lockstep,
-                      speed=speed, agent_processes=agent_processes(args.agent_processes, args.drones))
+                      speed=speed, agent_processes=agent_processes(args.agent_processes, args.drones),
+                      link=args.link, px4_zenoh=args.px4_zenoh == "on")
     except RuntimeError as exc:
         raise UserError(str(exc)) from None
     if args.json:                        # the probe beside the figures there too
@@ -221,7 +229,7 @@ def run_live(args) -> int:
         print(f"host probe (fleet bench batch --drones 1000): {probe / 1e6:.2f} M drone-steps/s")
         agents = f"{doc['agent_processes']} agent processes" if doc["agent_processes"] else "agents in the manager"
         print(f"N = {doc['drones']} live vehicles in {doc['sitl_processes']} sitl processes, {agents}, "
-              f"{doc['seconds']} s:")
+              f"--link {doc['link']}, PX4 Zenoh interface {'on' if doc['px4_zenoh'] else 'off'}, {doc['seconds']} s:")
         print(f"  real-time factor min {doc['rtf_min']}, median {doc['rtf_median']}")
         print(f"  follower setpoint rate min {doc['setpoint_rate_hz_min']} Hz")
         print(f"  latency leader sample -> follower setpoint p50 {doc['latency_ms_p50']} ms, p99 {doc['latency_ms_p99']} ms")

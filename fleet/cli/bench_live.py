@@ -63,14 +63,15 @@ def agent_metrics(m, latencies_since: dict | None = None) -> dict:
 
 def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live-circle", router: str | None = None,
             vehicles_per_sitl: int | None = None, first_instance: int = 0, gcs_port: int = GCS_REMOTE_PORT,
-            lockstep: bool = False, speed: float = 0.0, agent_processes: int | None = None) -> dict:
+            lockstep: bool = False, speed: float = 0.0, agent_processes: int | None = None, link: str = "mavlink",
+            px4_zenoh: bool = True) -> dict:
     """The live figures over `seconds` of wall clock, or in lockstep over `seconds` of sim time
     (rates then per sim second, and sim_s_per_wall_s the lockstep speed reached)."""
     router = router or f"tcp/127.0.0.1:{7700 + (os.getpid() % 200)}"
     settings = FleetSettings(load_scenario(scenario), n, None, None, None, router, quiet=True,
                              vehicles_per_sitl=vehicles_per_sitl, formup_timeout_s=60.0,
                              first_instance=first_instance, gcs_port=gcs_port, lockstep=lockstep, speed=speed,
-                             agent_processes=agent_processes or 0)
+                             agent_processes=agent_processes or 0, link=link, px4_zenoh=px4_zenoh)
     m = Manager(settings)
     result: dict = {}
     thread = threading.Thread(target=lambda: result.setdefault("code", m.run(install_signals=False)), daemon=True)
@@ -126,7 +127,8 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         "lockstep_speed": "max" if speed <= 0 else speed, "sim_seconds": round(span, 2),
         "sim_s_per_wall_s": round(span / wall, 3),
         "cpu_ms_per_drone_per_sim_s": {r: round(1000.0 * c / n / span, 2) for r, c in cpu.items()}}
-    return {"drones": n, "sitl_processes": len(pids["sitl"]), "agent_processes": len(agent_pids),
+    return {"drones": n, "link": link, "px4_zenoh": px4_zenoh, "sitl_processes": len(pids["sitl"]),
+            "agent_processes": len(agent_pids),
             "seconds": round(wall, 2), "engines": engines, **extra,
             "rtf_min": round(min(rtfs), 4) if rtfs else None,
             "rtf_median": round(statistics.median(rtfs), 4) if rtfs else None,

@@ -75,6 +75,7 @@ class FleetSettings:
     link_delay_ms: int = 1                 # lockstep: the modelled leader-sample-to-setpoint delay
     leader_mode: str = "scenario"          # "external": the leader to its operator once formed (external_leader.py)
     link: str = "mavlink"                  # the agents' link to their vehicles ("px4-zenoh": PX4's Zenoh interface)
+    px4_zenoh: bool = True                 # the vehicles' PX4 Zenoh interface (sitl --px4-zenoh; a benchmark's off)
 
 
 class Manager:

@@ -51,6 +51,7 @@ def start_vehicles(m) -> None:
                                    "--zenoh", m.endpoint, "--gcs-port", m.s.gcs_port,
                                    *procs.sitl_link_modes(m.s.drones, m.s.gcs_mode, m.s.api_mode),
                                    "--agent-link", "px4-zenoh" if m.s.link == "px4-zenoh" else agent_link(m.s.agent_port_base),
+                                   *([] if m.s.px4_zenoh else ["--px4-zenoh", "off"]),
                                    *spawns, *child_args(m),
                                    *procs.sitl_realism_args(m.s.sensors, m.s.motor_tau_s, m.s.log_dir))
         vid = m.vids[first] if count == 1 else f"{m.vids[first]}-{m.vids[first + count - 1]}"

@@ -98,10 +98,11 @@ class FastPath:
     def fast_entry(self) -> tuple | None:
         """What the fast path was entered with, if the next step may take it (the offboard stream's
         freshness aside): the commander, the setpoint fit, the wind and the tick are those very
-        objects, the offboard setpoint is an attitude and no adapter reads every frame (`observed`)."""
+        objects and the offboard setpoint is an attitude. An `observed` vehicle may take it too: it
+        steps one physics step at a time (outside the C batch), its state read from the kernel."""
         fast = self._fast
         if fast is not None and self.commander is fast[0] and self._estimator is fast[1] and self.wind is fast[2] \
-                and self.tick is fast[3] and not self.offboard_is_position and not self.observed:
+                and self.tick is fast[3] and not self.offboard_is_position:
             return fast
         return None
 

@@ -67,7 +67,7 @@ class Vehicle(FastPath, NavModes):
         self._thrust_in = None       # the NativeTick whose fit holds the thrust flown (thrust_cmd_n)
         self._estimator_in = None    # the NativeTick whose buffer holds the setpoint fit (take_attitude_target)
         self.in_batch = False        # stepped by a sitl process's FastBatch (sitl/native/batch.py)
-        self.observed = False        # an adapter reads every frame of it (sitl/zenoh/px4_plane.py): no fast path
+        self.observed = False        # an adapter reads every frame of it (sitl/zenoh/px4_plane.py): not in the C batch
         self._battery_slot = None    # that batch's slot, which charges the battery meanwhile
         self.sysid = instance + 1
         self.t = 0.0

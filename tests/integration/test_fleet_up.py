@@ -218,6 +218,23 @@ def test_bench_live_prints_its_figures(cli_env, ports):
     assert doc["agent_processes"] == 0 and "agent processes' zenoh threads" not in doc["cost_us_per_drone_per_sim_s"]
 
 
+def test_bench_live_flies_over_px4s_zenoh_interface_when_asked(cli_env, ports):
+    """GIVEN `fleet bench live --link px4-zenoh` THEN the agents fly over the vehicles' PX4 Zenoh
+    interface: the vehicles' CDR publishing costs CPU and no MAVLink reaches them from the agents;
+    the interface off with that link is refused in one line, exit 2."""
+    r, _ = run_fleet(["fleet", "bench", "live", "--drones", "3", "--seconds", "2", "--link", "px4-zenoh",
+                      *ports.fleet_args(), "--json"], cli_env, 180, ports.router)
+    assert r.returncode == 0 and r.leftovers == [], r.stderr
+    doc = json.loads(r.stdout)
+    costs = doc["cost_us_per_drone_per_sim_s"]
+    assert doc["link"] == "px4-zenoh" and doc["px4_zenoh"] is True and finite_positive(doc["setpoint_rate_hz_min"])
+    assert finite_positive(costs["vehicle zenoh"]) and costs["vehicle mavlink_in"] == 0.0, costs
+    r = subprocess.run(["fleet", "bench", "live", "--link", "px4-zenoh", "--px4-zenoh", "off"], capture_output=True,
+                       text=True, env=cli_env, timeout=60)
+    assert r.returncode == 2 and r.stderr.strip() == ("fleet: error: --link px4-zenoh: the agents fly over the "
+                                                      "vehicles' PX4 Zenoh interface; not with --px4-zenoh off"), r.stderr
+
+
 def test_bench_live_reads_agents_in_processes_of_their_own(cli_env, ports):
     """GIVEN `fleet bench live --drones 3 --agent-processes 2` (uav<0> and uav<1> in one `fleet agent
     --vehicle I,I` process, uav<2> in another) THEN the fleet flies, and the figures the benchmark
