@@ -14,12 +14,6 @@ from flightlink.native.build import bind
 MAX_FIELDS = 16                      # frame_reader.h's
 UDP_MAX_DATAGRAMS = 64               # udp_batch.h's: the datagrams one recvmmsg reads
 UDP_BUFFER = {"udp_buffer": (ctypes.c_void_p, (ctypes.c_int,))}   # udp_batch.h's, in each kernel including it
-
-
-def udp_buffers(lib, n: int = UDP_MAX_DATAGRAMS) -> list[int]:
-    """The addresses of the first n datagram buffers udp_batch.h's recvmmsg fills in kernel lib."""
-    buffer = bind(lib, "udp_buffer", UDP_BUFFER, checked=True)
-    return [buffer(k) for k in range(n)]
 TYPES = {"f": 0, "Q": 1, "B": 2, "I": 3}     # float32, uint64, uint8, uint32
 
 
@@ -59,3 +53,9 @@ def address(host: str, port: int) -> tuple[int, int]:
         return int.from_bytes(socket.inet_aton(host), "big"), int(port)
     except OSError:
         return 0, -1
+
+
+def udp_buffers(lib, n: int = UDP_MAX_DATAGRAMS) -> list[int]:
+    """The addresses of the first n datagram buffers udp_batch.h's recvmmsg fills in kernel lib."""
+    buffer = bind(lib, "udp_buffer", UDP_BUFFER, checked=True)
+    return [buffer(k) for k in range(n)]

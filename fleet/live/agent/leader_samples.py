@@ -70,14 +70,12 @@ def leader_yaw(state, lt: float = 0.0) -> tuple:
 
 class FormationHeading:
     """A heading-frame follower's formation heading (psi_f and its first four derivatives), the
-    leader's yaw tracked at our vehicle's instants (flightcore/heading_track.py): restarted by
-    `clear` (a new configuration) or when our vehicle's clock goes back (a restarted vehicle)."""
+    leader's yaw tracked at our vehicle's instants (flightcore/heading_track.py), at the bandwidth
+    the formation declares: a new one for each configuration, restarted when our vehicle's clock
+    goes back (a restarted vehicle)."""
 
     def __init__(self, bandwidth_rad_s: float = ht.BANDWIDTH_RAD_S):
         self.w, self.track = bandwidth_rad_s, None
-
-    def clear(self) -> None:
-        self.track = None
 
     def at(self, state, lt: float, t_vehicle: float) -> tuple:
         psi, rate = leader_yaw(state, lt)
