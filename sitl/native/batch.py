@@ -121,7 +121,7 @@ class FastBatch:
         """Vehicle i into the batch if it is on the fast path (after its own step)."""
         v = self.vehicles[i]
         fast = v.fast_entry()
-        if fast is None or self.inside[i] or v.observed:     # observed: it steps, and is read, each step
+        if fast is None or self.inside[i] or v.observed or v.fence_watched():   # each step: read, fence-checked
             return False
         tick = self._ticks[i] = fast[3]
         s = self._slots[i]
@@ -139,7 +139,7 @@ class FastBatch:
         self.pull(i)
         v = self.vehicles[i]
         fast = v.fast_entry()
-        if fast is None or fast[3] is not self._ticks[i] or v.observed:
+        if fast is None or fast[3] is not self._ticks[i] or v.observed or v.fence_watched():
             self.leave(i)
             return False
         self._sync(i, self._slots[i], v, fast, next_due, hand_over)

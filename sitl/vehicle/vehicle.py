@@ -304,6 +304,12 @@ class Vehicle(FastPath, NavModes):
             ref, u1 = advance_reference(cmd.attitude, self.t - t0), cmd.u1
         return min(max(u1, 0.0), self.config.thrust.max_thrust_n), ref
 
+    def fence_watched(self) -> bool:
+        """Whether the 50 Hz geofence check has anything to check: fence items or GF_MAX_*_DIST. Such a
+        vehicle steps in Python (`step` checks), never in the C batch, which would fly it past."""
+        p = self.config.commander
+        return bool(self.mission.items(FENCE)) or p.geofence_max_hor_dist_m > 0.0 or p.geofence_max_ver_dist_m > 0.0
+
     def _geofence_check(self) -> None:
         """PX4 Navigator::geofence_breach_check on each position update (here 50 Hz): a breach's
         rising edge hands the commander GF_ACTION (commander.geofence_breach)."""

@@ -23,8 +23,8 @@ THIRD_MODE = "minimal"          # the link no agent flies (here the payload link
 class Fleet:
     """N vehicles in one loop (batched or not), each with an agent socket that claims its API link."""
 
-    def __init__(self, first: int, gcs_port: int, batched: bool, rate_hz: float = 1000.0):
-        cfg = load_vehicle_config(None)
+    def __init__(self, first: int, gcs_port: int, batched: bool, rate_hz: float = 1000.0, cfg=None):
+        cfg = cfg or load_vehicle_config(None)
         self.units = []
         for k in range(N):
             v = Vehicle(first + k, cfg, (2.0 * k, 0.0, 0.0), 0.2 * k, engine="c")

@@ -121,3 +121,40 @@ def test_the_batched_loop_flies_and_streams_as_the_unbatched_loop(ports, rate_hz
     finally:
         for f in fleets:
             f.close()
+
+
+def test_a_fenced_vehicle_is_checked_in_a_batched_loop_as_in_an_unbatched_one(ports):
+    """GIVEN GF_MAX_VER_DIST 1 m (GF_ACTION at PX4's default, Hold) on three vehicles in a batched
+    loop and on their twins in a loop without the batch WHEN they climb offboard (attitude setpoints
+    at 100 Hz, 1.2x hover thrust) past 1 m THEN every vehicle is held, at the same step in both
+    loops, below 1.3 m: the fence is checked at 50 Hz whether or not the C batch could fly it."""
+    import dataclasses
+    if not native_build.available(SOURCE):
+        pytest.skip("no C compiler here")
+    from sitl.vehicle.config import load_vehicle_config
+    cfg = load_vehicle_config(None)
+    cfg = dataclasses.replace(cfg, commander=dataclasses.replace(cfg.commander, geofence_max_ver_dist_m=1.0))
+    fleets = [Fleet(ports.instance(0), ports.gcs_port, True, cfg=cfg),
+              Fleet(ports.instance(N), ports.gcs_port + 1, False, cfg=cfg)]
+    held_at, flew = [[None] * N for _ in fleets], [[False] * N for _ in fleets]
+    try:
+        for step in range(3000):
+            for j, f in enumerate(fleets):
+                for k, u in enumerate(f.units):
+                    v = u.vehicle
+                    if step == 25:
+                        v.arm(True, force=True)
+                        v.set_mode(Mode.OFFBOARD)
+                    if (step + 3 + k) % 10 == 0:
+                        f.send(k, f.setpoint(k))
+                    if v.commander.mode is Mode.OFFBOARD:
+                        flew[j][k] = True
+                    if held_at[j][k] is None and flew[j][k] and v.commander.mode is Mode.HOLD:
+                        held_at[j][k] = (step, v.pos[2])           # out of Offboard: the breach's Hold
+                f.step()
+        assert held_at[0] == held_at[1], held_at
+        for step, z in held_at[0]:
+            assert 1.0 <= z < 1.3, held_at
+    finally:
+        for f in fleets:
+            f.close()
