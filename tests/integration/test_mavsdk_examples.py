@@ -6,13 +6,20 @@ Lockstep at --speed 1: the scripts time their steps on the wall clock (asyncio.s
 paced to the wall and the steps last what the scripts mean, while every vehicle's rows stand on one sim
 clock and the errors rebuilt from the CSVs are the truth (a free-running fleet on this loaded host would
 give wall-time-skewed errors). Real sitl processes, real MAVLink (MAVSDK's mavsdk_server on the
-leader's udpin 14540+I, a pymavlink ground station on its GCS link), real Zenoh."""
+leader's udpin 14540+I, a pymavlink ground station on its GCS link), real Zenoh.
+
+The rest (mission_raw.py, mission_import.py, geofence.py, calibration.py, logfile_download.py,
+send_status_message.py, failure_injection.py, manual_control.py) each run against a lone `sitl` in
+real time, and what the vehicle then holds or did is read back over its GCS link. All are in this
+one file because every script's mavsdk_server takes gRPC port 50051: pytest's --dist loadfile runs
+them one after another on one worker."""
 import json
 import math
 import subprocess
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -229,3 +236,169 @@ def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env
           f"the circle flown: centre {a:+.2f} m north, {b:+.2f} m east of it, radius {math.sqrt(c + a * a + b * b):.2f} m")
     _assert_followers_held(logs, ports, cli_env, "do_orbit.py")
     assert len(radii) - first > 40 and all(abs(r - 10.0) < 0.5 for r in radii[first:]), radii
+
+
+# -- on a lone vehicle (issue 32): each script against its own `sitl`, on the test's instance ---------
+
+@pytest.fixture
+def lone(spawn, ports):
+    """lone(*sitl_args) -> instance: a `sitl` on an instance of this test whose 14540+I is free
+    (the scripts' udpin port), no Zenoh; MAVSDK's gRPC port free of the script before."""
+    from mavsdk_helpers import api_instance
+
+    def start(*extra) -> int:
+        wait_quiet_port(GRPC_PORT)
+        k = api_instance(ports)
+        spawn("sitl", *ports.sitl_args(k), "--zenoh", "none", *extra)
+        return ports.instance(k)
+    return start
+
+
+def _run(name: str, tmp_path, instance: int, env, timeout: float) -> str:
+    rc, out = Script(example_copy(name, tmp_path, instance), env).wait(timeout)
+    assert rc == 0, f"{name} exited {rc}:\n{out}"
+    return out
+
+
+def _download(instance: int, mission_type: int) -> list:
+    from flightlink import mission_client as mc
+    link = mc.MissionLink(instance)
+    try:
+        items = mc.download(link, mission_type)
+    finally:
+        link.close()
+    assert items is not None, f"no download of mission type {mission_type} from instance {instance}"
+    return items
+
+
+def test_mission_raw_uploads_its_two_waypoints(lone, tmp_path, cli_env):
+    """GIVEN a vehicle WHEN mission_raw.py uploads its two MISSION_ITEM_INTs THEN it exits 0 and the
+    vehicle's stored mission, downloaded by a ground station, is those two: NAV_WAYPOINT, the first
+    current, acceptance radius 10 m, their lat/lon ints and 30 m, in frame 6 (sent in frame 3,
+    GLOBAL_RELATIVE_ALT: PX4 answers MISSION_REQUEST_INT in its _INT twin, mavlink_mission.cpp)."""
+    from pymavlink.dialects.v20 import common as mavlink
+    inst = lone()
+    _lines_in(_run("mission_raw.py", tmp_path, inst, cli_env, 120), "-- Uploading mission", "-- Done")
+    items = _download(inst, mavlink.MAV_MISSION_TYPE_MISSION)
+    assert [(m.seq, m.frame, m.command, m.current, m.param2, m.x, m.y, m.z) for m in items] == [
+        (0, 6, 16, 1, 10.0, int(47.40271757 * 10**7), int(8.54285027 * 10**7), 30.0),
+        (1, 6, 16, 0, 10.0, int(47.40271757 * 10**7), int(8.54361892 * 10**7), 30.0)]
+
+
+def test_mission_import_uploads_the_plans_mission_and_rally_points(lone, tmp_path, cli_env):
+    """GIVEN a vehicle and MAVSDK's example-mission.plan beside the script WHEN mission_import.py
+    imports it (QGroundControl's format) and uploads mission and rally points THEN it exits 0 and
+    the vehicle holds as many mission items as the plan's items and as many rally points as its
+    rallyPoints, at the plan's rally coordinates."""
+    from pymavlink.dialects.v20 import common as mavlink
+    plan = json.loads((Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_text())
+    (tmp_path / "example-mission.plan").write_bytes(
+        (Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_bytes())
+    inst = lone()
+    _run("mission_import.py", tmp_path, inst, cli_env, 120)
+    mission = _download(inst, mavlink.MAV_MISSION_TYPE_MISSION)
+    rally = _download(inst, mavlink.MAV_MISSION_TYPE_RALLY)
+    assert len(mission) == len(plan["mission"]["items"]) > 0, (len(mission), len(plan["mission"]["items"]))
+    points = plan["rallyPoints"]["points"]
+    assert len(rally) == len(points) == 2, rally
+    for m, p in zip(rally, points):                    # to the 1e-7 deg of MISSION_ITEM_INT
+        assert abs(m.x - p[0] * 1e7) <= 1 and abs(m.y - p[1] * 1e7) <= 1, (m, p)
+
+
+def test_calibration_runs_every_calibration_to_its_end(lone, tmp_path, cli_env):
+    """GIVEN a vehicle on the ground WHEN calibration.py calibrates the gyro, the accelerometer, the
+    magnetometer and the level horizon THEN it exits 0 having printed each one's progress and its
+    end (MAVSDK parses PX4's [cal] STATUSTEXTs: a failed one raises)."""
+    inst = lone()
+    out = _run("calibration.py", tmp_path, inst, cli_env, 180)
+    _lines_in(out, "-- Gyroscope calibration finished", "-- Accelerometer calibration finished",
+              "-- Magnetometer calibration finished", "-- Board level calibration finished")
+    assert out.count("has_progress: true") >= 4 or out.count("progress:") >= 4, out
+
+
+def test_logfile_download_gets_the_vehicles_ulog_byte_for_byte(lone, tmp_path, cli_env):
+    """GIVEN a vehicle with --log-dir, armed and disarmed once by a ground station (one ULog)
+    WHEN logfile_download.py lists and downloads the logs into its folder THEN it exits 0 and the one
+    file it wrote equals the vehicle's ULog byte for byte."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from flightlink import mission_client as mc
+    logs = tmp_path / "vehicle-logs"
+    inst = lone("--log-dir", logs)
+    link = mc.MissionLink(inst)
+    try:
+        wait_for("the vehicle to arm", lambda: mc.command(link, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (1,))
+                 == mavlink.MAV_RESULT_ACCEPTED, 60, poll_s=0.5)
+        time.sleep(1.0)
+        assert mc.command(link, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, (0,)) == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        link.close()
+    wait_for("the vehicle's ULog", lambda: len(list(logs.glob("*.ulg"))) == 1, 30)
+    time.sleep(0.5)
+    _run("logfile_download.py", tmp_path, inst, cli_env, 180)
+    got = list(tmp_path.glob("log-*.ulog"))
+    assert len(got) == 1, list(tmp_path.iterdir())
+    assert got[0].read_bytes() == next(logs.glob("*.ulg")).read_bytes()
+
+
+def test_send_status_message_reaches_the_ground_station(lone, tmp_path, cli_env, ports):
+    """GIVEN a vehicle streaming to its ground station WHEN send_status_message.py sends "Hello
+    world!" as STATUSTEXT (system id 1, a companion beside it) THEN the ground station gets it from
+    the vehicle's GCS link, as PX4 forwards what is not its own."""
+    from mavclient import MavClient
+    inst = lone()
+    station = MavClient(ports.gcs_port, sysid=255, target_sysid=inst + 1, hello=False)   # where the GCS link streams
+    try:
+        station.wait("HEARTBEAT", 60)
+        _run("send_status_message.py", tmp_path, inst, cli_env, 120)
+
+        def hello():                   # forwarded as it came (system 1), or as the vehicle's
+            station.pump(0.1)
+            return [m for m in [m for _, m in station.log] + [m for _, m in station.foreign]
+                    if m.get_type() == "STATUSTEXT" and m.text == "Hello world!"]
+        got = wait_for("Hello world! at the ground station", hello, 20)
+        assert got[0].severity == 6                                        # MAV_SEVERITY_INFO
+    finally:
+        station.close()
+
+
+def test_failure_injection_turns_the_gps_off_in_flight(lone, tmp_path, cli_env):
+    """GIVEN a vehicle with PX4 SIH's sensors (it flies on its estimator, as PX4 SITL does; with
+    ideal sensors there is no GNSS to fail and the injection is UNSUPPORTED) WHEN failure_injection.py
+    enables SYS_FAILURE_EN (INT32), takes off, climbs with goto_location, injects SENSOR_GPS OFF and
+    waits 20 s THEN every step is accepted (MAVSDK raises on a refused one) and it exits 0."""
+    inst = lone("--sensors", "px4-sih")
+    _lines_in(_run("failure_injection.py", tmp_path, inst, cli_env, 240), "-- Global position estimate OK",
+              "-- Enabling failure injection", "-- Taking off", "-- Flying up", "-- Injecting GPS failure",
+              "-- Disabling failure injection")
+
+
+def test_manual_control_moves_the_vehicle_under_its_sticks(lone, tmp_path, cli_env):
+    """GIVEN a vehicle WHEN manual_control.py takes off and, in Position mode, sends its random stick
+    inputs every 0.1 s (until Ctrl-C, as it asks) THEN the vehicle flies POSCTL and moves under
+    them: its path over 12 s of sticks is metres long, and it stays airborne."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from flightlink import mission_client as mc
+    inst = lone()
+    script = Script(example_copy("manual_control.py", tmp_path, inst), cli_env)
+    try:
+        wait_for("the sticks", lambda: "-- Starting manual control" in script.output() or not script.running(), 120)
+        assert script.running(), script.output()
+        link = mc.MissionLink(inst)
+        try:
+            path, last, alt, end = 0.0, None, 0.0, time.monotonic() + 12.0
+            while time.monotonic() < end:
+                g = mc.request_message(link, mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, "GLOBAL_POSITION_INT", 5)
+                if g is not None:
+                    here = ((g.lat / 1e7) * M_PER_DEG_LAT, (g.lon / 1e7) * M_PER_DEG_LAT * math.cos(math.radians(47.4)))
+                    path += math.dist(here, last) if last else 0.0
+                    last, alt = here, g.relative_alt / 1000.0
+                time.sleep(0.5)
+        finally:
+            link.close()
+        assert script.running(), script.output()
+    finally:
+        out = script.stop()
+    _lines_in(out, "-- Taking off", "-- Starting manual control")
+    assert path > 2.0 and alt > 0.5, (path, alt)
