@@ -263,10 +263,8 @@ def _run(name: str, tmp_path, instance: int, env, timeout: float) -> str:
 def _download(instance: int, mission_type: int) -> list:
     from flightlink import mission_client as mc
     link = mc.MissionLink(instance)
-    try:
-        items = mc.download(link, mission_type)
-    finally:
-        link.close()
+    items = mc.download(link, mission_type)
+    link.close()
     assert items is not None, f"no download of mission type {mission_type} from instance {instance}"
     return items
 
@@ -291,9 +289,8 @@ def test_mission_import_uploads_the_plans_mission_and_rally_points(lone, tmp_pat
     the vehicle holds as many mission items as the plan's items and as many rally points as its
     rallyPoints, at the plan's rally coordinates."""
     from pymavlink.dialects.v20 import common as mavlink
-    plan = json.loads((Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_text())
-    (tmp_path / "example-mission.plan").write_bytes(
-        (Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_bytes())
+    text = (Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_text()
+    plan, _ = json.loads(text), (tmp_path / "example-mission.plan").write_text(text)
     inst = lone()
     _run("mission_import.py", tmp_path, inst, cli_env, 120)
     mission = _download(inst, mavlink.MAV_MISSION_TYPE_MISSION)
@@ -301,8 +298,7 @@ def test_mission_import_uploads_the_plans_mission_and_rally_points(lone, tmp_pat
     assert len(mission) == len(plan["mission"]["items"]) > 0, (len(mission), len(plan["mission"]["items"]))
     points = plan["rallyPoints"]["points"]
     assert len(rally) == len(points) == 2, rally
-    for m, p in zip(rally, points):                    # to the 1e-7 deg of MISSION_ITEM_INT
-        assert abs(m.x - p[0] * 1e7) <= 1 and abs(m.y - p[1] * 1e7) <= 1, (m, p)
+    assert all(abs(m.x - p[0] * 1e7) <= 1 and abs(m.y - p[1] * 1e7) <= 1 for m, p in zip(rally, points)), rally
 
 
 def test_calibration_runs_every_calibration_to_its_end(lone, tmp_path, cli_env):
