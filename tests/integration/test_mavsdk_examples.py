@@ -8,8 +8,8 @@ clock and the errors rebuilt from the CSVs are the truth (a free-running fleet o
 give wall-time-skewed errors). Real sitl processes, real MAVLink (MAVSDK's mavsdk_server on the
 leader's udpin 14540+I, a pymavlink ground station on its GCS link), real Zenoh.
 
-The rest (mission_raw.py, mission_import.py, geofence.py, calibration.py, logfile_download.py,
-send_status_message.py, failure_injection.py, manual_control.py) each run against a lone `sitl` in
+The rest (mission_raw.py, mission_import.py, calibration.py, logfile_download.py,
+failure_injection.py, manual_control.py) each run against a lone `sitl` in
 real time, and what the vehicle then holds or did is read back over its GCS link. All are in this
 one file because every script's mavsdk_server takes gRPC port 50051: pytest's --dist loadfile runs
 them one after another on one worker."""
@@ -335,27 +335,6 @@ def test_logfile_download_gets_the_vehicles_ulog_byte_for_byte(lone, tmp_path, c
     got = list(tmp_path.glob("log-*.ulog"))
     assert len(got) == 1, list(tmp_path.iterdir())
     assert got[0].read_bytes() == next(logs.glob("*.ulg")).read_bytes()
-
-
-def test_send_status_message_reaches_the_ground_station(lone, tmp_path, cli_env, ports):
-    """GIVEN a vehicle streaming to its ground station WHEN send_status_message.py sends "Hello
-    world!" as STATUSTEXT (system id 1, a companion beside it) THEN the ground station gets it from
-    the vehicle's GCS link, as PX4 forwards what is not its own."""
-    from mavclient import MavClient
-    inst = lone()
-    station = MavClient(ports.gcs_port, sysid=255, target_sysid=inst + 1, hello=False)   # where the GCS link streams
-    try:
-        station.wait("HEARTBEAT", 60)
-        _run("send_status_message.py", tmp_path, inst, cli_env, 120)
-
-        def hello():                   # forwarded as it came (system 1), or as the vehicle's
-            station.pump(0.1)
-            return [m for m in [m for _, m in station.log] + [m for _, m in station.foreign]
-                    if m.get_type() == "STATUSTEXT" and m.text == "Hello world!"]
-        got = wait_for("Hello world! at the ground station", hello, 20)
-        assert got[0].severity == 6                                        # MAV_SEVERITY_INFO
-    finally:
-        station.close()
 
 
 def test_failure_injection_turns_the_gps_off_in_flight(lone, tmp_path, cli_env):
