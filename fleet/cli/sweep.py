@@ -5,6 +5,7 @@ import json
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 from flightcore.errors import UserError
@@ -34,6 +35,22 @@ def summary_lines(rows: list[dict], laws: tuple) -> list[str]:
     return lines
 
 
+def fallback_lines(pts, law_choices) -> list[str]:
+    """Which points the fast engines cannot fly, and why: they fly one by one through `simulate`."""
+    from fleet.sim.formation_batch import unbatchable
+    from fleet.sim.user_law import ExternalLaw
+    lines = []
+    why = Counter(r for r in (unbatchable(p.scenario) for p in pts) if r is not None)
+    if why:
+        lines.append(f"sweep: {sum(why.values())} of {len(pts)} points fly one by one in `simulate`: "
+                     + ", ".join(f"{n} for {reason}" for reason, n in why.most_common()))
+    users = [c.name for c in law_choices if isinstance(c, ExternalLaw)]
+    if users:
+        lines.append(f"sweep: {', '.join(users)} fl{'ies' if len(users) == 1 else 'y'} every point in `simulate` "
+                     "(the fast engines run the built-in laws)")
+    return lines
+
+
 def run(args) -> int:
     from fleet.sweep.spec import load_spec, points
     from fleet.sweep.tasks import make_tasks
@@ -50,6 +67,8 @@ def run(args) -> int:
     say = (lambda line: print(line, file=sys.stderr)) if args.json else print
     say(f"sweep: {len(pts)} points x {len(spec.laws)} laws ({', '.join(spec.laws)}) of {Path(spec.base).stem}, "
         f"{len(tasks)} tasks of up to {spec.batch} points")
+    for line in fallback_lines(pts, spec.law_choices):
+        say(line)
     return _fly(args, spec, pts, tasks, say, t0)
 
 
@@ -79,7 +98,7 @@ def _fly(args, spec, pts, tasks, say, t0) -> int:
                             f"{out_path}/parts is not this sweep's (remove it)")
         out.write_results(rows)
         wall = time.monotonic() - t0
-        flown = sum(len(t.indices) for t in tasks if t.key not in done)
+        flown = sum(len(t.indices) * len(t.laws) for t in tasks if t.key not in done)
         rate = flown / figures["wall_s"] if figures["tasks_run"] else None
         if args.out:
             from fleet.sweep.figures import heatmaps, scatters
@@ -91,8 +110,12 @@ def _fly(args, spec, pts, tasks, say, t0) -> int:
         say(f"sweep: {figures['tasks_run']} tasks flown on {figures['workers']} worker(s) in {figures['wall_s']:.1f} s"
             + (f" ({rate:.1f} point-laws/s; Dask's overhead {figures['overhead_ms']:.0f} ms per task)" if rate else "")
             + f"; {wall:.1f} s in all")
+        engines = dict(Counter(r["engine"] for r in rows))      # native (C), batch (numpy), scalar (simulate)
+        say("sweep: engines " + ", ".join(f"{name} {n} point-laws" for name, n in sorted(engines.items())))
         if args.json:
-            print(json.dumps(json_document(rows, spec.keys, len(pts), wall)))
+            speed = {"pairs_per_s": round(rate, 1) if rate else None, "flying_s": round(figures["wall_s"], 3),
+                     "dask_overhead_ms_per_task": round(figures["overhead_ms"], 1), "engines": engines}
+            print(json.dumps(json_document(rows, spec.keys, len(pts), wall, speed)))
         return 0
     finally:
         if scratch is not None:

@@ -96,7 +96,7 @@ def _cat(leader, followers, n_p: int, n_f: int) -> np.ndarray:
 
 
 def fly_batch(scenarios: list[Scenario], law: str, final_window_s: float, recovery_threshold_m: float) -> list[dict]:
-    """Fly points of one `structure` with the leader on STT and the followers on `law`.
+    """Fly points of one `structure` with the leader on STT (STT-DOB under stt-dob) and the followers on `law`.
 
     Returns per point what `fleet sim --json` gives per law: diverged, diverged_at_s,
     diverged_reason, max_tilt_deg and per follower (uav1, ...) final_rms_m, final_max_m, recovery_s.
@@ -126,6 +126,8 @@ def fly_batch(scenarios: list[Scenario], law: str, final_window_s: float, recove
     pid_state = PidState(tuple(np.zeros(n_f * n_p) for _ in range(3)))
     dob = _stacked([s.dob for s in scenarios], DobGains, n_f)
     dob_state = DobState(tuple(np.zeros(n_f * n_p) for _ in range(3)))
+    dob_p = _stacked([s.dob for s in scenarios], DobGains, 1)     # under stt-dob the leader flies it too
+    lead_dob = DobState(tuple(np.zeros(n_p) for _ in range(3)))
     # pulse j of every point: start (P,), end = start + duration (P,), force (3, P); on which vehicles
     pulses = [(np.array([s.disturbances[j].at_s for s in scenarios]),
                np.array([s.disturbances[j].at_s + s.disturbances[j].duration_s for s in scenarios]),
@@ -166,7 +168,11 @@ def fly_batch(scenarios: list[Scenario], law: str, final_window_s: float, recove
             yaw_ref_p = (yaw_p, 0.0, 0.0)
             chi_l = chi[:, :n_p]
             acc_l = tuple(a[:n_p] for a in acc)
-            cmd_l = stt_law(ref, REST, OwnState(chi_l, acc_l), yaw_ref_p, gains_p, c_p, NUMPY)
+            if law == "stt-dob":                 # registry.leader_law_name, as simulate flies it
+                lead_dob, cmd_l = stt_dob_law(lead_dob, ref, REST, OwnState(chi_l, acc_l), yaw_ref_p, dt, gains_p, dob_p,
+                                              c_p, NUMPY)
+            else:
+                cmd_l = stt_law(ref, REST, OwnState(chi_l, acc_l), yaw_ref_p, gains_p, c_p, NUMPY)
             tile = lambda rows: tuple(np.tile(r, n_f) for r in rows)     # noqa: E731  the leader, once per follower
             seen = Flat(tile(chi_l[[0, 2, 4]]), tile(chi_l[[1, 3, 5]]), tile(acc_l), tile(cmd_l.jerk_cmd),
                         tile(cmd_l.snap_cmd))
@@ -195,8 +201,8 @@ def fly_batch(scenarios: list[Scenario], law: str, final_window_s: float, recove
             acc = translational_acceleration(new[6], new[8], new[10], u1, tuple(force), c_all, NUMPY)
             chi = np.where(np.tile(active, n_v), new, chi)
             _check_divergence(chi, n_p, n_v, t + dt, active, diverged_at, reason, last_k, k)
-    return [_point(i, n_f, n_p, diverged_at, reason, min_cos_tilt, sum_sq, max_err, count, last_above, pulse_end,
-                   last_k, dt, recovery_threshold_m, err) for i in range(n_p)]
+    return [point_summary(i, n_f, n_p, diverged_at, reason, min_cos_tilt, sum_sq, max_err, count, last_above, pulse_end,
+                          last_k, dt, recovery_threshold_m, err) for i in range(n_p)]
 
 
 def _check_divergence(chi, n_p, n_v, t_next, active, diverged_at, reason, last_k, k) -> None:
@@ -217,8 +223,9 @@ def _check_divergence(chi, n_p, n_v, t_next, active, diverged_at, reason, last_k
     active &= ~stop
 
 
-def _point(i, n_f, n_p, diverged_at, reason, min_cos_tilt, sum_sq, max_err, count, last_above, pulse_end,
-           last_k, dt, threshold, err_last) -> dict:
+def point_summary(i, n_f, n_p, diverged_at, reason, min_cos_tilt, sum_sq, max_err, count, last_above, pulse_end,
+                  last_k, dt, threshold, err_last) -> dict:
+    """Point i's `fleet sim --json` law summary from the metrics accumulated in flight (columns f * n_p + i)."""
     diverged = not math.isnan(diverged_at[i])
     followers = {}
     for f in range(n_f):

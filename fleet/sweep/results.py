@@ -76,12 +76,12 @@ def to_table(rows: list[dict]) -> pa.Table:
     return pa.Table.from_pylist(flat)
 
 
-def json_document(rows: list[dict], keys: list[str], n_points: int, wall_s: float) -> dict:
-    """The `fleet sweep --json` document."""
+def json_document(rows: list[dict], keys: list[str], n_points: int, wall_s: float, speed: dict | None = None) -> dict:
+    """The `fleet sweep --json` document; `speed` the run's figures (pairs_per_s, flying_s, ...)."""
     results = []
     for r in sorted(rows, key=lambda r: (r["point"], r["law"])):
         params = {k: (json.loads(r[k]) if isinstance(r[k], str) and r[k][:1] in "[{" else r[k]) for k in keys}
         results.append({"point": r["point"], "params": params, "law": r["law"],
                         **{k: (None if isinstance(r[k], float) and math.isnan(r[k]) else r[k])
                            for k in RESULT_COLUMNS if k != "engine"}})
-    return {"points": n_points, "results": results, "wall_s": round(wall_s, 3)}
+    return {"points": n_points, "results": results, "wall_s": round(wall_s, 3), **(speed or {})}

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
 import sys
 import threading
 import time
@@ -20,6 +21,12 @@ from fleet.sweep.tasks import Task, run_task
 from flightcore.errors import UserError
 
 CONNECT_TIMEOUT_S = 10
+
+
+def run_packed(packed: bytes) -> tuple[list[dict], float]:
+    """run_task on a pickled Task (on a Dask worker)."""
+    task: Task = pickle.loads(packed)
+    return run_task(task)
 
 
 def _client(scheduler: str | None, workers: int | None):
@@ -50,7 +57,10 @@ def run(tasks: list[Task], out: SweepDir, done: set[str], attach: Callable[[dict
             f"dashboard {client.dashboard_link}")
         if not todo:
             return {"tasks_run": 0, "workers": n_workers, "wall_s": 0.0, "busy_s": 0.0, "overhead_ms": 0.0}
-        futures = client.map(run_task, todo, key=[f"fleet-sweep-{t.key}" for t in todo])
+        # each task travels as one pickle: Dask walks plain arguments (tuples, dataclasses) looking for
+        # its own keys, which for 10,000 points' Scenarios took seconds before the first task started
+        futures = client.map(run_packed, [pickle.dumps(t, protocol=pickle.HIGHEST_PROTOCOL) for t in todo],
+                             key=[f"fleet-sweep-{t.key}" for t in todo])
         if bar:
             threading.Thread(target=progress, args=(futures,), kwargs={"notebook": False, "multi": False},
                              daemon=True).start()

@@ -38,6 +38,8 @@ def test_a_local_cluster_sweep_writes_the_table_the_json_and_the_figures_and_res
     assert rc == 0, stderr
     doc = json.loads(stdout)
     assert doc["points"] == 4 and len(doc["results"]) == 8 and doc["wall_s"] > 0
+    assert doc["engines"] == {"native": 8} and doc["pairs_per_s"] > 0 and doc["flying_s"] > 0
+    assert doc["dask_overhead_ms_per_task"] >= 0 and "sweep: engines native 8 point-laws" in stderr
     first = doc["results"][0]
     assert set(first) >= {"params", "law", "final_rms_m", "final_max_m", "recovery_s", "max_tilt_deg", "diverged",
                           "diverged_at_s"}
@@ -50,16 +52,17 @@ def test_a_local_cluster_sweep_writes_the_table_the_json_and_the_figures_and_res
     assert len(rows) == 8 and {"trajectory.radius", "gains.k3", "final_max_m", "diverged"} <= set(rows[0])
     assert (out / "heatmap_trajectory.radius__gains.k3.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "spec.toml").read_text() == SPEC
-    # GIVEN a sweep interrupted after 6 of its 8 tasks (two parts gone) WHEN it is run again THEN only
-    # the missing two fly, and the table is the same
+    assert {r["engine"] for r in rows} == {"native"}          # the C engine, each point's leader flown once
+    # GIVEN a sweep interrupted after 2 of its 4 tasks (one per point, both laws; two parts gone) WHEN it
+    # is run again THEN only the missing two fly, and the table is the same
     parts = sorted((out / "parts").glob("*.parquet"))
-    assert len(parts) == 8
+    assert len(parts) == 4
     for p in parts[:2]:
         p.unlink()
     rc, stdout, stderr = sweep([spec, "--out", out, "--workers", "1"], cli_env)
     assert rc == 0, stderr
     said = stdout                            # without --json the sweep's lines are its output
-    assert "resuming" in said and "6 of 8 tasks already flown" in said and "2 tasks flown" in said, said
+    assert "resuming" in said and "2 of 4 tasks already flown" in said and "2 tasks flown" in said, said
     assert "stt" in said and "saa-paper" in said and "diverged" in said
     assert table(out / "results.parquet") == rows
     # the same spec and seed into a fresh directory: the same table
@@ -94,6 +97,19 @@ def test_an_external_cluster_finishes_every_point_after_a_worker_is_killed(cli_e
     assert [r["point"] for r in rows] == list(range(8))
     assert all(not r["diverged"] and r["final_max_m"] is not None for r in rows)
     assert workers[0].p.poll() is not None and workers[1].p.poll() is None
+
+
+def test_points_the_fast_engines_cannot_fly_are_named_with_why(cli_env, tmp_path):
+    spec = tmp_path / "sweep.toml"
+    spec.write_text('base = "paper-6pi-10s"\nlaws = ["stt", "stt-dob"]\n[grid]\n"duration" = [0.3]\n'
+                    '"trajectory.period" = [3.3333333333333335]\n"world.ground" = [false, true]\n'
+                    '"trajectory.radius" = [1.0, 2.0]\n')
+    rc, stdout, stderr = sweep([spec, "--workers", "1", "--json"], cli_env)
+    assert rc == 0, stderr
+    assert "sweep: 2 of 4 points fly one by one in `simulate`: 2 for ground contact" in stderr, stderr
+    assert json.loads(stdout)["engines"] == {"native": 4, "scalar": 4}
+    by = {(r["point"], r["law"]) for r in json.loads(stdout)["results"]}
+    assert len(by) == 8
 
 
 @pytest.mark.parametrize("text,args,needle", [

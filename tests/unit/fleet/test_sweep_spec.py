@@ -110,10 +110,12 @@ batch = 4
     tasks = make_tasks(pts, ("stt", "pid"), 4)
     vectorised = [t for t in tasks if t.vectorised]
     alone = [t for t in tasks if not t.vectorised]
-    assert sorted(len(t.indices) for t in vectorised) == [1, 1, 4, 4]        # 5 ground-free points per law
+    assert sorted(len(t.indices) for t in vectorised) == [1, 4]        # 5 ground-free points, both laws at once
+    assert all(t.laws == ("stt", "pid") for t in vectorised)
     assert all(not s.ground for t in vectorised for s in t.scenarios)
     assert all(s.ground for t in alone for s in t.scenarios) and all(len(t.indices) <= SCALAR_BATCH for t in alone)
-    assert sorted(i for t in tasks if t.law == "pid" for i in t.indices) == list(range(10))
+    assert all(len(t.laws) == 1 for t in alone)
+    assert sorted(i for t in tasks if "pid" in t.laws for i in t.indices) == list(range(10))
     assert len({t.key for t in tasks}) == len(tasks)
     assert [t.key for t in tasks] == [t.key for t in make_tasks(pts, ("stt", "pid"), 4)]
 
