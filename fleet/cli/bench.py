@@ -20,8 +20,9 @@ def add_arguments(p) -> None:
     b.add_argument("--drones", default="1000", metavar="N[,N...]",
                    help="number of vehicles N, or a list (each measured in a fresh process); default 1000")
     b.add_argument("--seconds", type=float, default=3.0, help="wall-clock budget per measurement (default 3)")
-    b.add_argument("--engine", choices=("auto", "kernel", "scalar", "numpy"), default="auto",
-                   help="closed-loop engine: the C kernel (auto, when a C compiler is there), plain floats "
+    b.add_argument("--engine", choices=("auto", "kernel", "simd", "scalar", "numpy"), default="auto",
+                   help="closed-loop engine: the C kernel (auto, when a C compiler is there), the C kernel four "
+                        "drones per vector (simd: vector sin/cos/atan, within 1e-12 of the kernel), plain floats "
                         f"(auto without one for N <= {SCALAR_MAX_N}), or numpy")
     b.add_argument("--threads", type=int, default=1, metavar="K",
                    help="run the C kernel's drones in K threads, one part each (default 1: the host-speed probe "
@@ -64,14 +65,15 @@ def _timed(step, budget_s: float, min_steps: int = 5) -> tuple[int, float]:
 def _engine(name: str, n: int, chi0, offsets, dt, threads: int = 1):
     from fleet.sim.native.batch import KernelEngine, KernelUnavailable, ThreadedKernelEngine
     note = None
-    if name in ("auto", "kernel"):
+    if name in ("auto", "kernel", "simd"):
+        simd = name == "simd"
         try:
             if threads > 1:
-                return "kernel", ThreadedKernelEngine(chi0, offsets, dt, threads), None
-            return "kernel", KernelEngine(chi0, offsets, dt), None
+                return name if simd else "kernel", ThreadedKernelEngine(chi0, offsets, dt, threads, simd=simd), None
+            return name if simd else "kernel", KernelEngine(chi0, offsets, dt, simd=simd), None
         except (KernelUnavailable, OSError) as exc:
-            if name == "kernel":
-                raise UserError(f"--engine kernel: {exc}") from None
+            if name != "auto":
+                raise UserError(f"--engine {name}: {exc}") from None
             note = f"C kernel unavailable ({exc}); Python engine used"
     if name == "scalar" or (name == "auto" and n <= SCALAR_MAX_N):
         return "scalar", ScalarEngine(chi0, offsets, dt), note
@@ -83,9 +85,10 @@ def measure_batch(n: int, seconds: float, engine: str = "auto", threads: int = 1
     offsets = grid_offsets(n)
     chi0 = initial_states(offsets)
     name, eng, note = _engine(engine, n, chi0, offsets, dt, threads)
-    if threads > 1 and name != "kernel":
+    native = name in ("kernel", "simd")
+    if threads > 1 and not native:
         note = (note + "; " if note else "") + f"--threads {threads}: only the C kernel runs in threads, 1 used"
-    if name == "kernel":
+    if native:
         chunk = max(1, int(20000 / n))
         steps, wall = _timed(lambda: eng.run(chunk), seconds, min_steps=2)
         steps *= chunk
@@ -101,7 +104,7 @@ def measure_batch(n: int, seconds: float, engine: str = "auto", threads: int = 1
     plant = n * chunks * chunk / pwall
     if hasattr(eng, "close"):
         eng.close()
-    doc = {"drones": n, "engine": name, "threads": threads if name == "kernel" else 1, "dt_s": dt,
+    doc = {"drones": n, "engine": name, "threads": threads if native else 1, "dt_s": dt,
            "closed_loop_drone_steps_per_s": round(closed), "plant_only_drone_steps_per_s": round(plant),
            "closed_loop_real_time_factor": round(closed / n * dt, 2),
            "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
@@ -134,7 +137,8 @@ def run_batch(args) -> int:
             if r.returncode != 0:
                 raise UserError(f"bench batch N = {n} failed: {r.stderr.strip().splitlines()[-1:]}")
             docs.append(json.loads(r.stdout))
-    probe = batch_probe() if args.threads > 1 else None      # the host's speed as every figure quotes it
+    # the host's speed as every figure quotes it: the 1-thread scalar kernel, N = 1000
+    probe = batch_probe() if args.threads > 1 or args.engine == "simd" else None
     if probe is not None:
         for doc in docs:
             doc["probe_drone_steps_per_s"] = round(probe)

@@ -134,9 +134,9 @@ BENCH_FIGURES = ("closed_loop_drone_steps_per_s", "plant_only_drone_steps_per_s"
 
 def assert_bench_run(doc, drones, threads=1):
     shown = json.dumps(doc)
-    extra = {"probe_drone_steps_per_s"} if threads > 1 else set()
+    extra = {"probe_drone_steps_per_s"} if threads > 1 or doc.get("engine") == "simd" else set()
     assert set(doc) - {"note"} == {"drones", "engine", "threads", "dt_s", *BENCH_FIGURES, *extra}, shown
-    assert doc["threads"] == (threads if doc["engine"] == "kernel" else 1), shown
+    assert doc["threads"] == (threads if doc["engine"] in ("kernel", "simd") else 1), shown
     assert doc["drones"] == drones and isinstance(doc["drones"], int), shown
     assert isinstance(doc["engine"], str) and doc["engine"], shown
     assert doc["dt_s"] == 0.001, shown
@@ -177,3 +177,15 @@ def test_console_scripts_have_help(cli_env):
     for prog in (["fleet", "--help"], ["gcs", "--help"], ["sitl", "--help"], ["fleet", "sim", "--help"]):
         r = run(prog, cli_env)
         assert r.returncode == 0 and "usage" in r.stdout.lower()
+
+
+def test_bench_batch_simd_in_two_threads_names_its_engine_beside_the_scalar_probe(cli_env):
+    """GIVEN --engine simd --threads 2 WHEN it runs THEN its document names the SIMD engine in 2
+    threads and carries the probe, still the scalar kernel's 1-thread N = 1000 figure."""
+    r = run(["fleet", "bench", "batch", "--drones", "100", "--seconds", "0.3", "--engine", "simd", "--threads", "2",
+             "--json"], cli_env)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["engine"] == "simd", r.stdout
+    assert_bench_run(doc, 100, threads=2)
+    assert doc["probe_drone_steps_per_s"] > 0

@@ -19,13 +19,14 @@ from flightlink.native import build as native_build
 from flightlink.native.build import KernelUnavailable
 
 SOURCE = Path(__file__).resolve().parent / "batch_kernel.c"
+SIMD_SOURCE = Path(__file__).resolve().parent / "batch_simd.c"     # four drones per vector, held to 1e-12
 FIELDS = ("inv_mass", "gravity", "roll_coupling", "pitch_coupling", "yaw_coupling", "roll_gyro", "pitch_gyro",
           "inv_ixx", "inv_iyy", "inv_izz", "ixx", "iyy", "izz", "k1", "k2", "k3", "k4", "min_collective",
           "max_tilt_rad", "k7", "k8", "k9", "k10", "k11", "k12", "radius", "omega", "climb", "cx", "cy", "z0")
 
 
 class Params(ctypes.Structure):
-    _c_struct_ = ("Params", "fleet/sim/native/batch_kernel.c")     # checked by tests/unit/test_struct_layouts.py
+    _c_struct_ = ("Params", "fleet/sim/native/batch_params.h")     # checked by tests/unit/test_struct_layouts.py
     _fields_ = [(name, ctypes.c_double) for name in FIELDS]
 
 
@@ -34,7 +35,15 @@ SIGNATURES = {"closed_loop": (None, (ctypes.c_int, ctypes.c_int, ctypes.c_double
                                      ctypes.POINTER(Params)))}           # batch_kernel.c's: (restype, argtypes)
 
 
-def load():
+SIMD_SIGNATURES = {"closed_loop_simd": SIGNATURES["closed_loop"]}     # batch_simd.c's
+
+
+def load(simd: bool = False):
+    """The scalar kernel (bit for bit the Python engines), or the SIMD one (within 1e-12 of it)."""
+    if simd:
+        lib = native_build.load(SIMD_SOURCE)
+        native_build.bind(lib, "closed_loop_simd", SIMD_SIGNATURES, checked=True)
+        return lib
     lib = native_build.load(SOURCE)
     native_build.bind(lib, "closed_loop", SIGNATURES, checked=True)     # one call flies many steps
     return lib
@@ -56,12 +65,13 @@ class KernelEngine:
     """The batch closed loop in C: same constructor and `step()` as fleet/sim/batch.py's engines."""
 
     def __init__(self, chi: np.ndarray, offsets: np.ndarray, dt: float, trajectory=None,
-                 model=None, gains=None, attitude=None):
+                 model=None, gains=None, attitude=None, simd: bool = False):
         from fleet.sim.batch import BENCH_TRAJECTORY
         if (attitude or AttitudeGains()).feedforward is False:
             raise KernelUnavailable("the kernel always feeds the attitude reference's derivatives forward")
         self.trajectory = trajectory or BENCH_TRAJECTORY
-        self.lib = load()
+        self.lib = load(simd)
+        self.fly = self.lib.closed_loop_simd if simd else self.lib.closed_loop
         self.p = params(self.trajectory, model, gains, attitude)
         self.chi = np.ascontiguousarray(chi, dtype=float).copy()
         self.acc = np.zeros((3, self.chi.shape[1]))
@@ -72,8 +82,8 @@ class KernelEngine:
         return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
     def run(self, steps: int) -> None:
-        self.lib.closed_loop(self.chi.shape[1], steps, self.dt, self.t, self._ptr(self.chi), self._ptr(self.acc),
-                             self._ptr(self.grid), ctypes.byref(self.p))
+        self.fly(self.chi.shape[1], steps, self.dt, self.t, self._ptr(self.chi), self._ptr(self.acc),
+                 self._ptr(self.grid), ctypes.byref(self.p))
         self.t += steps * self.dt
 
     def step(self) -> None:

@@ -10,14 +10,7 @@
 #include <math.h>
 
 #include "pyfloat.h"      /* flightlink/native/ */
-
-typedef struct {
-    double inv_mass, gravity, roll_coupling, pitch_coupling, yaw_coupling, roll_gyro, pitch_gyro;
-    double inv_ixx, inv_iyy, inv_izz, ixx, iyy, izz;
-    double k1, k2, k3, k4, min_collective, max_tilt_rad;
-    double k7, k8, k9, k10, k11, k12;
-    double radius, omega, climb, cx, cy, z0;   /* the circle; omega signed (clockwise < 0) */
-} Params;
+#include "batch_params.h"
 
 /* one backstepping channel: (11)-(14) / (26)-(29) and the derivatives of the commanded acceleration */
 static inline void channel(double l0, double l1, double l2, double l3, double l4, double d0,

@@ -11,12 +11,14 @@ import pytest
 
 from fleet.live.agent.native import stt, telemetry
 from fleet.sim.native import batch as sim_batch
+from fleet.sim.native import formation as sim_formation
 from flightlink.native import build as native_build
 from sitl.native import link_reader, step
 
 BINDINGS = [(step.SIGNATURES, step.SOURCE), (link_reader.SIGNATURES, link_reader.SOURCE),
             (telemetry.SIGNATURES, telemetry.SOURCE), (stt.SIGNATURES, stt.SOURCE),
-            (sim_batch.SIGNATURES, sim_batch.SOURCE)]
+            (sim_batch.SIGNATURES, sim_batch.SOURCE), (sim_formation.SIGNATURES, sim_formation.SOURCE),
+            (sim_batch.SIMD_SIGNATURES, sim_batch.SIMD_SOURCE)]
 SCALARS = {"double": ctypes.c_double, "int": ctypes.c_int, "int32_t": ctypes.c_int32, "int64_t": ctypes.c_int64,
            "uint32_t": ctypes.c_uint32, "uint64_t": ctypes.c_uint64, "void": None}
 
