@@ -12,7 +12,10 @@ One telemetry frame k, at sim time t_k, with the modelled link delay d (`--link-
 * A vehicle steps only up to the clock's grant (ClockGrant.until_us), and reports Reached there.
 * A vehicle whose agent is alive does not step past t_k + d before that agent's FrameDone for the
   frame of t_k has come and, if it names a setpoint, that setpoint has been read: it flies the
-  setpoint from t_k + d on, exactly the real-time path's delay, on every host and load.
+  setpoint from t_k + d on, exactly the real-time path's delay, on every host and load. A setpoint
+  stamped t_k + d read before the FrameDone answers the frame by itself (FrameGate.answered): the
+  agent sent it after everything else for the frame, on the same link, and the FrameDone behind it
+  adds only the router's hop to every frame's wait.
 * An agent answers each frame from the states of t_k: its own telemetry, and (a follower) the
   newest leader state not after t_k, once one at or after t_k is in (or the leader is gone).
 * The clock grants the next instant when every vehicle reached the current one (--speed max), or
@@ -46,15 +49,28 @@ def us_of(t_s: float) -> int:
 @dataclass
 class FrameGate:
     """A vehicle's side: the frames its agent still owes an answer for. pending: frame_ms -> the
-    instant (ms) its setpoint applies; answers: frame_ms -> setpoint_ms (None: no setpoint)."""
+    instant (ms) its setpoint applies; answers: frame_ms -> setpoint_ms (None: no setpoint).
+
+    The setpoint instants it is given: `last_setpoint_ms`, the newest setpoint read from anyone
+    (what a FrameDone's setpoint waits for), and `agent_setpoint_ms`, the newest read on the
+    agent's own link, which alone may answer a frame (answered())."""
 
     agent_alive: bool = False      # its liveliness token is there
     joined: bool = False           # and it has answered a frame: from then on every frame is waited for
     pending: dict = field(default_factory=dict)
     answers: dict = field(default_factory=dict)
+    setpoint_floor_ms: int = -1    # the agent link's newest setpoint when this agent came: older ones are not its
 
-    def sent(self, frame_ms: int, delay_ms: int) -> None:
-        """Telemetry of frame_ms went to the agent: its answer is due by frame_ms + delay_ms."""
+    def alive(self, agent_setpoint_ms: int) -> None:
+        """Its agent's liveliness token came."""
+        if not self.agent_alive:
+            self.agent_alive, self.setpoint_floor_ms = True, agent_setpoint_ms
+
+    def sent(self, frame_ms: int, delay_ms: int, agent_setpoint_ms: int = -1) -> None:
+        """Telemetry of frame_ms went to the agent: its answer is due by frame_ms + delay_ms. An
+        agent alive whose setpoint came on its link has joined, as by a FrameDone."""
+        if self.agent_alive and not self.joined and agent_setpoint_ms > self.setpoint_floor_ms:
+            self.joined = True
         if self.agent_alive and self.joined:
             self.pending[frame_ms] = frame_ms + delay_ms
 
@@ -71,12 +87,22 @@ class FrameGate:
         self.pending.clear()
         self.answers.clear()
 
-    def blocking(self, t_ms: int, last_setpoint_ms: int) -> tuple[int, str] | None:
+    def answered(self, frame: int, agent_setpoint_ms: int) -> bool:
+        """Its FrameDone came, or the setpoint it answers with was read: a setpoint on the agent's
+        link stamped for the frame's instant (or later) left the agent after everything it sent
+        for the frame, on that link, so the vehicle need not wait for the FrameDone crossing the
+        router behind it (fleet/live/agent/lockstep.py sends none then)."""
+        return frame in self.answers or agent_setpoint_ms >= self.pending[frame]
+
+    def blocking(self, t_ms: int, last_setpoint_ms: int, agent_setpoint_ms: int = -1) -> tuple[int, str] | None:
         """(frame, what is missing) that stops a step from t_ms, or None. Resolved frames are dropped."""
         for frame in sorted(self.pending):
             if self.pending[frame] > t_ms:
                 return None
             if frame not in self.answers:
+                if agent_setpoint_ms >= self.pending[frame]:     # answered by its setpoint (answered())
+                    del self.pending[frame]
+                    continue
                 return frame, "answer"
             sp = self.answers[frame]
             if sp is not None and last_setpoint_ms < sp:

@@ -13,6 +13,7 @@ and its agent threads if the agents run there; agents = the agents' own processe
 from __future__ import annotations
 
 import os
+import signal
 import statistics
 import threading
 import time
@@ -61,6 +62,10 @@ def agent_metrics(m, latencies_since: dict | None = None) -> dict:
             at[v] = after if after > more[v] else end      # nothing new: done
 
 
+def _interrupted(signum, frame):
+    raise KeyboardInterrupt
+
+
 def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live-circle", router: str | None = None,
             vehicles_per_sitl: int | None = None, first_instance: int = 0, gcs_port: int = GCS_REMOTE_PORT,
             lockstep: bool = False, speed: float = 0.0, agent_processes: int | None = None, link: str = "mavlink",
@@ -75,6 +80,9 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
     m = Manager(settings)
     result: dict = {}
     thread = threading.Thread(target=lambda: result.setdefault("code", m.run(install_signals=False)), daemon=True)
+    # the manager runs in a thread, which may not take signals: a SIGTERM here ends the benchmark as
+    # Ctrl-C does, through the finally below that stops the fleet (its sitl processes were orphans)
+    previous = signal.signal(signal.SIGTERM, _interrupted) if threading.current_thread() is threading.main_thread() else None
     thread.start()
     try:
         end = time.monotonic() + 90.0 + (n if not lockstep else 10 * n)
@@ -122,6 +130,8 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
     finally:
         m.stop.set()
         thread.join(120.0)
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     cpu = {r: cpu1[r] - cpu0[r] for r in pids}
     extra = {} if not lockstep else {
         "lockstep_speed": "max" if speed <= 0 else speed, "sim_seconds": round(span, 2),

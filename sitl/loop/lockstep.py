@@ -77,7 +77,7 @@ class LockstepLoop:
                 if u is not None:
                     gate = self.gates[u.vehicle.instance]
                     if alive:
-                        gate.agent_alive = True
+                        gate.alive(u.mavlink.agent_setpoint_ms)
                     else:
                         gate.agent_gone()     # its vehicle flies on, and fails safe as in real time
                         self._due_ms = self._next_due_ms()
@@ -104,7 +104,13 @@ class LockstepLoop:
     def _answered_to(self, t_ms: int) -> bool:
         """Every frame sent up to t_ms has its agent's answer (a grant is reached only then: the
         clock's owner decides on states that every agent has answered)."""
-        return all(f in g.answers for g in self.gates.values() for f in g.pending if f <= t_ms)
+        return all(g.answered(f, u.mavlink.agent_setpoint_ms) for u in self.units
+                   for g in (self.gates[u.vehicle.instance],) for f in g.pending if f <= t_ms)
+
+    @staticmethod
+    def _last_setpoint_ms(u) -> int:
+        """The newest setpoint's instant the vehicle read, on MAVLink or PX4's Zenoh interface."""
+        return u.mavlink.last_setpoint_ms if u.px4 is None else max(u.mavlink.last_setpoint_ms, u.px4.last_setpoint_ms)
 
     def _next_due_ms(self) -> float:
         """The first instant a pending frame's answer is due (steps before it need not look)."""
@@ -117,8 +123,7 @@ class LockstepLoop:
         for u in self.units:
             inst = u.vehicle.instance
             gate = self.gates[inst]
-            b = gate.blocking(t_ms, u.mavlink.last_setpoint_ms if u.px4 is None
-                              else max(u.mavlink.last_setpoint_ms, u.px4.last_setpoint_ms))
+            b = gate.blocking(t_ms, self._last_setpoint_ms(u), u.mavlink.agent_setpoint_ms)
             if b is None:
                 continue
             frame, what = b
@@ -215,7 +220,7 @@ class LockstepLoop:
                 frame, u.px4.frame_ms = u.px4.frame_ms, None
             if frame is not None:
                 gate = self.gates[u.vehicle.instance]
-                gate.sent(frame, self.delay_ms)
+                gate.sent(frame, self.delay_ms, u.mavlink.agent_setpoint_ms)
                 if frame in gate.pending and gate.pending[frame] < self._due_ms:
                     self._due_ms = gate.pending[frame]
             u.mavlink.agent_frame_ms = None

@@ -80,6 +80,7 @@ class VehicleMavlink:
         self._text_ids = itertools.count()
         self._commander_seen = None
         self.last_setpoint_ms = -1      # time_boot_ms of the newest SET_ATTITUDE_TARGET for us
+        self.agent_setpoint_ms = -1     # ... of those that came on agent_link (lockstep: a frame's answer)
         self.deferred: Deferral | None = None   # lockstep: setpoints for a later instant (sitl/mav/deferral.py)
         self.agent_frame_ms: int | None = None   # time_boot_ms of ODOMETRY just sent on agent_link (lockstep)
         self.counters = {"other_system": 0, "ignored": 0, "commands": 0, "unsupported_commands": 0}
@@ -154,6 +155,8 @@ class VehicleMavlink:
         if not self._for_us(msg, allow_broadcast=True):
             return
         self.last_setpoint_ms = max(self.last_setpoint_ms, msg.time_boot_ms)   # what lockstep waits for
+        if link.link is self.agent_link:      # link: the request's Reply
+            self.agent_setpoint_ms = max(self.agent_setpoint_ms, msg.time_boot_ms)
         if self.deferred is not None and self.deferred.hold(msg, round(self.vehicle.t * 1000.0)):
             self.vehicle.last_offboard_s = self.vehicle.t        # its arrival keeps the offboard stream alive
             return

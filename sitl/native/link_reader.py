@@ -68,6 +68,8 @@ class LinkReader:
         if c.taken_frames:
             link.heard_partner(c.taken_datagrams, c.taken_frames)
             endpoint.last_setpoint_ms = max(endpoint.last_setpoint_ms, int(c.last_ms))
+            if link is endpoint.agent_link:
+                endpoint.agent_setpoint_ms = max(endpoint.agent_setpoint_ms, int(c.last_ms))
             vehicle.took_setpoints(c.taken_frames, tick)
         return rest_messages(c, self._buffers, link)
 

@@ -8,6 +8,7 @@ agent CSV), and waits are for conditions, with generous timeouts.
 import json
 import math
 import os
+import signal
 import socket
 import subprocess
 import time
@@ -22,7 +23,7 @@ from fleet.analysis.report import read_fly_rows
 from fleet.cli.up import query_status
 from fleet.live.monitor import DIVERGED_M
 from flightlink.lockstep import DEFAULT_LINK_DELAY_MS
-from harness import fleet_status, run_fleet
+from harness import FleetProcesses, fleet_status, kill_group, run_fleet
 from waiting import wait_for
 
 ARMED = 128                                  # MAV_MODE_FLAG_SAFETY_ARMED
@@ -342,3 +343,25 @@ def test_bench_live_in_lockstep_counts_sim_time(cli_env, ports):
     assert doc["latency_ms_p50"] == doc["latency_ms_p99"] == float(DEFAULT_LINK_DELAY_MS), doc
     assert finite_positive(doc["sim_s_per_wall_s"]), doc
     assert all(finite_positive(v) for v in doc["cpu_ms_per_drone_per_sim_s"].values()), doc
+
+
+def test_bench_live_stopped_by_sigterm_stops_its_fleet(cli_env, ports):
+    """GIVEN `fleet bench live --lockstep` flying (its manager runs in a thread of the benchmark)
+    WHEN the benchmark's own process, not its group, gets SIGTERM THEN it ends as Ctrl-C would
+    ("interrupted", non-zero) and no sitl process of its fleet is left running."""
+    fp = FleetProcesses(ports.router)
+    p = subprocess.Popen(["fleet", "bench", "live", "--lockstep", "--drones", "2", "--seconds", "600",
+                          *[str(a) for a in ports.fleet_args()], "--json"], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=cli_env, start_new_session=True)
+    fp.pids.add(p.pid)
+    try:
+        wait_for("the benchmark's sitl processes", lambda: len(fp.record()) >= 3, 90)
+        os.kill(p.pid, signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode != 0 and "interrupted" in err, (p.returncode, err[-2000:])
+        wait_for("every process of the benchmark's fleet to end", lambda: not fp.alive(), 15)
+    finally:
+        if p.poll() is None:
+            kill_group(p.pid)
+            p.wait(5)
+        fp.kill()

@@ -273,7 +273,9 @@ def test_in_lockstep_the_px4_topics_carry_the_simulation_clock(spawn, ports, px4
     session = wait_for("a session to the clock's router", lambda: _try_open(ports.router), 60)
     listener = Listener(session, px4_typestore, 0, ports.instance(0), ("vehicle_odometry",))
     try:
-        wait_for("odometry", lambda: listener.all("vehicle_odometry"), 60)
+        # from the first frame on the clock: the sample of t = 0 may leave before the first grant, whose
+        # epoch the vehicle's source time then does not have yet (on a loaded host it is all there is)
+        wait_for("odometry after t = 0", lambda: [m for m, _, _ in listener.all("vehicle_odometry") if m.timestamp > 0], 60)
         w0, first = time.monotonic(), listener.all("vehicle_odometry")[-1]
         time.sleep(3.0)
         w1, last = time.monotonic(), listener.all("vehicle_odometry")[-1]

@@ -9,13 +9,24 @@ on the newest one not after t_k.
 """
 from __future__ import annotations
 
+import time
 from collections import deque
 
+from fleet.live.agent.px4zenoh_io import Px4ZenohLink
 from fleet.live.agent.zenoh_io import LEADER_GONE
 from flightlink import keys
 from flightlink.lockstep import leader_for_frame, ms_of
 from flightlink.wire import ClockGrant, FrameDone, WireError, encode
 from flightlink.zsession import CLOCK_QOS, undeclare_all
+
+# A frame answered with a setpoint needs no FrameDone: the vehicle reads the setpoint, stamped for
+# the frame's instant, on the link it came on, after everything else the agent sent for the frame
+# (flightlink/lockstep.py FrameGate.answered). A FrameDone still goes for an answer without one,
+# for the first frames (the vehicle joins on a FrameDone), and ANNOUNCE_AFTER_S (wall) after the
+# last answer when no frame came since: its setpoint may have been a datagram lost, which the
+# vehicle then waits for SETPOINT_WAIT_S and gives up on, as when every FrameDone went.
+ANNOUNCED_FIRST_FRAMES = 100
+ANNOUNCE_AFTER_S = 0.02
 
 
 class AgentLockstep:
@@ -28,7 +39,10 @@ class AgentLockstep:
         self._gone_told = False
         self.now_s = 0.0                      # the agent's clock: the last frame answered + d
         self.apply_ms = 0                     # time_boot_ms a setpoint sent now is for
-        self.counters = {"frames_answered": 0, "clock_bad_payloads": 0}
+        self.counters = {"frames_answered": 0, "frames_announced": 0, "clock_bad_payloads": 0}
+        self._unannounced: tuple | None = None      # (frame_ms, setpoint_ms, wall time answered)
+        # only a MAVLink setpoint answers for itself: on PX4's Zenoh interface anyone may publish one
+        self._setpoint_answers = not isinstance(agent.link, Px4ZenohLink)
         self._grant_raw = None
         self._sub = session.declare_subscriber(keys.CLOCK_GRANT, self._on_grant)
         self._pub = session.declare_publisher(keys.clock_agent(agent.vid), **CLOCK_QOS)
@@ -111,17 +125,32 @@ class AgentLockstep:
             sp = agent.send_setpoint(now, self.apply_ms)
             agent.publish(est)
             self.frames.popleft()
+            if sp is None or not self._setpoint_answers or self.counters["frames_answered"] < ANNOUNCED_FIRST_FRAMES:
+                self._announce(frame, sp)
+            else:
+                self._unannounced = (frame, sp, time.monotonic())
             self.counters["frames_answered"] += 1
-            try:
-                self._pub.put(encode(FrameDone(agent.vid, frame, sp)))
-            except Exception:
-                pass
+
+    def _announce(self, frame: int, sp: int | None) -> None:
+        self._unannounced = None
+        self.counters["frames_announced"] += 1
+        try:
+            self._pub.put(encode(FrameDone(self.agent.vid, frame, sp)))
+        except Exception:
+            pass
+
+    def on_timer(self) -> None:
+        """The hub's timer: the last answer announced once no frame came for ANNOUNCE_AFTER_S."""
+        late = self._unannounced
+        if late is not None and not self.frames and time.monotonic() - late[2] >= ANNOUNCE_AFTER_S:
+            self._announce(late[0], late[1])
 
     def status(self) -> dict:
         """What the agent waits on: its frames not yet answered, the leader states it holds."""
         return {"now_s": self.now_s, "frames_ms": [f for f, _ in self.frames],
                 "leader_frames_ms": [f for f, _ in self.leader], "leader_gone": self.leader_gone,
-                "frames_answered": self.counters["frames_answered"], "grant": self.grant is not None}
+                "frames_answered": self.counters["frames_answered"],
+                "frames_announced": self.counters["frames_announced"], "grant": self.grant is not None}
 
     def close(self) -> None:
         undeclare_all((self._sub, self._pub))

@@ -185,6 +185,7 @@ class Agent:
                 self.link.housekeeping()     # before: link up on the wall clock (the fleet waits for it)
             if self.bus.leader_inbox:        # never needed, never harmful: nothing waits in an inbox
                 self.on_leader(now)
+            self.lockstep.on_timer()
             return
         fast = self.fast
         if fast is not None and fast.active:

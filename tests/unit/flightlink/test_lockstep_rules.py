@@ -55,6 +55,41 @@ def test_frames_sent_before_the_agent_joined_or_after_it_died_are_never_waited_f
     assert g.blocking(40, -1) is None
 
 
+def test_a_setpoint_on_the_agent_link_answers_its_frame_without_a_frame_done():
+    """GIVEN frame 10 sent (delay 2 ms) and no FrameDone
+    WHEN a setpoint of 12 ms is read from someone else THEN the step from 12 ms still waits;
+    WHEN one of 11 ms is read on the agent's link THEN it waits (not this frame's answer);
+    WHEN the agent's setpoint of 12 ms is read THEN the frame is answered and forgotten, and the
+    FrameDone coming after it changes nothing."""
+    g = joined_gate()
+    g.sent(10, 2)
+    assert g.blocking(12, 12, -1) == (10, "answer") and not g.answered(10, -1)
+    assert g.blocking(12, 12, 11) == (10, "answer") and not g.answered(10, 11)
+    assert g.answered(10, 12)
+    assert g.blocking(12, 12, 12) is None
+    assert g.pending == {} and g.answers == {}
+    g.answer(10, 12)
+    assert g.pending == {} and g.answers == {}
+
+
+def test_an_agent_joins_on_its_first_setpoint_not_on_one_from_before_it_came():
+    """GIVEN setpoints up to 500 ms read on the agent link before this agent's token came
+    THEN its frames are not waited for on their account; once a setpoint of its own (612 ms)
+    is read it has joined, as by a FrameDone, and the next frame is waited for."""
+    g = FrameGate()
+    g.alive(500)
+    g.sent(600, 2, 500)
+    assert not g.joined and g.pending == {}
+    g.sent(610, 2, 612)
+    assert g.joined and g.pending == {610: 612}
+    g.sent(620, 2, 612)
+    assert g.blocking(622, 612, 612) == (620, "answer")
+    g.agent_gone()
+    g.alive(612)
+    g.sent(630, 2, 612)
+    assert not g.joined and g.pending == {}
+
+
 def test_a_lost_setpoint_is_given_up():
     g = joined_gate()
     g.sent(10, 2)
