@@ -33,10 +33,16 @@ class MissionLinks:
         v, link = self.vehicle, reply.link
         self.counters["messages"] += 1
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        before = v.mission
         store, state, out = mp.handle(v.mission, self.states[link], msg.get_type(), msg, sender, v.t, v.sysid)
         if state.partner == sender:
             self.partner_addr[link] = reply.addr
         v.mission, self.states[link] = store, state
+        if msg.get_type() == "MISSION_SET_CURRENT" and store is not before and store.current_seq == msg.seq:
+            # taken (mission_protocol.py _set_current): PX4's mavlink_mission.cpp hands it to the navigator
+            # as DO_SET_MISSION_CURRENT, so a mission in flight goes on to that item at once (MAVSDK's
+            # set_current_mission_item sends this message)
+            v.set_mission_current(msg.seq, False)
         self._due_for = None
         self._send(link, out, reply.addr)
 

@@ -25,7 +25,7 @@ from sitl.vehicle import commander as cm
 
 INT32_MAX = 2 ** 31 - 1
 NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-                mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START)
+                mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
 
 
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:
@@ -58,6 +58,12 @@ def nav_command(v, command: int, p: tuple) -> int:
         return v.change_speed(int(p[0]), p[1])
     if command == mavlink.MAV_CMD_MISSION_START:
         return v.set_mode(Mode.MISSION)
+    if command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
+        # PX4 navigator_main.cpp: param1 the item (-1: keep it), param2 a MAV_BOOL (reset the DO_JUMP
+        # counters); anything else DENIED
+        if not (math.isfinite(p[0]) and p[0] >= -1 and p[1] in (0.0, 1.0)):
+            return cm.DENIED
+        return v.set_mission_current(int(p[0]), p[1] == 1.0)
     return cm.UNSUPPORTED
 
 

@@ -55,6 +55,22 @@ class NavModes:
             return nt.rtl(self.pos, self.home_enu, yaw, c.navigator, self.t, c.commander.land_speed_m_s)
         return None
 
+    def set_mission_current(self, seq: int, reset_jumps: bool) -> int:
+        """MAV_CMD_DO_SET_MISSION_CURRENT (PX4 navigator_main.cpp, MissionBase::set_current_mission_index):
+        item `seq` current (-1: the current one stays), the DO_JUMP counters reset when asked; flying
+        AUTO.MISSION the vehicle goes on to it at once. FAILED with no mission or `seq` past its end."""
+        items = self.mission_items
+        if not items or seq >= len(items):
+            return cm.FAILED
+        if seq >= 0:
+            self.mission = replace(self.mission, current_seq=seq, finished=False)
+        task = self.commander.task
+        if isinstance(task, mn.Mission) and (seq >= 0 or reset_jumps):
+            if reset_jumps:
+                task = replace(task, nav=task.nav._replace(jumps=()))
+            self.commander = replace(self.commander, task=mn.start(task, self.pos, self.mission.current_seq))
+        return cm.ACCEPTED
+
     def reposition(self, target_enu, yaw: float, speed: float | None) -> int:
         """MAV_CMD_DO_REPOSITION: AUTO.LOITER at a new point (PX4 navigator: the reposition triplet)."""
         if not self.flying:

@@ -166,6 +166,43 @@ def test_set_current_is_told_by_mission_current(vehicle):
 
 
 
+def test_do_set_mission_current_moves_the_mission_on_as_px4s_navigator(vehicle):
+    """GIVEN 4 stored waypoints (11 m apart), on the ground
+    WHEN MAV_CMD_DO_SET_MISSION_CURRENT 2 THEN ACCEPTED and MISSION_CURRENT 2; item 9: FAILED, 2
+    stays; param2 0.5 (not a MAV_BOOL): DENIED; -1 with a jump reset: ACCEPTED, 2 stays.
+    WHEN flying the mission, just past item 0, the current item is set to 3 THEN it flies there
+    directly: MISSION_ITEM_REACHED 3 with neither 1 nor 2 reached on the way; WHEN then
+    MISSION_SET_CURRENT 1 (the message, as MAVSDK's set_current_mission_item sends it) THEN it
+    turns back to 1 at once, 4 not reached first."""
+    inst, _, c = vehicle()
+    sid, cmd = inst + 1, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT
+    assert upload(c, sid, [waypoint(c, sid, i) for i in range(5)]).type == mavlink.MAV_MISSION_ACCEPTED
+    mark = len(c.log)
+    assert c.command(cmd, 2, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert c.wait("MISSION_CURRENT", 10, lambda m: m.seq == 2, since=mark).total == 5
+    assert c.command(cmd, 9, 0) == mavlink.MAV_RESULT_FAILED
+    assert c.command(cmd, 1, 0.5) == mavlink.MAV_RESULT_DENIED
+    assert c.command(cmd, -1, 1) == mavlink.MAV_RESULT_ACCEPTED
+    mark = len(c.log)
+    assert c.wait("MISSION_CURRENT", 10, since=mark).seq == 2
+    assert c.command(cmd, 0, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert c.arm() == mavlink.MAV_RESULT_ACCEPTED and c.takeoff() == mavlink.MAV_RESULT_ACCEPTED
+    c.wait_text("Takeoff complete", 60)
+    mark = len(c.log)
+    assert c.command(mavlink.MAV_CMD_MISSION_START, 0, 0) == mavlink.MAV_RESULT_ACCEPTED
+    c.wait("MISSION_ITEM_REACHED", 60, lambda m: m.seq == 0, since=mark)
+    mark = len(c.log)
+    assert c.command(cmd, 3, 0) == mavlink.MAV_RESULT_ACCEPTED
+    c.wait("MISSION_ITEM_REACHED", 90, lambda m: m.seq == 3, since=mark)
+    reached = {m.seq for _, m in c.log[mark:] if m.get_type() == "MISSION_ITEM_REACHED"}
+    assert 3 in reached and not reached & {1, 2}, reached      # (0's own repeats may still come)
+    mark = len(c.log)
+    c.send(c.mav.mission_set_current_encode(sid, 1, 1))
+    c.wait("MISSION_ITEM_REACHED", 90, lambda m: m.seq == 1, since=mark)
+    reached = {m.seq for _, m in c.log[mark:] if m.get_type() == "MISSION_ITEM_REACHED"}
+    assert 1 in reached and 4 not in reached, reached
+
+
 def circle_fence(c, sysid, north_m, radius_m, inclusion=True):
     cmd = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION if inclusion else mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
     lat = LAT0 + round(north_m / 6371000.0 * 180 / 3.141592653589793 * 1e7)
