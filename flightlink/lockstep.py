@@ -100,10 +100,10 @@ class FrameGate:
             if self.pending[frame] > t_ms:
                 return None
             if frame not in self.answers:
-                if agent_setpoint_ms >= self.pending[frame]:     # answered by its setpoint (answered())
-                    del self.pending[frame]
-                    continue
-                return frame, "answer"
+                if not self.answered(frame, agent_setpoint_ms):
+                    return frame, "answer"
+                del self.pending[frame]                          # answered by its setpoint
+                continue
             sp = self.answers[frame]
             if sp is not None and last_setpoint_ms < sp:
                 return frame, "setpoint"

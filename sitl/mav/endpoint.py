@@ -154,13 +154,18 @@ class VehicleMavlink:
     def _attitude_target(self, link, msg) -> None:
         if not self._for_us(msg, allow_broadcast=True):
             return
-        self.last_setpoint_ms = max(self.last_setpoint_ms, msg.time_boot_ms)   # what lockstep waits for
-        if link.link is self.agent_link:      # link: the request's Reply
-            self.agent_setpoint_ms = max(self.agent_setpoint_ms, msg.time_boot_ms)
+        self.setpoint_read(msg.time_boot_ms, link.link)      # link: the request's Reply
         if self.deferred is not None and self.deferred.hold(msg, round(self.vehicle.t * 1000.0)):
             self.vehicle.last_offboard_s = self.vehicle.t        # its arrival keeps the offboard stream alive
             return
         self._fly_attitude_target(msg)
+
+    def setpoint_read(self, time_boot_ms: int, link) -> None:
+        """A SET_ATTITUDE_TARGET stamped time_boot_ms was read on `link` (here or by a C reader):
+        the instants lockstep waits for (sitl/loop/lockstep.py), the agent link's apart."""
+        self.last_setpoint_ms = max(self.last_setpoint_ms, time_boot_ms)
+        if link is self.agent_link:
+            self.agent_setpoint_ms = max(self.agent_setpoint_ms, time_boot_ms)
 
     def _fly_attitude_target(self, msg) -> None:
         rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)

@@ -149,8 +149,7 @@ class BatchLinks:
         frames = slot.fed_frames
         ep.agent_link.heard_partner(slot.fed_datagrams, frames)
         ep.agent_link.peer_heard = slot.fed_heard_s              # when they came, not now
-        ep.last_setpoint_ms = max(ep.last_setpoint_ms, int(slot.fed_last_ms))
-        ep.agent_setpoint_ms = max(ep.agent_setpoint_ms, int(slot.fed_last_ms))     # read on the agent link
+        ep.setpoint_read(int(slot.fed_last_ms), ep.agent_link)
         ep.vehicle.batch_fed(frames, tick, slot.last_offboard_s)
         slot.fed_datagrams = slot.fed_frames = 0
         slot.fed_last_ms = -1.0

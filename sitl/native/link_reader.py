@@ -67,9 +67,7 @@ class LinkReader:
             return []                     # e.g. ICMP port unreachable: UdpLink.poll stops there too
         if c.taken_frames:
             link.heard_partner(c.taken_datagrams, c.taken_frames)
-            endpoint.last_setpoint_ms = max(endpoint.last_setpoint_ms, int(c.last_ms))
-            if link is endpoint.agent_link:
-                endpoint.agent_setpoint_ms = max(endpoint.agent_setpoint_ms, int(c.last_ms))
+            endpoint.setpoint_read(int(c.last_ms), link)
             vehicle.took_setpoints(c.taken_frames, tick)
         return rest_messages(c, self._buffers, link)
 
