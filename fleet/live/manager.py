@@ -144,10 +144,13 @@ class Manager:
 
     def pass_time(self, dt: float) -> None:
         live = [v for v in self.vids if v not in self.fleet.lost and keys.alive("agent", v) in self.alive]
-        timebase.pass_time(self.clock, dt, self._serve_waiting, live, lambda: self.states)
+        # meanwhile a lockstep fleet is on its way to the grant: reads only (OperatorDesk.serve)
+        timebase.pass_time(self.clock, dt, lambda: self._serve_waiting(self.clock is None), live, lambda: self.states)
+        if self.clock is not None:
+            self.desk.serve()                # the fleet stands: what the operator changes, now
 
-    def _serve_waiting(self) -> None:
-        self.desk.serve()
+    def _serve_waiting(self, changes: bool = True) -> None:
+        self.desk.serve(changes)
         if self.phase not in ("fly", "landing"):      # flying, the supervisor deals with a lost vehicle
             self._check_children()
         if self.stop.is_set() and self.phase != "landing":     # Ctrl-C while landing: land still

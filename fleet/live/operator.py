@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import deque
 
 import zenoh
 
@@ -37,16 +38,28 @@ class OperatorDesk:
         sc = manager.s.scenario
         self.trajectory = {"kind": sc.trajectory_table.get("kind"), "scenario": sc.name}
         self.bad_requests = 0
+        self.held: deque = deque()        # queries that change the fleet, for when it stands (serve)
 
     def close(self) -> None:
         undeclare_all(self.queues)
 
-    def serve(self) -> None:
-        """Answer every waiting query (called from the manager's loop, never from Zenoh's threads)."""
+    def serve(self, changes: bool = True) -> None:
+        """Answer every waiting query (called from the manager's loop, never from Zenoh's threads).
+        changes False (a lockstep fleet on its way to the grant): only `fleet status` is answered,
+        the rest waits for the next serve with changes, where the fleet stands (flightlink/lockstep.py:
+        the manager decides at a grant). A change mid-way came at an instant the host's timing chose,
+        and a follower given a new leader then could hold a frame for that leader's state of it,
+        already sent before it listened: the fleet stood still for good."""
+        if changes:
+            while self.held:
+                self._answer(self.held.popleft())
         for q in self.queues:
             query = q.try_recv()
             while query is not None:
-                self._answer(query)
+                if changes or str(query.key_expr) == keys.MANAGER_STATUS:
+                    self._answer(query)
+                else:
+                    self.held.append(query)
                 query = q.try_recv()
 
     def _answer(self, query) -> None:

@@ -206,7 +206,11 @@ def test_offset_set_moves_the_follower_smoothly(fleet):
     path = rows[first - 1:last + 1]
     speeds = [math.dist(d_of(b), d_of(a)) / (b["wall_s"] - a["wall_s"]) for a, b in zip(path, path[5:])]
     assert len(path) > 150 and max(speeds) <= 1.0, f"d(t) moved at up to {max(speeds):.2f} m/s ({len(path)} rows)"
-    remaining = [math.dist(d_of(r), new) for r in path]
+    # d is sampled at the instant each setpoint is for (AgentCore.vehicle_now: the vehicle's time,
+    # which a newer sample sets back when it shows the vehicle behind the agent's estimate, as
+    # after a freeze of the host); rows are in the order written, so the way d went is read in
+    # the order of those instants (sim_s), not of the rows
+    remaining = [math.dist(d_of(r), new) for r in sorted(path, key=lambda r: r["sim_s"])]
     assert all(b <= a + 1e-5 for a, b in zip(remaining, remaining[1:])), "d(t) turned back on its way"
 
 

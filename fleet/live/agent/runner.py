@@ -330,7 +330,13 @@ class Agent:
             pass
 
     def _operate(self, req: rq.AgentRequest) -> AgentReply:
-        return operations.operate(self, req)
+        reply = operations.operate(self, req)
+        if self.lockstep is not None:
+            # what a held frame waits on may have changed (a follower made the leader needs no leader
+            # state; a new leader's states may be in): nothing else would look again, since the vehicle
+            # sends no frame until this one is answered, and the fleet would stand still for good
+            self.lockstep.drive()
+        return reply
 
     def metrics(self, latencies_since: int | None) -> AgentMetricsReply:
         return replies.metrics(self, latencies_since)
