@@ -6,6 +6,8 @@ commander and navigator take them (commander/Commander.cpp handle_command, navig
     NAV_RETURN_TO_LAUNCH (20)  AUTO.RTL
     DO_CHANGE_SPEED (178)      param1 speed type, param2 speed (-1 unchanged, -2 default)
     MISSION_START (300)        AUTO.MISSION
+    DO_SET_MISSION_CURRENT (224)  the mission's current item (param1), DO_JUMP counters reset (param2)
+    DO_SET_HOME (179)          home at the current position (param1 1) or at param5-7 lat/lon/alt AMSL
 
 Latitude and longitude arrive in degrees: COMMAND_INT's x, y (degE7) divided as PX4's
 mavlink_receiver does (INT32_MAX: not given, NaN). Also MANUAL_CONTROL (the stick modes) and the
@@ -25,7 +27,8 @@ from sitl.vehicle import commander as cm
 
 INT32_MAX = 2 ** 31 - 1
 NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-                mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT)
+                mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
+                mavlink.MAV_CMD_DO_SET_HOME)
 
 
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:
@@ -64,6 +67,13 @@ def nav_command(v, command: int, p: tuple) -> int:
         if not (math.isfinite(p[0]) and p[0] >= -1 and p[1] in (0.0, 1.0)):
             return cm.DENIED
         return v.set_mission_current(int(p[0]), p[1] == 1.0)
+    if command == mavlink.MAV_CMD_DO_SET_HOME:
+        # PX4 Commander.cpp: param1 > 0.5 the current position (HomePosition::setHomePosition), else
+        # param5-7, each finite or DENIED (setManually); RTL returns there, HOME_POSITION says it
+        if p[0] > 0.5:
+            return v.set_home(v.pos)
+        target = _target_enu(v, p[4], p[5], p[6])
+        return v.set_home(target) if all(map(math.isfinite, target)) else cm.DENIED
     return cm.UNSUPPORTED
 
 

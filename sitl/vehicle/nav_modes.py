@@ -71,6 +71,12 @@ class NavModes:
             self.commander = replace(self.commander, task=mn.start(task, self.pos, self.mission.current_seq))
         return cm.ACCEPTED
 
+    def set_home(self, home_enu) -> int:
+        """MAV_CMD_DO_SET_HOME: the home point (HOME_POSITION, where RTL returns and lands) moves to
+        home_enu; a return under way keeps the destination its task started with."""
+        self.home_enu = tuple(float(c) for c in home_enu)
+        return cm.ACCEPTED
+
     def reposition(self, target_enu, yaw: float, speed: float | None) -> int:
         """MAV_CMD_DO_REPOSITION: AUTO.LOITER at a new point (PX4 navigator: the reposition triplet)."""
         if not self.flying:

@@ -51,27 +51,41 @@ def cdr(store, type_name: str, **values) -> bytes:
 
 
 class Listener:
-    """Samples on the vehicle's /fmu/out keys: (message decoded by rosbags, attachment tuple, key)."""
+    """Samples on the vehicle's /fmu/out keys: (message decoded by rosbags, attachment tuple, length
+    of the attachment). The callback only keeps the bytes, decoded when asked for: rosbags' decoding
+    of ~800 samples a second in Zenoh's callback thread held the session's reading back on a loaded
+    host, and the vehicle's best-effort publishers (DROP) then lost samples to this test's own pace."""
 
     def __init__(self, session: zenoh.Session, store, domain: int, instance: int, topics):
-        self.store, self.lock, self.got = store, threading.Lock(), {t: [] for t in topics}
+        self.store, self.lock = store, threading.Lock()
+        self.raw = {t: [] for t in topics}         # (payload, attachment or None), as they came
+        self.got = {t: [] for t in topics}         # the first len(got[t]) of raw[t], decoded
         self.subs = [session.declare_subscriber(key(store, domain, instance, "out", t),
                                                 lambda s, t=t: self._take(t, s)) for t in topics]
 
     def _take(self, topic: str, sample) -> None:
-        msg = self.store.deserialize_cdr(sample.payload.to_bytes(), f"px4_msgs/msg/{ros_type(topic)}")
         att = sample.attachment
-        parsed = None if att is None else z_deserialize(tuple[Int64, Int64, bytes], att)
+        item = (sample.payload.to_bytes(), att.to_bytes() if att is not None else None)
         with self.lock:
-            self.got[topic].append((msg, parsed, len(att.to_bytes()) if att is not None else 0))
+            self.raw[topic].append(item)
+
+    def _decoded(self, topic: str) -> list:
+        """Decoded up to the newest sample (by the test's thread, outside the callback's lock)."""
+        got = self.got[topic]
+        with self.lock:
+            new = self.raw[topic][len(got):]
+        for payload, att in new:
+            msg = self.store.deserialize_cdr(payload, f"px4_msgs/msg/{ros_type(topic)}")
+            parsed = None if att is None else z_deserialize(tuple[Int64, Int64, bytes], zenoh.ZBytes(att))
+            got.append((msg, parsed, len(att) if att is not None else 0))
+        return got
 
     def all(self, topic: str) -> list:
-        with self.lock:
-            return list(self.got[topic])
+        return list(self._decoded(topic))
 
     def last(self, topic: str):
-        with self.lock:
-            return self.got[topic][-1][0] if self.got[topic] else None
+        got = self._decoded(topic)
+        return got[-1][0] if got else None
 
     def close(self) -> None:
         for s in self.subs:

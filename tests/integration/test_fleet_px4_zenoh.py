@@ -7,6 +7,7 @@ import socket
 import subprocess
 import time
 
+import numpy as np
 import pytest
 import zenoh
 from pyulog import ULog
@@ -66,8 +67,9 @@ def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tm
     flies and lands (exit 0, nothing left running) with no agent on MAVLink (no tlog), each
     agent's ULog whole and the fleet's MCAP read back by a ROS 2 decoder; each agent says link
     px4-zenoh, the follower counted the 40 and flew on; the followers formed up (every error under
-    the 5 cm form-up tolerance before `fly`) and sent >= 95 setpoints per simulated second. Their
-    accuracy, which real time leaves to the host, is asserted in lockstep (the test below)."""
+    the 5 cm form-up tolerance before `fly`). Their accuracy and their rate, which real time leaves
+    to the host (an agent behind its samples flies the newest one only: 81.8 setpoints per
+    simulated second in a loaded CI run), are asserted in lockstep (the test below)."""
     logs = tmp_path / "logs"
     held = hold_udp([PAYLOAD_REMOTE_BASE + ports.instance(k) for k in range(3)])
     vids = [ports.vid(k) for k in range(3)]
@@ -103,10 +105,6 @@ def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tm
         assert {"vehicle_local_position", "sensor_combined", "vehicle_status", "formation_status"} <= names, names
     assert statuses[vids[1]]["link_counters"]["bad"] == GARBAGE, statuses[vids[1]]
     assert statuses[vids[2]]["link_counters"]["bad"] == 0, statuses[vids[2]]
-    for vid in vids[1:]:
-        rows = read_fly_rows(logs / f"{vid}.csv")
-        rate = (len(rows["sim_s"]) - 1) / (rows["sim_s"].max() - rows["sim_s"].min())
-        assert rate >= 95.0, f"{vid}: {rate:.1f} setpoints per simulated second"
     check_fleet_mcap(logs, ports, vids, cli_env)
     rep = subprocess.run(["fleet", "report", str(logs), "--json"], capture_output=True, text=True, env=cli_env,
                          timeout=60)
@@ -124,7 +122,8 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
     """GIVEN `fleet up --drones 3 --scenario paper-6pi-10s --duration 10 --lockstep --speed 2 --link px4-zenoh`
     twice WHEN every process of the second run is frozen 100 ms every 500 ms THEN each vehicle's CSV
     is the same row for row (the frames are vehicle_odometry's, the setpoints fly at their stamped
-    instants), and the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm)."""
+    instants), each follower flew every sample (a setpoint per 10 ms frame of its fly phase), and
+    the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm)."""
     runs = []
     for k, frozen in enumerate((False, True)):
         logs = tmp_path / f"run{k}"
@@ -146,6 +145,10 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
         assert len(a) > 900, f"{ports.vid(k)}: {len(a)} rows"
         diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
         assert len(a) == len(b) and diff is None, f"{ports.vid(k)}: the runs differ at row {diff}"
+    for vid in (ports.vid(1), ports.vid(2)):
+        t = read_fly_rows(runs[1] / f"{vid}.csv")["sim_s"]
+        assert len(t) > 500 and np.allclose(np.diff(t), 0.01, atol=1e-6), \
+            f"{vid}: fly rows {len(t)}, steps {sorted(set(np.round(np.diff(t), 4)))} s: not one setpoint a frame"
     rep = json.loads(subprocess.run(["fleet", "report", str(runs[1]), "--json"], capture_output=True, text=True,
                                     env=cli_env, timeout=60).stdout)
     sim = json.loads(subprocess.run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"],

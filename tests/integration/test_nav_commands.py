@@ -13,6 +13,7 @@ from sitl_helpers import HOLD_MODE
 HOME_LAT, HOME_LON, HOME_ALT = 47.397742, 8.545594, 488.0
 RTL_MODE = (4 << 16) | (5 << 24)
 ALTCTL = 2
+INT32_MAX = 2 ** 31 - 1
 
 
 def _command_int(c, command, *params, x=0, y=0, z=NAN, frame=mavlink.MAV_FRAME_GLOBAL_INT):
@@ -26,6 +27,17 @@ def _param_set(c, name: str, value: float):
     assert c.wait("PARAM_VALUE", 10, lambda m: m.param_id == name).param_value == pytest.approx(value)
 
 
+def _hovering_at_5_m(vehicle):
+    """A vehicle's client once it hovers 5 m up, RTL_RETURN_ALT 7 m and RTL_DESCEND_ALT 3 m."""
+    _, _, c = vehicle()
+    _param_set(c, "RTL_RETURN_ALT", 7.0)
+    _param_set(c, "RTL_DESCEND_ALT", 3.0)
+    assert c.arm() == mavlink.MAV_RESULT_ACCEPTED
+    assert c.takeoff(HOME_ALT + 5.0) == mavlink.MAV_RESULT_ACCEPTED
+    c.wait_text("Takeoff complete", 60)
+    return c
+
+
 def test_reposition_position_target_speed_altctl_and_rtl(vehicle):
     """GIVEN a vehicle hovering at 5 m
     WHEN DO_REPOSITION (COMMAND_INT, degE7) to 12 m east THEN ACCEPTED, AUTO.LOITER, it gets there, and
@@ -33,12 +45,7 @@ def test_reposition_position_target_speed_altctl_and_rtl(vehicle):
     DO_CHANGE_SPEED ground 2 m/s ACCEPTED, climb speed UNSUPPORTED; MISSION_START with no mission
     TEMPORARILY_REJECTED with PX4's reason; ALTCTL with full forward stick moves it east; and
     NAV_RETURN_TO_LAUNCH (RTL_RETURN_ALT 7 m) brings it home and disarms it there."""
-    inst, _, c = vehicle()
-    _param_set(c, "RTL_RETURN_ALT", 7.0)
-    _param_set(c, "RTL_DESCEND_ALT", 3.0)
-    assert c.arm() == mavlink.MAV_RESULT_ACCEPTED
-    assert c.takeoff(HOME_ALT + 5.0) == mavlink.MAV_RESULT_ACCEPTED
-    c.wait_text("Takeoff complete", 60)
+    c = _hovering_at_5_m(vehicle)
 
     lat = HOME_LAT
     lon = HOME_LON + math.degrees(12.0 / (6371000.0 * math.cos(math.radians(HOME_LAT))))
@@ -70,3 +77,42 @@ def test_reposition_position_target_speed_altctl_and_rtl(vehicle):
     c.wait("HEARTBEAT", 180, lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
     lp = c.wait("LOCAL_POSITION_NED")
     assert math.hypot(lp.x, lp.y) < 0.5 and lp.z > -0.1
+
+
+def _home_after_request(c):
+    """HOME_POSITION asked for (REQUEST_MESSAGE) after the last command's ACK: the home then."""
+    assert c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION) == 0
+    return c.next_after_ack("HOME_POSITION")[0]
+
+
+def test_set_home_moves_where_rtl_returns_and_lands(vehicle):
+    """GIVEN a vehicle hovering 5 m over its spawn point
+    WHEN DO_SET_HOME with param1 1 (the current position) THEN ACCEPTED and HOME_POSITION is the
+         hover point, 5 m up (PX4 Commander.cpp: the current position, altitude included);
+    WHEN DO_SET_HOME as COMMAND_INT without a latitude (INT32_MAX) THEN DENIED and home unchanged;
+    WHEN DO_SET_HOME (COMMAND_INT) at a point 6 m north, on the ground THEN ACCEPTED, HOME_POSITION there
+         (local x 6 m north, lat/lon degE7 the ones sent), and NAV_RETURN_TO_LAUNCH lands it there
+         and disarms it, not at the spawn point 6 m away."""
+    c = _hovering_at_5_m(vehicle)
+    assert (h := _home_after_request(c)) and abs(h.z) < 0.05, h
+
+    assert c.command(mavlink.MAV_CMD_DO_SET_HOME, 1.0) == mavlink.MAV_RESULT_ACCEPTED
+    h = _home_after_request(c)
+    lp = c.wait("LOCAL_POSITION_NED")
+    assert (h.x, h.y, h.z) == pytest.approx((lp.x, lp.y, lp.z), abs=0.1) and h.z < -4.5, (h, lp)
+
+    assert _command_int(c, mavlink.MAV_CMD_DO_SET_HOME, 0.0, x=INT32_MAX, y=round(HOME_LON * 1e7),
+                        z=HOME_ALT) == mavlink.MAV_RESULT_DENIED
+    assert _home_after_request(c).z == pytest.approx(h.z, abs=1e-3)
+
+    lat = HOME_LAT + math.degrees(6.0 / 6371000.0)
+    # COMMAND_INT: COMMAND_LONG's float32 param5 holds a latitude to ~0.4 m only (PX4's alike)
+    assert _command_int(c, mavlink.MAV_CMD_DO_SET_HOME, 0.0, x=round(lat * 1e7), y=round(HOME_LON * 1e7),
+                        z=HOME_ALT) == mavlink.MAV_RESULT_ACCEPTED
+    h = _home_after_request(c)
+    assert (h.x, h.y, h.z) == pytest.approx((6.0, 0.0, 0.0), abs=0.05), h
+    assert abs(h.latitude - round(lat * 1e7)) <= 2 and abs(h.longitude - round(HOME_LON * 1e7)) <= 2, h
+    assert c.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
+    c.wait("HEARTBEAT", 180, lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+    lp = c.wait("LOCAL_POSITION_NED")
+    assert math.hypot(lp.x - 6.0, lp.y) < 0.5 and lp.z > -0.1, lp
