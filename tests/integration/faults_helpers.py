@@ -99,7 +99,11 @@ def fly_rows(path):
     rows = [r for r in csv.DictReader(open(path)) if r["phase"] == "fly"]
     cols = {k: np.array([float(r[k]) for r in rows]) for k in
             ("wall_s", "sim_s", "x", "y", "z", "dx", "dy", "dz", "ex", "ey", "ez", "latency_ms")}
-    cols["t"] = cols["sim_s"] + np.min(cols["wall_s"] - cols["sim_s"])      # the vehicle's clock on the wall
+    # the vehicle's clock on the wall: its rows' least wall - sim, but for the lowest 1 %. A row's
+    # wall_s is when the agent's round began, which a loaded host can put milliseconds before the
+    # sample was read: a few rows then look early by that, and their minimum moved a whole run (a
+    # leader's by 6.9 ms in one, 8.7 mm at its 1.26 m/s, against 0.2 mm as the followers saw it)
+    cols["t"] = cols["sim_s"] + np.percentile(cols["wall_s"] - cols["sim_s"], 1.0)
     return cols
 
 
