@@ -7,13 +7,13 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightlink.mission_client import INT32_MAX
 from mavclient import NAN
 from sitl_helpers import HOLD_MODE
 
 HOME_LAT, HOME_LON, HOME_ALT = 47.397742, 8.545594, 488.0
 RTL_MODE = (4 << 16) | (5 << 24)
 ALTCTL = 2
-INT32_MAX = 2 ** 31 - 1
 
 
 def _command_int(c, command, *params, x=0, y=0, z=NAN, frame=mavlink.MAV_FRAME_GLOBAL_INT):
