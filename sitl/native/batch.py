@@ -1,7 +1,7 @@
 """Every fast-path vehicle of a sitl process stepped in one C call (vehicle_fast_batch in
 sitl/native/vehicle_kernel.c) instead of one Vehicle.step each.
 
-A vehicle on the fast path (sitl/native/vehicle_state.py) changes only in C between the moments Python
+A vehicle on the fast path (sitl/native/fast_path.py) changes only in C between the moments Python
 touches it (a message handled, a Zenoh command, telemetry sent, a status read). So the batch keeps,
 per vehicle, what Vehicle.step reads on that path (its time, when the offboard stream was last
 fed and its timeout, the battery: its charge, integrated at 100 Hz as Vehicle._battery does, and
@@ -123,10 +123,10 @@ class FastBatch:
         fast = v.fast_entry()
         if fast is None or self.inside[i] or v.observed or v.fence_watched():   # each step: read, fence-checked
             return False
-        tick = self._ticks[i] = fast[3]
+        tick = self._ticks[i] = fast.tick
         s = self._slots[i]
         s.io, s.p, s.fit = tick.buffer_addresses()
-        s.battery_dt, s.battery_period, s.steps = v.join_batch(tick, s), self.battery_period_s, 0
+        s.battery_dt, s.battery_period, s.steps = v.join_batch(s), self.battery_period_s, 0
         self._sync(i, s, v, fast, next_due)
         s.active = 1
         self.inside[i] = True
@@ -139,7 +139,7 @@ class FastBatch:
         self.pull(i)
         v = self.vehicles[i]
         fast = v.fast_entry()
-        if fast is None or fast[3] is not self._ticks[i] or v.observed or v.fence_watched():
+        if fast is None or fast.tick is not self._ticks[i] or v.observed or v.fence_watched():
             self.leave(i)
             return False
         self._sync(i, self._slots[i], v, fast, next_due, hand_over)
@@ -251,7 +251,7 @@ class FastBatch:
             ev = s.event
             if ev & EV_STALE:
                 continue
-            if ev & EV_GROUND:               # sitl/native/vehicle_state.py _fast_step: the slow step takes over
+            if ev & EV_GROUND:               # sitl/native/fast_path.py _fast_step: the slow step takes over
                 self.vehicles[i].batch_grounded(s.touchdown)
                 self.leave(i)
             if ev & EV_DUE:
@@ -306,12 +306,12 @@ class FastBatch:
     # -- internals ----------------------------------------------------------------------------------
 
     def _sync(self, i: int, s, v, fast, next_due: float, hand_over: bool = True) -> None:
-        s.t, s.last_offboard_s, s.timeout_s = v.t, v.last_offboard_s, fast[4]
+        s.t, s.last_offboard_s, s.timeout_s = v.t, v.last_offboard_s, fast.offboard_timeout_s
         if self.links is None:
             s.next_due = next_due
             return
         s.next_due = self.links.push(i, s, hand_over)
-        self.links.read_setup(i, s, v, fast[3])
+        self.links.read_setup(i, s, v, fast.tick)
 
     def _flush(self, i: int, s, v) -> None:
         v.counters["fast_steps"] += s.steps

@@ -6,7 +6,7 @@ Two engines compute the same numbers:
 * `python_tick`: the reference, the pure functions of flightcore/control/attitude.py and flightcore/dynamics/plant.py;
 * `NativeTick`: sitl/native/vehicle_kernel.c, the same chain line for line in C with strict IEEE
   arithmetic. It reproduces `python_tick` bit for bit (tests/unit/sitl/test_tick.py) at about a fifth of
-  the CPU (12.3 -> 2.5 us a step, the ctypes call included). Its fast path (sitl/native/vehicle_state.py, for
+  the CPU (12.3 -> 2.5 us a step, the ctypes call included). Its fast path (sitl/native/fast_path.py, for
   Vehicle.step in steady offboard attitude flight) also takes setpoints into the fit
   (`take_setpoint`), extrapolates it (`fast_step`) and gives the telemetry values
   (`telemetry_values`) in C, and keeps the state in its buffer between steps, which spares the

@@ -197,7 +197,7 @@ double vehicle_py_hypot(double x, double y) {
 }
 
 /* Every fast-path vehicle of a sitl process stepped in one call (sitl/native/batch.py): for each
- * active slot, what Vehicle.step does on the fast path (sitl/vehicle/vehicle.py step, sitl/native/vehicle_state.py
+ * active slot, what Vehicle.step does on the fast path (sitl/vehicle/vehicle.py step, sitl/native/fast_path.py
  * _fast_step and Vehicle._battery), with the same double arithmetic:
  *   the offboard stream still fresh:  t - last_offboard_s <= timeout_s, else EV_STALE, not stepped
  *                                     (the Python step then runs the slow step, as Vehicle.step would)

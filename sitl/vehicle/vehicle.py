@@ -8,9 +8,9 @@ No sockets here: the MAVLink and Zenoh adapters call the `handle_*` methods and 
 
 The tick runs in C or Python (sitl/native/step.py, bit for bit the same); `engine` picks. In steady
 offboard attitude flight with the C tick (a quiet commander, no wind, ideal sensors) a step is
-one C call that also extrapolates the setpoint fit, and a setpoint goes straight into that fit;
-the plant state, the fit and the reference flown are then read back from C only when something
-asks for them (sitl/native/vehicle_state.py).
+one C call that also extrapolates the setpoint fit, and a setpoint goes straight into that fit
+(sitl/native/fast_path.py). The flight state (plant state, fit, reference flown, thrust, battery)
+has one owner at a time, Python or the kernel (sitl/vehicle/flight_state.py).
 
 With non-ideal sensors (`config.sensors`) the vehicle knows itself only through its estimator
 (sitl/vehicle/onboard_estimator.py, stepped after each physics step): `chi`, `pos`, `vel`, `acc` are then the
@@ -39,14 +39,15 @@ from flightcore.mission.nav_control import POSITION_PERIOD_S
 from flightcore.mission.store import MissionStore, progress
 from flightcore.sensors.models import MAG_FIELD_ENU_GAUSS
 from flightlink.px4modes import Mode
+from sitl.native.fast_path import FastPath
 from sitl.native.step import NativeTick, estimated_tick, make_tick
-from sitl.native.vehicle_state import FastPath
 from sitl.vehicle import commander as cm
 from sitl.vehicle import flight_tasks as ft
 from sitl.vehicle.config import VehicleConfig
+from sitl.vehicle.flight_state import FlightState, flight_property
 from sitl.vehicle.nav_modes import NAV_MODES, NAV_TASKS, NavModes
 from sitl.vehicle.onboard_estimator import Onboard
-from sitl.vehicle.sensors import SEA_LEVEL_PA, BatteryState, battery_step
+from sitl.vehicle.sensors import SEA_LEVEL_PA, battery_step
 from sitl.vehicle.setpoints import AttitudeSetpoint, PositionSetpoint, Rejected
 from sitl.vehicle.wind import WindState, expire, step_force
 
@@ -61,35 +62,25 @@ class Vehicle(FastPath, NavModes):
                  engine: str = "auto"):
         self.instance = instance
         self.engine = engine
-        self._ahead: NativeTick | None = None     # a tick whose buffer holds a newer state than _plant_state
-        self._fast = None            # what the fast path was entered with (see step)
-        self._reference_lazy = None  # the NativeTick whose last fast step flew the reference, not yet read
-        self._thrust_in = None       # the NativeTick whose fit holds the thrust flown (thrust_cmd_n)
-        self._estimator_in = None    # the NativeTick whose buffer holds the setpoint fit (take_attitude_target)
-        self.in_batch = False        # stepped by a sitl process's FastBatch (sitl/native/batch.py)
+        self._fast = None            # what the fast path was entered with (FastEntry, see step)
         self.observed = False        # an adapter reads every frame of it (sitl/zenoh/px4_plane.py): not in the C batch
-        self._battery_slot = None    # that batch's slot, which charges the battery meanwhile
         self.sysid = instance + 1
         self.t = 0.0
         self.configure(config)
         x, y, z = spawn_enu
         self.home_enu = (float(x), float(y), float(z))     # home: where it spawned
         chi = (x, 0.0, y, 0.0, z, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_enu, 0.0)
-        self.plant_state = PlantState(chi, landed=z <= 0.0)
+        self.flight = FlightState(PlantState(chi, landed=z <= 0.0), AttitudeReference((0.0, 0.0, yaw_enu)))
         self.onboard = None if config.sensors.ideal else Onboard(config.sensors, instance, chi, self.c)
         self._fault_told = self._lost_told = False
         self.commander = cm.CommanderState(task=None)
-        self.estimator = EstimatorState()
         self.thrust_sp_n = 0.0
         self.last_offboard_s: float | None = None
         self.offboard_is_position = False
         self._position_task = None
         self._position_cmd = None      # (task, time, Command) of the last position-controller run
         self.wind = WindState()
-        self.battery = BatteryState()
         self._battery_dt = 0.0
-        self.reference = AttitudeReference((0.0, 0.0, yaw_enu))   # last attitude reference flown
-        self.thrust_cmd_n = 0.0
         self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
         self.mission = MissionStore()    # mission, fence, rally as uploaded (sitl/mav/mission_protocol.py)
         self._fence = (None, gf.Fence())  # (the stored fence items, their areas)
@@ -123,6 +114,14 @@ class Vehicle(FastPath, NavModes):
         # what the C kernel's telemetry values need (sitl/vehicle/state_snapshot.py take; then stream_values.h's)
         self.telemetry_constants = (self.c.gravity, config.home.alt_m, *MAG_FIELD_ENU_GAUSS, SEA_LEVEL_PA,
                                     config.home.lat_deg, config.home.lon_deg, config.thrust.max_thrust_n)
+
+    # -- the flight state (sitl/vehicle/flight_state.py holds it) ---------------------------------
+
+    plant_state = flight_property("plant", "The plant state (the truth).")
+    estimator = flight_property("fit", "The setpoint fit (refderiv's state).")
+    reference = flight_property("reference", "The last attitude reference flown.")
+    thrust_cmd_n = flight_property("u1", "The thrust u1 (N) flown (FlightState.u1).")
+    battery = flight_property("battery", "The battery.")
 
     # -- situation ----------------------------------------------------------------------------
 
@@ -344,10 +343,11 @@ class Vehicle(FastPath, NavModes):
         if self.t >= self._next_fence_s:
             self._geofence_check()
         fast = self.fast_entry()
-        if fast is not None and self.t - self.last_offboard_s <= fast[4]:
+        if fast is not None and self.t - self.last_offboard_s <= fast.offboard_timeout_s:
             self._fast_step(fast, dt)
             return
         self._fast = None
+        self.flight.take_back()              # the slow step is Python's
         if not cm.quiet(self.commander, self.t, self.plant_state.landed, self.last_offboard_s, self.estimator_ok,
                         self.config.commander):                      # most ticks change nothing
             outcome = cm.tick(self.commander, self.situation(), self.config.commander)

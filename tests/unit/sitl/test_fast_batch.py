@@ -5,33 +5,17 @@ import random
 
 import pytest
 
-from flightcore import frames
 from flightlink.native import build as native_build
 from flightlink.px4modes import Mode
 from sitl.native.batch import FastBatch
 from sitl.native.step import SOURCE
-from sitl.vehicle import setpoints
 from sitl.vehicle.config import load_vehicle_config
 from sitl.vehicle.vehicle import BATTERY_PERIOD_S, Vehicle
 from sitl.vehicle.wind import WindState
+from tests.unit.sitl.offboard_setpoints import deliver
 
 pytestmark = [pytest.mark.unit, pytest.mark.native]
 N = 6
-
-
-def deliver(v: Vehicle, t: float, i: int, thrust_factor: float) -> None:
-    """A SET_ATTITUDE_TARGET for us, as sitl/mav/endpoint.py hands it over."""
-    phi, theta, psi = 0.05 * math.sin(4 * t + i), 0.04 * math.cos(3 * t), math.pi - 0.3 + 0.8 * t
-    q = frames.quat_enu_flu_to_ned_frd(frames.quat_from_euler(phi, theta, psi))
-    rates = frames.flu_to_frd(frames.body_rates_from_euler_rates(phi, theta, 0.2 * math.cos(4 * t),
-                                                                 -0.12 * math.sin(3 * t), 0.8))
-    thrust = thrust_factor * v.hover_thrust_n / v.config.thrust.max_thrust_n
-    mask = 7 if i == 1 else 0
-    sender_s = round(v.t * 1000) / 1000.0
-    if v.take_attitude_target(q, rates, thrust, mask, sender_s):
-        return
-    sp = setpoints.attitude_setpoint(tuple(q), rates, thrust, mask, v.config.thrust.max_thrust_n, None)
-    v.handle_attitude_setpoint(sp, sender_s)
 
 
 def state_of(v: Vehicle):
@@ -43,10 +27,11 @@ def test_a_batch_flies_its_vehicles_as_they_fly_themselves(dt):
     """GIVEN six vehicles stepped by a FastBatch (with the runtime's protocol: a vehicle Python touched
     is checked, the stale ones and the ones outside step themselves, then may enter) and six twins
     stepping themselves WHEN they take off in offboard, one loses its stream (Hold), one descends
-    and touches down, one gets wind (off the fast path), one's fit is read back (estimator) and
-    states are read at random steps THEN at every read the time, state, reference flown, battery,
-    mode and touchdowns are the twins' bit for bit; at the end the fast-step counters agree; the
-    batch reported telemetry due exactly when a member's time reached its next_due."""
+    and touches down, one gets wind (off the fast path), one's fit is read (it stays in the batch)
+    and later written from Python (the Python step takes over) and states are read at random steps
+    THEN at every read the time, state, reference flown, battery, mode and touchdowns are the twins'
+    bit for bit; at the end the fast-step counters agree; the batch reported telemetry due exactly
+    when a member's time reached its next_due."""
     if not native_build.available(SOURCE):
         pytest.skip("no C compiler here")
     rnd = random.Random(7)
@@ -55,7 +40,7 @@ def test_a_batch_flies_its_vehicles_as_they_fly_themselves(dt):
     batched, alone = twins
     steps, every = round(4.0 / dt), max(1, round(0.01 / dt))     # 4 s, setpoints at 100 Hz or each step
     at = {name: round(s / dt) for name, s in (('arm', 0.03), ('descend', 0.9), ('wind', 1.2), ('lost', 1.5),
-                                            ('read', 2.2))}
+                                            ('read', 2.2), ('write', 2.6))}
     batch = FastBatch(batched, BATTERY_PERIOD_S)
     next_due = [0.0] * N
     entered = stale_seen = ground_seen = due_checked = 0
@@ -73,12 +58,16 @@ def test_a_batch_flies_its_vehicles_as_they_fly_themselves(dt):
                 if i == 4 and k == at['wind']:
                     v.wind = WindState(velocity_m_s=(2.0, 0.0, 0.0))
                 if i == 5 and k == at['read']:
-                    v.estimator                      # the fit read back: the Python step takes over
-            if (k + i) % every == 0 or (i == 4 and k == at['wind']) or (i == 5 and k == at['read']):
+                    v.estimator                      # a read: the kernel holds the fit on
+                if i == 5 and k == at['write']:
+                    v.estimator = v.estimator        # a write: Python holds the state, the slow step takes over
+            if (k + i) % every == 0 or (i == 4 and k == at['wind']) or (i == 5 and k in (at['read'], at['write'])):
                 touched.append(i)
         for i in touched:
             if batch.inside[i]:
                 batch.check(i, next_due[i])
+        if k in (at['read'], at['write']):
+            assert batch.inside[5] == (k == at['read']), k
         outside = batch.outside
         before = {i: batched[i].t for i in range(N) if batch.inside[i]}
         stale, due = batch.step(dt)
