@@ -27,14 +27,16 @@ def example_copy(name: str, tmp_path: Path, instance: int) -> Path:
 
 class Script:
     """One example script running: `python script` with grpc_api first on PYTHONPATH (the scripts'
-    `import mavsdk` is the gRPC wrapper, README.md); its mavsdk_server is its child, in its group."""
+    `import mavsdk` is the gRPC wrapper, README.md); its mavsdk_server is its child, in its group.
+    python: another interpreter (mavsdk3_python's), whose `import mavsdk` is the gRPC package itself."""
 
-    def __init__(self, path: Path, env: dict):
-        env = dict(env, PYTHONPATH=os.pathsep.join([str(EXAMPLES / "grpc_api"), env.get("PYTHONPATH", "")]),
-                   PYTHONUNBUFFERED="1")
+    def __init__(self, path: Path, env: dict, python: str | None = None):
+        if python is None:
+            env = dict(env, PYTHONPATH=os.pathsep.join([str(EXAMPLES / "grpc_api"), env.get("PYTHONPATH", "")]))
+        env = dict(env, PYTHONUNBUFFERED="1")
         self.log = path.with_suffix(".out")
         self._fh = self.log.open("w")
-        self.p = subprocess.Popen([sys.executable, str(path)], stdout=self._fh, stderr=subprocess.STDOUT,
+        self.p = subprocess.Popen([python or sys.executable, str(path)], stdout=self._fh, stderr=subprocess.STDOUT,
                                   env=env, cwd=path.parent, start_new_session=True)
 
     def output(self) -> str:
@@ -95,3 +97,38 @@ def wait_quiet_port(port: int, timeout: float = 20.0) -> None:
                 return
         time.sleep(0.2)
     raise AssertionError(f"TCP {port} still taken after {timeout:g} s")
+
+
+MAVSDK3 = "mavsdk==3.17.4"
+MAVSDK3_ENV = "STT_FLEET_MAVSDK3_PYTHON"
+
+
+def mavsdk3_python() -> str:
+    """The python of a venv holding MAVSDK-Python 3.17.4 (the gRPC package under its old name, with
+    MAVSDK v3.17.4's mavsdk_server), which pip cannot install beside the clients extra's mavsdk 4.1:
+    $STT_FLEET_MAVSDK3_PYTHON (.ci/run builds one), else a venv built once in the user's cache
+    (under a lock, so two suites build it once). Skips the test, naming pip's answer, when pip
+    cannot install it here (no package index)."""
+    import fcntl
+
+    import pytest
+    given = os.environ.get(MAVSDK3_ENV)
+    if given:
+        assert Path(given).is_file(), f"${MAVSDK3_ENV} names no file: {given}"
+        return given
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "stt-fleet"
+    venv = base / "mavsdk-3.17.4-venv"
+    python = venv / "bin" / "python"
+    base.mkdir(parents=True, exist_ok=True)
+    with open(base / "mavsdk-3.17.4-venv.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        done = venv / "installed"           # written last: a build cut short is built again
+        if not done.is_file():
+            subprocess.run([sys.executable, "-m", "venv", "--clear", str(venv)], check=True, timeout=120)
+            r = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", MAVSDK3], capture_output=True,
+                               text=True, timeout=600)
+            if r.returncode != 0:
+                lines = (r.stderr or r.stdout).strip().splitlines()
+                pytest.skip(f"pip could not install {MAVSDK3}: {lines[-1] if lines else r.returncode}")
+            done.write_text(MAVSDK3 + "\n")
+        return str(python)

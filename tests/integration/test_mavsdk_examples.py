@@ -8,7 +8,7 @@ clock and the errors rebuilt from the CSVs are the truth (a free-running fleet o
 give wall-time-skewed errors). Real sitl processes, real MAVLink (MAVSDK's mavsdk_server on the
 leader's udpin 14540+I, a pymavlink ground station on its GCS link), real Zenoh.
 
-The rest (mission_raw.py, mission_import.py, calibration.py, logfile_download.py,
+The rest (mission_raw.py, mission_import.py, calibration.py, logfile_download.py, geofence.py,
 failure_injection.py, manual_control.py) each run against a lone `sitl` in
 real time, and what the vehicle then holds or did is read back over its GCS link. All are in this
 one file because every script's mavsdk_server takes gRPC port 50051: pytest's --dist loadfile runs
@@ -27,13 +27,13 @@ import pytest
 from external_leader_helpers import M_PER_DEG_LAT, GroundStation, true_errors
 from fleet.analysis.report import read_fly_rows
 from harness import run_fleet
-from mavsdk_example_helpers import Script, example_copy, leader_mode, wait_quiet_port
+from mavsdk_example_helpers import Script, example_copy, leader_mode, mavsdk3_python, wait_quiet_port
 from waiting import wait_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.skipif(
     __import__("importlib").util.find_spec("mavsdk_grpc") is None, reason="mavsdk-grpc (the clients extra)")]
 
-HOME_ALT_M = 488.0                                  # sitl's home AMSL (SIM_HOME_ALT default)
+HOME_LAT, HOME_LON, HOME_ALT_M = 47.397742, 8.545594, 488.0   # sitl's home (SIM_HOME_* defaults)
 GOTO_TARGET = (47.397606, 8.543060)                 # goto.py's goto_location, at home + 20 m
 ORBIT_CENTRE = (47.398036222362471, 8.5450146439425509)
 MISSION_ITEMS = [(47.398039859999997, 8.5455725400000002), (47.398036222362471, 8.5450146439425509),
@@ -299,6 +299,31 @@ def test_mission_import_uploads_the_plans_mission_and_rally_points(lone, tmp_pat
     points = plan["rallyPoints"]["points"]
     assert len(rally) == len(points) == 2, rally
     assert all(abs(m.x - p[0] * 1e7) <= 1 and abs(m.y - p[1] * 1e7) <= 1 for m, p in zip(rally, points)), rally
+
+
+def test_geofence_uploads_its_polygon_and_its_empty_circle(lone, tmp_path, cli_env):
+    """GIVEN a vehicle WHEN geofence.py, run by MAVSDK-Python 3.17.4 (mavsdk_server v3.17.4: the
+    4.0.5 server of mavsdk-grpc refuses the script's radius-0 circle before sending anything),
+    uploads its inclusion polygon 0.0001 deg around home and the circle of radius 0 at (0, 0) it
+    says must be sent THEN it exits 0 and the vehicle's fence, downloaded by a ground station, is
+    those five items: four NAV_FENCE_POLYGON_VERTEX_INCLUSION of param1 4 at the square's corners
+    about SIM_HOME, then one NAV_FENCE_CIRCLE_INCLUSION of radius 0 at (0, 0)."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from flightcore.mission import items as mi
+    python = mavsdk3_python()
+    inst = lone()
+    rc, out = Script(example_copy("geofence.py", tmp_path, inst), cli_env, python).wait(120)
+    assert rc == 0, f"geofence.py exited {rc}:\n{out}"
+    _lines_in(out, "Uploading geofence...", "Geofence uploaded!")
+    fence = _download(inst, mavlink.MAV_MISSION_TYPE_FENCE)
+    lat0, lon0 = round(HOME_LAT * 1e7), round(HOME_LON * 1e7)
+    corners = [(-1000, -1000), (1000, -1000), (1000, 1000), (-1000, 1000)]     # 0.0001 deg in degE7
+    assert [(m.seq, m.command, m.param1) for m in fence] == \
+        [(k, mi.NAV_FENCE_POLYGON_VERTEX_INCLUSION, 4.0) for k in range(4)] + [(4, mi.NAV_FENCE_CIRCLE_INCLUSION, 0.0)]
+    assert all(abs(m.x - (lat0 + dn)) <= 1 and abs(m.y - (lon0 + de)) <= 1
+               for m, (dn, de) in zip(fence, corners)), [(m.x, m.y) for m in fence]
+    assert (fence[4].x, fence[4].y) == (0, 0)
 
 
 def test_calibration_runs_every_calibration_to_its_end(lone, tmp_path, cli_env):
