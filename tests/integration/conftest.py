@@ -1,6 +1,6 @@
-"""The integration tests' fixtures: a vehicle on the test's ports (the `sitl` MAVLink tests), the
-fleet's key files (the signing tests), and the secure Zenoh configs with the sessions a test opens
-(the Zenoh security tests). What they build on is in the *_helpers.py modules beside this file;
+"""The integration tests' fixtures: a vehicle on the test's ports (the `sitl` MAVLink tests), a lone
+one for MAVSDK-Python's example scripts, the fleet's key files (the signing tests), and the secure
+Zenoh configs with the sessions a test opens (the Zenoh security tests). What they build on is in the *_helpers.py modules beside this file;
 the suite-wide fixtures (`ports`, `spawn`, `cli_env`, `detached_fleet`) are in tests/conftest.py."""
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from mavclient import MavClient
+from mavsdk_example_helpers import GRPC_PORT, wait_quiet_port
 from signing_helpers import PASSPHRASE
 from sitl_helpers import listening_client
 from zenoh_helpers import CONFIG_FILES, CONFIGS, Opened
@@ -63,3 +64,18 @@ def opened():
     o = Opened()
     yield o
     o.close()
+
+
+@pytest.fixture
+def lone(spawn, ports):
+    """lone(*sitl_args) -> instance: a `sitl` on an instance of this test whose 14540+I is free
+    (MAVSDK-Python's example scripts' udpin port), no Zenoh; MAVSDK's gRPC port free of the script
+    before."""
+    from mavsdk_helpers import api_instance
+
+    def start(*extra) -> int:
+        wait_quiet_port(GRPC_PORT)
+        k = api_instance(ports)
+        spawn("sitl", *ports.sitl_args(k), "--zenoh", "none", *extra)
+        return ports.instance(k)
+    return start

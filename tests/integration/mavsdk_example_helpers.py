@@ -13,6 +13,7 @@ from pathlib import Path
 
 EXAMPLES = Path(__file__).parent / "mavsdk_examples"
 CONNECTION = b"udpin://0.0.0.0:14540"
+GRPC_PORT = 50051                   # the scripts' System() starts mavsdk_server there
 
 
 def example_copy(name: str, tmp_path: Path, instance: int) -> Path:
@@ -74,6 +75,28 @@ class Script:
 
     def running(self) -> bool:
         return self.p.poll() is None
+
+
+def run_example(name: str, tmp_path: Path, instance: int, env: dict, timeout: float) -> str:
+    """The vendored script `name` run to its end against instance's API port: its output (exit 0 asserted)."""
+    rc, out = Script(example_copy(name, tmp_path, instance), env).wait(timeout)
+    assert rc == 0, f"{name} exited {rc}:\n{out}"
+    return out
+
+
+def lines_in(out: str, *lines: str) -> None:
+    for line in lines:
+        assert line in out, f"{line!r} not in the script's output:\n{out}"
+
+
+def download_items(instance: int, mission_type: int) -> list:
+    """The vehicle's stored items of mission_type, downloaded over its GCS link."""
+    from flightlink import mission_client as mc
+    link = mc.MissionLink(instance)
+    items = mc.download(link, mission_type)
+    link.close()
+    assert items is not None, f"no download of mission type {mission_type} from instance {instance}"
+    return items
 
 
 def fleet_status(env: dict, router: str) -> dict | None:

@@ -8,11 +8,9 @@ clock and the errors rebuilt from the CSVs are the truth (a free-running fleet o
 give wall-time-skewed errors). Real sitl processes, real MAVLink (MAVSDK's mavsdk_server on the
 leader's udpin 14540+I, a pymavlink ground station on its GCS link), real Zenoh.
 
-The rest (mission_raw.py, mission_import.py, calibration.py, logfile_download.py, geofence.py,
-failure_injection.py, manual_control.py) each run against a lone `sitl` in
-real time, and what the vehicle then holds or did is read back over its GCS link. All are in this
-one file because every script's mavsdk_server takes gRPC port 50051: pytest's --dist loadfile runs
-them one after another on one worker."""
+The rest each run against a lone `sitl` in real time, and what the vehicle then holds or did is read
+back over its GCS link. All are in this one file because every script's mavsdk_server takes gRPC
+port 50051: pytest's --dist loadfile runs them one after another on one worker."""
 import json
 import math
 import subprocess
@@ -27,7 +25,18 @@ import pytest
 from external_leader_helpers import M_PER_DEG_LAT, GroundStation, true_errors
 from fleet.analysis.report import read_fly_rows
 from harness import run_fleet
-from mavsdk_example_helpers import Script, example_copy, leader_mode, mavsdk3_python, wait_quiet_port
+from mavsdk_example_helpers import (
+    GRPC_PORT,
+    Script,
+    download_items,
+    example_copy,
+    fleet_status,
+    leader_mode,
+    lines_in,
+    mavsdk3_python,
+    run_example,
+    wait_quiet_port,
+)
 from waiting import wait_for
 
 pytestmark = [pytest.mark.integration, pytest.mark.skipif(
@@ -38,7 +47,6 @@ GOTO_TARGET = (47.397606, 8.543060)                 # goto.py's goto_location, a
 ORBIT_CENTRE = (47.398036222362471, 8.5450146439425509)
 MISSION_ITEMS = [(47.398039859999997, 8.5455725400000002), (47.398036222362471, 8.5450146439425509),
                  (47.397825620791885, 8.5450092830163271)]      # mission.py's three, at 25 m
-GRPC_PORT = 50051                                   # the scripts' System() starts mavsdk_server there
 
 
 def _ne(origin, lat, lon):
@@ -51,12 +59,8 @@ def _handed_over(fleet, env, ports) -> bool:
     if fleet.done():
         r, _ = fleet.result()
         raise AssertionError(r.stdout + r.stderr)
-    r = subprocess.run(["fleet", "status", "--json", "--zenoh", ports.router], capture_output=True, text=True,
-                       env=env, timeout=30)
-    if r.returncode != 0:
-        return False
-    doc = json.loads(r.stdout)
-    return doc["phase"] == "fly" and doc["vehicles"][doc["leader"]]["mode"] == "AUTO.LOITER"
+    doc = fleet_status(env, ports.router)
+    return doc is not None and doc["phase"] == "fly" and doc["vehicles"][doc["leader"]]["mode"] == "AUTO.LOITER"
 
 
 def _fly(cli_env, tmp_path, ports, flight):
@@ -104,11 +108,6 @@ def _assert_followers_held(logs, ports, cli_env, label: str) -> None:
     assert all(w["rows"] > 500 and w["rms_m"] <= 0.01 and w["max_m"] <= 0.05 for w in whole.values()), whole
 
 
-def _lines_in(out: str, *lines: str) -> None:
-    for line in lines:
-        assert line in out, f"{line!r} not in the script's output:\n{out}"
-
-
 def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, tmp_path, ports):
     """GIVEN the fleet's leader handed over, hovering
     WHEN offboard_velocity_ned.py arms it (accepted: already armed), starts offboard and steps its
@@ -121,7 +120,7 @@ def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, 
     def flight(gs, origin):
         rc, out = Script(script, cli_env).wait(300)
         assert rc == 0, out
-        _lines_in(out, "-- Connected to drone!", "-- Arming", "-- Starting offboard", "-- Go up 2 m/s",
+        lines_in(out, "-- Connected to drone!", "-- Arming", "-- Starting offboard", "-- Go up 2 m/s",
                   "-- Go North 2 m/s, turn to face East", "-- Go South 2 m/s, turn to face West",
                   "-- Go West 2 m/s, turn to face East", "-- Go East 2 m/s", "-- Go down 1 m/s, turn to face North",
                   "-- Stopping offboard")
@@ -166,12 +165,12 @@ def test_goto_then_mission_fly_the_leader_and_the_followers_hold(cli_env, tmp_pa
                   f"{alt - HOME_ALT_M:.2f} m above home")
         finally:
             out = s.stop()
-        _lines_in(out, "-- Connected to drone!", "-- Global position state is good enough for flying.",
+        lines_in(out, "-- Connected to drone!", "-- Global position state is good enough for flying.",
                   "-- Arming", "-- Taking off", "Staying connected, press Ctrl-C to exit")
         wait_quiet_port(GRPC_PORT)
         rc, mout = Script(mission, cli_env).wait(600)
         assert rc == 0, mout
-        _lines_in(mout, "-- Uploading mission", "-- Arming", "-- Starting mission", "Mission progress: 1/3",
+        lines_in(mout, "-- Uploading mission", "-- Arming", "-- Starting mission", "Mission progress: 1/3",
                   "Mission progress: 2/3", "Mission progress: 3/3")
         return mout
 
@@ -218,7 +217,7 @@ def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env
             poller.join()
         rc, out = s.wait(10)
         assert rc == 0, out
-        _lines_in(out, "Drone discovered!", "-- Global position estimate OK", "-- Arming", "--- Taking Off",
+        lines_in(out, "Drone discovered!", "-- Global position estimate OK", "-- Arming", "--- Taking Off",
                   "Do orbit at 10m height from the ground", "--- Landing")
         orbit = [t for t, m in modes if m == "POSCTL.ORBIT"]
         assert orbit, sorted({m for _, m in modes}, key=str)
@@ -240,35 +239,6 @@ def test_do_orbit_flies_the_leader_round_and_home_and_the_followers_hold(cli_env
 
 # -- on a lone vehicle (issue 32): each script against its own `sitl`, on the test's instance ---------
 
-@pytest.fixture
-def lone(spawn, ports):
-    """lone(*sitl_args) -> instance: a `sitl` on an instance of this test whose 14540+I is free
-    (the scripts' udpin port), no Zenoh; MAVSDK's gRPC port free of the script before."""
-    from mavsdk_helpers import api_instance
-
-    def start(*extra) -> int:
-        wait_quiet_port(GRPC_PORT)
-        k = api_instance(ports)
-        spawn("sitl", *ports.sitl_args(k), "--zenoh", "none", *extra)
-        return ports.instance(k)
-    return start
-
-
-def _run(name: str, tmp_path, instance: int, env, timeout: float) -> str:
-    rc, out = Script(example_copy(name, tmp_path, instance), env).wait(timeout)
-    assert rc == 0, f"{name} exited {rc}:\n{out}"
-    return out
-
-
-def _download(instance: int, mission_type: int) -> list:
-    from flightlink import mission_client as mc
-    link = mc.MissionLink(instance)
-    items = mc.download(link, mission_type)
-    link.close()
-    assert items is not None, f"no download of mission type {mission_type} from instance {instance}"
-    return items
-
-
 def test_mission_raw_uploads_its_two_waypoints(lone, tmp_path, cli_env):
     """GIVEN a vehicle WHEN mission_raw.py uploads its two MISSION_ITEM_INTs THEN it exits 0 and the
     vehicle's stored mission, downloaded by a ground station, is those two: NAV_WAYPOINT, the first
@@ -276,8 +246,8 @@ def test_mission_raw_uploads_its_two_waypoints(lone, tmp_path, cli_env):
     GLOBAL_RELATIVE_ALT: PX4 answers MISSION_REQUEST_INT in its _INT twin, mavlink_mission.cpp)."""
     from pymavlink.dialects.v20 import common as mavlink
     inst = lone()
-    _lines_in(_run("mission_raw.py", tmp_path, inst, cli_env, 120), "-- Uploading mission", "-- Done")
-    items = _download(inst, mavlink.MAV_MISSION_TYPE_MISSION)
+    lines_in(run_example("mission_raw.py", tmp_path, inst, cli_env, 120), "-- Uploading mission", "-- Done")
+    items = download_items(inst, mavlink.MAV_MISSION_TYPE_MISSION)
     assert [(m.seq, m.frame, m.command, m.current, m.param2, m.x, m.y, m.z) for m in items] == [
         (0, 6, 16, 1, 10.0, int(47.40271757 * 10**7), int(8.54285027 * 10**7), 30.0),
         (1, 6, 16, 0, 10.0, int(47.40271757 * 10**7), int(8.54361892 * 10**7), 30.0)]
@@ -292,9 +262,9 @@ def test_mission_import_uploads_the_plans_mission_and_rally_points(lone, tmp_pat
     text = (Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_text()
     plan, _ = json.loads(text), (tmp_path / "example-mission.plan").write_text(text)
     inst = lone()
-    _run("mission_import.py", tmp_path, inst, cli_env, 120)
-    mission = _download(inst, mavlink.MAV_MISSION_TYPE_MISSION)
-    rally = _download(inst, mavlink.MAV_MISSION_TYPE_RALLY)
+    run_example("mission_import.py", tmp_path, inst, cli_env, 120)
+    mission = download_items(inst, mavlink.MAV_MISSION_TYPE_MISSION)
+    rally = download_items(inst, mavlink.MAV_MISSION_TYPE_RALLY)
     assert len(mission) == len(plan["mission"]["items"]) > 0, (len(mission), len(plan["mission"]["items"]))
     points = plan["rallyPoints"]["points"]
     assert len(rally) == len(points) == 2, rally
@@ -315,8 +285,8 @@ def test_geofence_uploads_its_polygon_and_its_empty_circle(lone, tmp_path, cli_e
     inst = lone()
     rc, out = Script(example_copy("geofence.py", tmp_path, inst), cli_env, python).wait(120)
     assert rc == 0, f"geofence.py exited {rc}:\n{out}"
-    _lines_in(out, "Uploading geofence...", "Geofence uploaded!")
-    fence = _download(inst, mavlink.MAV_MISSION_TYPE_FENCE)
+    lines_in(out, "Uploading geofence...", "Geofence uploaded!")
+    fence = download_items(inst, mavlink.MAV_MISSION_TYPE_FENCE)
     lat0, lon0 = round(HOME_LAT * 1e7), round(HOME_LON * 1e7)
     corners = [(-1000, -1000), (1000, -1000), (1000, 1000), (-1000, 1000)]     # 0.0001 deg in degE7
     assert [(m.seq, m.command, m.param1) for m in fence] == \
@@ -331,8 +301,8 @@ def test_calibration_runs_every_calibration_to_its_end(lone, tmp_path, cli_env):
     magnetometer and the level horizon THEN it exits 0 having printed each one's progress and its
     end (MAVSDK parses PX4's [cal] STATUSTEXTs: a failed one raises)."""
     inst = lone()
-    out = _run("calibration.py", tmp_path, inst, cli_env, 180)
-    _lines_in(out, "-- Gyroscope calibration finished", "-- Accelerometer calibration finished",
+    out = run_example("calibration.py", tmp_path, inst, cli_env, 180)
+    lines_in(out, "-- Gyroscope calibration finished", "-- Accelerometer calibration finished",
               "-- Magnetometer calibration finished", "-- Board level calibration finished")
     assert out.count("has_progress: true") >= 4 or out.count("progress:") >= 4, out
 
@@ -356,7 +326,7 @@ def test_logfile_download_gets_the_vehicles_ulog_byte_for_byte(lone, tmp_path, c
         link.close()
     wait_for("the vehicle's ULog", lambda: len(list(logs.glob("*.ulg"))) == 1, 30)
     time.sleep(0.5)
-    _run("logfile_download.py", tmp_path, inst, cli_env, 180)
+    run_example("logfile_download.py", tmp_path, inst, cli_env, 180)
     got = list(tmp_path.glob("log-*.ulog"))
     assert len(got) == 1, list(tmp_path.iterdir())
     assert got[0].read_bytes() == next(logs.glob("*.ulg")).read_bytes()
@@ -368,9 +338,34 @@ def test_failure_injection_turns_the_gps_off_in_flight(lone, tmp_path, cli_env):
     enables SYS_FAILURE_EN (INT32), takes off, climbs with goto_location, injects SENSOR_GPS OFF and
     waits 20 s THEN every step is accepted (MAVSDK raises on a refused one) and it exits 0."""
     inst = lone("--sensors", "px4-sih")
-    _lines_in(_run("failure_injection.py", tmp_path, inst, cli_env, 240), "-- Global position estimate OK",
+    lines_in(run_example("failure_injection.py", tmp_path, inst, cli_env, 240), "-- Global position estimate OK",
               "-- Enabling failure injection", "-- Taking off", "-- Flying up", "-- Injecting GPS failure",
               "-- Disabling failure injection")
+
+
+def test_send_status_message_reaches_the_ground_station(lone, tmp_path, cli_env, ports):
+    """GIVEN a vehicle streaming to its ground station WHEN send_status_message.py sends "Hello
+    world!" as STATUSTEXT (system id 1, a companion beside it) THEN the ground station gets it through
+    the vehicle's GCS link, as PX4 forwards what is not its own. The script exits the moment its send
+    returns, and its mavsdk_server dies with it, at times before the datagram has left (against PX4
+    too): so it runs up to five times, each exiting 0, and one message must arrive."""
+    from mavclient import MavClient
+    inst = lone()
+    station = MavClient(ports.gcs_port, sysid=255, target_sysid=inst + 1, hello=False)   # where the GCS link streams
+    try:
+        station.wait("HEARTBEAT", 60)
+        for run in range(1, 6):
+            run_example("send_status_message.py", tmp_path, inst, cli_env, 120)
+            end = time.monotonic() + 5.0
+            while not (got := [m for _, m in station.log + station.foreign if m.get_type() == "STATUSTEXT"
+                               and m.text == "Hello world!"]) and time.monotonic() < end:
+                station.pump(0.1)
+            if got:
+                break
+        print(f"send_status_message.py: the text at the ground station after {run} run(s)")
+        assert got and got[0].severity == 6, "no Hello world! at the ground station in five runs"   # MAV_SEVERITY_INFO
+    finally:
+        station.close()
 
 
 def test_manual_control_moves_the_vehicle_under_its_sticks(lone, tmp_path, cli_env):
@@ -400,5 +395,5 @@ def test_manual_control_moves_the_vehicle_under_its_sticks(lone, tmp_path, cli_e
         assert script.running(), script.output()
     finally:
         out = script.stop()
-    _lines_in(out, "-- Taking off", "-- Starting manual control")
+    lines_in(out, "-- Taking off", "-- Starting manual control")
     assert path > 2.0 and alt > 0.5, (path, alt)
