@@ -8,6 +8,7 @@ commander and navigator take them (commander/Commander.cpp handle_command, navig
     MISSION_START (300)        AUTO.MISSION
     DO_SET_MISSION_CURRENT (224)  the mission's current item (param1), DO_JUMP counters reset (param2)
     DO_SET_HOME (179)          home at the current position (param1 1) or at param5-7 lat/lon/alt AMSL
+    DO_SET_ROI_LOCATION (195)  the region of interest at param5-7 lat/lon/alt; DO_SET_ROI_NONE (197) none
 
 Latitude and longitude arrive in degrees: COMMAND_INT's x, y (degE7) divided as PX4's
 mavlink_receiver does (INT32_MAX: not given, NaN). Also MANUAL_CONTROL (the stick modes) and the
@@ -28,7 +29,7 @@ from sitl.vehicle import commander as cm
 INT32_MAX = 2 ** 31 - 1
 NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
                 mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
-                mavlink.MAV_CMD_DO_SET_HOME)
+                mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_SET_ROI_LOCATION, mavlink.MAV_CMD_DO_SET_ROI_NONE)
 
 
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:
@@ -74,6 +75,13 @@ def nav_command(v, command: int, p: tuple) -> int:
             return v.set_home(v.pos)
         target = _target_enu(v, p[4], p[5], p[6])
         return v.set_home(target) if all(map(math.isfinite, target)) else cm.DENIED
+    if command == mavlink.MAV_CMD_DO_SET_ROI_LOCATION:
+        # PX4 navigator_main.cpp: _vroi = ROI_LOCATION at param5-7, ACCEPTED; a point without a
+        # latitude or longitude gives no heading here, so DENIED
+        target = _target_enu(v, p[4], p[5], p[6])
+        return v.set_roi(target) if math.isfinite(target[0]) else cm.DENIED
+    if command == mavlink.MAV_CMD_DO_SET_ROI_NONE:
+        return v.set_roi(None)
     return cm.UNSUPPORTED
 
 

@@ -32,7 +32,8 @@ class NavModes:
         # the navigator's Home is the home point (HOME_POSITION's: where it spawned), config.home the
         # local frame's geodetic origin, which GLOBAL_POSITION_INT is reckoned from
         home = mn.Home(*frames.enu_to_geodetic(self.home_enu, h.lat_deg, h.lon_deg, h.alt_m), self.home_enu)
-        task = mn.Mission(self.mission_items, home, self.chi[10], self.config.commander.land_speed_m_s)
+        task = mn.Mission(self.mission_items, home, self.chi[10], self.config.commander.land_speed_m_s,
+                          mn.NavigatorState(roi=self.roi_enu))
         store = self.mission           # PX4 checkMissionRestart: a finished mission starts over
         return mn.start(task, self.pos, 0 if store.finished else store.current_seq)
 
@@ -114,6 +115,18 @@ class NavModes:
             return cm.DENIED
         return cm.ACCEPTED
 
+    def set_roi(self, roi_enu: tuple | None) -> int:
+        """MAV_CMD_DO_SET_ROI_LOCATION (a point, ENU) or DO_SET_ROI_NONE (None): the navigator's one
+        region of interest (PX4 navigator_main.cpp _vroi), which a mission's DO_SET_ROI_LOCATION sets
+        too, and AUTO.MISSION heads towards where an item sets no yaw (MissionBase::heading_sp_update)."""
+        self.roi_enu = roi_enu
+        task = self.commander.task
+        if isinstance(task, mn.Mission):            # the mission flown heads there from now on, on its trajectory
+            self.commander = replace(self.commander, task=replace(task, nav=task.nav._replace(roi=roi_enu)))
+            if self._nav is not None and self._nav.task is task:
+                self._nav = self._nav._replace(task=self.commander.task)
+        return cm.ACCEPTED
+
     def manual_control(self, x: float, y: float, z: float, r: float) -> None:
         """MANUAL_CONTROL (x, y, r in -1..1, z throttle 0..1): the sticks POSCTL/ALTCTL fly."""
         self.sticks = nt.Sticks(x, y, z, r, self.t)
@@ -156,6 +169,7 @@ class NavModes:
                 run = run._replace(task=nxt)
                 if isinstance(nxt, mn.Mission):     # MISSION_CURRENT / MISSION_ITEM_REACHED (mission_link.py)
                     self._report_mission(task, nxt)
+                    self.roi_enu = nxt.nav.roi          # its DO_SET_ROI_LOCATION is the navigator's ROI
                 if isinstance(nxt, mn.Mission) and nxt.nav.phase == "rtl":     # a RETURN_TO_LAUNCH item
                     self.set_mode(Mode.RTL)
                     return self._control()

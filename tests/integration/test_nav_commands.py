@@ -116,3 +116,17 @@ def test_set_home_moves_where_rtl_returns_and_lands(vehicle):
     c.wait("HEARTBEAT", 180, lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
     lp = c.wait("LOCAL_POSITION_NED")
     assert math.hypot(lp.x - 6.0, lp.y) < 0.5 and lp.z > -0.1, lp
+
+
+def test_roi_location_and_roi_none_are_taken_over_the_wire(vehicle):
+    """GIVEN a vehicle on the ground WHEN DO_SET_ROI_LOCATION as COMMAND_INT at a point 20 m north
+    THEN ACCEPTED (PX4 navigator_main.cpp takes it in any state); without a latitude (INT32_MAX)
+    DENIED; DO_SET_ROI_NONE as COMMAND_LONG ACCEPTED (what each does to a mission's heading:
+    tests/unit/sitl/test_nav_modes.py)."""
+    _, _, c = vehicle()
+    lat = HOME_LAT + math.degrees(20.0 / 6371000.0)
+    assert _command_int(c, mavlink.MAV_CMD_DO_SET_ROI_LOCATION, x=round(lat * 1e7), y=round(HOME_LON * 1e7),
+                        z=HOME_ALT) == mavlink.MAV_RESULT_ACCEPTED
+    assert _command_int(c, mavlink.MAV_CMD_DO_SET_ROI_LOCATION, x=INT32_MAX, y=round(HOME_LON * 1e7),
+                        z=HOME_ALT) == mavlink.MAV_RESULT_DENIED
+    assert c.command(mavlink.MAV_CMD_DO_SET_ROI_NONE) == mavlink.MAV_RESULT_ACCEPTED

@@ -221,3 +221,40 @@ def test_position_target_message_is_ned_with_ignore_bits_on_nan():
     assert m.type_mask == 0b11 and m.coordinate_frame == mavlink.MAV_FRAME_LOCAL_NED and m.time_boot_ms == 1234
     assert m.z == -3.0 and (m.vx, m.vy, m.vz) == pytest.approx((2.0, 1.0, -0.5))
     assert (m.afx, m.afy, m.afz) == pytest.approx((0.2, 0.1, -0.3)) and m.yaw == pytest.approx(math.pi / 2)
+
+
+def test_an_roi_set_by_command_heads_the_mission_towards_it_until_cleared(airborne):
+    """GIVEN a vehicle hovering at 5 m and a stored mission of one waypoint 40 m north that sets no
+    yaw WHEN MAV_CMD_DO_SET_ROI_LOCATION names a point 30 m east, 20 m north (before AUTO.MISSION,
+    as PX4's navigator keeps one ROI) THEN it is ACCEPTED and, on the leg, the heading follows the
+    bearing to the point within 3 deg while that bearing turns through more than 25 deg; WHEN
+    DO_SET_ROI_NONE comes halfway THEN the mission heads nowhere in particular: the heading holds
+    while the bearing to the point goes on turning. A point without a latitude is DENIED."""
+    from flightcore import frames
+    from flightcore.mission import items as mi
+    from sitl.mav.nav_commands import nav_command
+    v = airborne
+    h = v.config.home
+    lat, lon, _ = frames.enu_to_geodetic((30.0, 20.0, 0.0), h.lat_deg, h.lon_deg, h.alt_m)
+    assert nav_command(v, 195, (0.0, 0.0, 0.0, 0.0, NAN, lon, h.alt_m)) == cm.DENIED and v.roi_enu is None
+    assert nav_command(v, 195, (0.0, 0.0, 0.0, 0.0, lat, lon, h.alt_m)) == cm.ACCEPTED
+    assert v.roi_enu[:2] == pytest.approx((30.0, 20.0), abs=1e-6)
+    v.mission = replace(v.mission, stored=((_item(0, mi.NAV_WAYPOINT, 0.0, 40.0, 5.0, 0.0, 0.0, 0.0, NAN),), (), ()))
+    assert v.set_mode(Mode.MISSION) == cm.ACCEPTED
+
+    def bearing():
+        return math.degrees(math.atan2(20.0 - v.pos[1], 30.0 - v.pos[0]))
+    tracked, held = [], []
+    for _ in range(150):
+        _run(v, 0.1)
+        if v.pos[1] > 20.0 and v.roi_enu is not None:
+            assert nav_command(v, 197, (0.0,) * 7) == cm.ACCEPTED and v.roi_enu is None
+            assert v.commander.task.nav.roi is None
+        elif 3.0 < v.pos[1] and v.roi_enu is not None:
+            tracked.append((bearing(), math.degrees(v.chi[10])))
+        elif v.pos[1] > 22.0 and v.pos[1] < 38.0:
+            held.append((bearing(), math.degrees(v.chi[10])))
+    assert max(abs(b - y) for b, y in tracked) < 3.0, tracked
+    assert tracked[0][0] - tracked[-1][0] > 25.0, tracked
+    assert max(y for _, y in held) - min(y for _, y in held) < 2.0, held
+    assert held[0][0] - held[-1][0] > 20.0, held
