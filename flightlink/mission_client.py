@@ -18,13 +18,12 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightcore.mission.items import MISSION, MissionItem
+from flightcore.mission.items import INT32_MAX, MISSION, MissionItem
 from flightlink import signing
 from flightlink.ports import GCS_LOCAL_BASE
 
 GCS_SYSID, GCS_COMPID = 255, 190          # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl's planner
 REQUEST_RETRY_S = 0.5
-INT32_MAX = 2 ** 31 - 1
 RESULTS = {getattr(mavlink, n): n[len("MAV_MISSION_"):] for n in dir(mavlink)
            if n.startswith("MAV_MISSION_") and not n.startswith("MAV_MISSION_TYPE")}
 

@@ -8,6 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+# x and y are int32 on the wire; in COMMAND_INT, INT32_MAX says "not given" (PX4 mavlink_receiver
+# reads it as NaN)
+INT32_MAX = 2 ** 31 - 1
+
 # MAV_MISSION_TYPE (common.xml)
 MISSION, FENCE, RALLY = 0, 1, 2
 

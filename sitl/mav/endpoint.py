@@ -18,6 +18,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightcore.mission.items import INT32_MAX
 from flightlink.ports import GCS_REMOTE_PORT
 from flightlink.px4_streams import DEFAULT_MODES, Scheduler, mode_rates
 from flightlink.px4modes import CUSTOM_MODE_ENABLED, mode_from_px4
@@ -199,7 +200,7 @@ class VehicleMavlink:
         self._command(link, msg, msg.command, params)
 
     def _command_int(self, link, msg) -> None:
-        lat, lon = (math.nan if v == nav.INT32_MAX else v / 1e7 for v in (msg.x, msg.y))
+        lat, lon = (math.nan if v == INT32_MAX else v / 1e7 for v in (msg.x, msg.y))
         params = (msg.param1, msg.param2, msg.param3, msg.param4, lat, lon, msg.z)
         self._command(link, msg, msg.command, params)
 

@@ -13,7 +13,6 @@ from flightcore.mission.items import MissionItem
 # MAV_MISSION_RESULT (common.xml)
 ACCEPTED, ERROR, UNSUPPORTED_FRAME, UNSUPPORTED, NO_SPACE, INVALID = 0, 1, 2, 3, 4, 5
 INVALID_PARAM5_X, INVALID_PARAM6_Y = 7, 8
-INT32_MAX = 2**31 - 1
 
 GLOBAL_FRAMES = (mi.FRAME_GLOBAL, mi.FRAME_GLOBAL_RELATIVE_ALT)
 INT_FRAMES = (mi.FRAME_GLOBAL_INT, mi.FRAME_GLOBAL_RELATIVE_ALT_INT)
@@ -55,9 +54,9 @@ def parse_item(msg, int_mode: bool, mission_type: int) -> tuple[int, MissionItem
     # a legacy MISSION_ITEM's float x/y must fit MISSION_ITEM_INT's int32 to be sent back (not PX4's
     # check: PX4 keeps a double; here bad input is refused rather than stored)
     x, y = float(msg.x) * scale, float(msg.y) * scale
-    if not (math.isfinite(x) and abs(x) <= INT32_MAX):
+    if not (math.isfinite(x) and abs(x) <= mi.INT32_MAX):
         return INVALID_PARAM5_X, None, int_mode
-    if not (math.isfinite(y) and abs(y) <= INT32_MAX):
+    if not (math.isfinite(y) and abs(y) <= mi.INT32_MAX):
         return INVALID_PARAM6_Y, None, int_mode
     x, y = int(round(x)), int(round(y))
     item = MissionItem(seq=msg.seq, frame=frame, command=command, param1=params[0], param2=params[1],

@@ -7,7 +7,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightlink.mission_client import INT32_MAX
+from flightcore.mission.items import INT32_MAX
 from mavclient import NAN
 from sitl_helpers import HOLD_MODE
 
