@@ -138,6 +138,9 @@ class Agent:
                 self.lockstep.on_estimates(estimates)
             return
         if estimates:                         # after a burst only the newest sample matters
+            # the hub's round began before these reads: what is computed now is for the instant they
+            # were read, or a sample heard meanwhile would be flown for a moment before it was taken
+            now = max(now, self.link.wall_clock())
             core.own = estimates[-1]
             self.learn_vehicle()
             if self.log:
