@@ -13,7 +13,11 @@ battery. Its current values are in exactly one place:
   every value read is the one the next step goes on from.
 
 A read from the kernel is kept until the kernel changes it (`stepped`, `fit_changed`), except in a
-C batch, whose steps and reads nobody announces: there each read goes to the kernel.
+C batch, whose steps and reads nobody announces: there each read goes to the kernel. While Python
+holds the state its values are plain attributes (the slow step reads them at 1 kHz); while the
+kernel does they are absent, and reading one asks the kernel (__getattr__). Writes go through
+Vehicle's properties (`flight_property`), which take the state back first, or come from the slow
+step, which has taken it back.
 
 The battery has its own owner: a C batch's slot while the vehicle is a member (the batch charges it
 in C: `join_batch`), else Python.
@@ -27,15 +31,16 @@ from flightcore.control.refderiv import EstimatorState
 from flightcore.dynamics.plant import PlantState
 from sitl.vehicle.sensors import BatteryState
 
-_PLANT, _FIT, _REFERENCE = range(3)      # FlightState._read's
+_READS = {"plant": 0, "fit": 1, "reference": 2}      # FlightState._read's, and how each is read from the kernel
+_READERS = {"plant": "state", "fit": "estimator_state", "reference": "flown_reference"}
 
 
 class FlightState:
-    __slots__ = ("kernel", "_plant", "_fit", "_reference", "_u1", "_battery", "_slot", "_read")
+    __slots__ = ("kernel", "plant", "fit", "reference", "u1", "_battery", "_slot", "_read")
 
     def __init__(self, plant: PlantState, reference: AttitudeReference):
         self.kernel = None              # the NativeTick holding the state, or None: Python holds it
-        self._plant, self._fit, self._reference, self._u1 = plant, EstimatorState(), reference, 0.0
+        self.plant, self.fit, self.reference, self.u1 = plant, EstimatorState(), reference, 0.0
         self._battery, self._slot = BatteryState(), None
         self._read = [None, None, None]     # the kernel's plant state, fit, reference, as last read
 
@@ -46,82 +51,47 @@ class FlightState:
         """The kernel holds the state from now on, flying the fit with thrust u1 (N): its io holds the
         plant state already (tick.holds); the fit, u1 and the reference flown go into its fit buffer."""
         self.take_back()
-        tick.enter_fast(self._fit, u1, max_thrust_n, max_extrapolation_s, max_lookback_s)
-        tick.set_flown_reference(self._reference)
+        tick.enter_fast(self.fit, u1, max_thrust_n, max_extrapolation_s, max_lookback_s)
+        tick.set_flown_reference(self.reference)
+        # what the kernel now holds, as read: the same values (never kept in a batch)
+        self._read = [self.plant, self.fit, self.reference] if self._slot is None else [None, None, None]
+        del self.plant, self.fit, self.reference, self.u1
         self.kernel = tick
-        if self._slot is None:          # what the kernel now holds, as read: the same values
-            self._read = [self._plant, self._fit, self._reference]
 
     def take_back(self) -> None:
         """Python holds the state from now on: the kernel's values read into it."""
         tick = self.kernel
         if tick is None:
             return
-        self._plant, self._fit, self._reference, self._u1 = self.plant, self.fit, self.reference, tick.fit_u1()
+        plant, fit, reference, u1 = self.plant, self.fit, self.reference, tick.fit_u1()
         self.kernel = None
+        self.plant, self.fit, self.reference, self.u1 = plant, fit, reference, u1
         self._read = [None, None, None]
 
     def stepped(self) -> None:
         """The kernel flew a step: its plant state and reference flown changed."""
         read = self._read
-        read[_PLANT] = read[_REFERENCE] = None
+        read[0] = read[2] = None
 
     def fit_changed(self) -> None:
         """The kernel's fit took setpoints."""
-        self._read[_FIT] = None
+        self._read[1] = None
 
-    def _from_kernel(self, i: int, read):
-        """The kernel's value i, as last read, or read() now (and kept, outside a batch)."""
-        value = self._read[i]
+    def __getattr__(self, name: str):
+        """plant, fit, reference or u1 while the kernel holds them: its value (kept as read, outside
+        a batch, until it changes)."""
+        tick = object.__getattribute__(self, "kernel")
+        if tick is None or name not in _READS and name != "u1":
+            raise AttributeError(name)
+        if name == "u1":                # the last setpoint's, clamped: what its next step flies (setpoint_fit.h)
+            return tick.fit_u1()
+        i, read = _READS[name], self._read
+        value = read[i]
         if value is None:
-            value = read()
+            value = getattr(tick, _READERS[name])()
             if self._slot is None:
-                self._read[i] = value
+                read[i] = value
         return value
-
-    # -- the values -------------------------------------------------------------------------------
-
-    @property
-    def plant(self) -> PlantState:
-        tick = self.kernel
-        return self._plant if tick is None else self._from_kernel(_PLANT, tick.state)
-
-    @plant.setter
-    def plant(self, value: PlantState) -> None:
-        self.take_back()
-        self._plant = value
-
-    @property
-    def fit(self) -> EstimatorState:
-        tick = self.kernel
-        return self._fit if tick is None else self._from_kernel(_FIT, tick.estimator_state)
-
-    @fit.setter
-    def fit(self, value: EstimatorState) -> None:
-        self.take_back()
-        self._fit = value
-
-    @property
-    def reference(self) -> AttitudeReference:
-        tick = self.kernel
-        return self._reference if tick is None else self._from_kernel(_REFERENCE, tick.flown_reference)
-
-    @reference.setter
-    def reference(self, value: AttitudeReference) -> None:
-        self.take_back()
-        self._reference = value
-
-    @property
-    def u1(self) -> float:
-        """The thrust u1 (N): the last slow step's; the kernel's, what its next step flies (the
-        last setpoint's, clamped: setpoint_fit.h)."""
-        tick = self.kernel
-        return self._u1 if tick is None else tick.fit_u1()
-
-    @u1.setter
-    def u1(self, value: float) -> None:
-        self.take_back()
-        self._u1 = value
 
     # -- the battery ------------------------------------------------------------------------------
 
@@ -158,6 +128,15 @@ class FlightState:
 
 
 def flight_property(name: str, doc: str) -> property:
-    """A Vehicle property reading and writing its FlightState's `name` (Vehicle.flight)."""
-    return property(attrgetter(f"flight.{name}"), lambda vehicle, value: setattr(vehicle.flight, name, value),
-                    doc=doc)
+    """A Vehicle property reading and writing its FlightState's `name` (Vehicle.flight): a write
+    takes the state back from the kernel first, but the battery's, which has its own owner."""
+    if name == "battery":
+        return property(attrgetter("flight.battery"), lambda vehicle, value: setattr(vehicle.flight, name, value),
+                        doc=doc)
+
+    def write(vehicle, value) -> None:
+        flight = vehicle.flight
+        if flight.kernel is not None:
+            flight.take_back()
+        setattr(flight, name, value)
+    return property(attrgetter(f"flight.{name}"), write, doc=doc)

@@ -348,7 +348,8 @@ class Vehicle(FastPath, NavModes):
             self._fast_step(fast, dt)
             return
         self._fast = None
-        self.flight.take_back()              # the slow step is Python's
+        flight = self.flight
+        flight.take_back()                   # the slow step is Python's: it holds the state, writes it directly
         if not cm.quiet(self.commander, self.t, self.plant_state.landed, self.last_offboard_s, self.estimator_ok,
                         self.config.commander):                      # most ticks change nothing
             outcome = cm.tick(self.commander, self.situation(), self.config.commander)
@@ -356,8 +357,8 @@ class Vehicle(FastPath, NavModes):
                 self._apply(outcome)
         u1, ref = self._control()
         if ref is not None:
-            self.reference = ref
-        self.thrust_cmd_n = u1
+            flight.reference = ref
+        flight.u1 = u1
         wind = self.wind
         if not wind.pulses and wind.velocity_m_s is None:
             force = ZERO_FORCE
@@ -365,7 +366,7 @@ class Vehicle(FastPath, NavModes):
             chi = self.plant_state.chi            # the air acts on the true motion
             self.wind, force = step_force(wind, self.t, dt, (chi[0], chi[2], chi[4]), (chi[1], chi[3], chi[5]),
                                           self.config.model.linear_drag_n_s_m)
-        self.plant_state, touchdown = self.tick(self.plant_state, u1, ref, force, dt)
+        flight.plant, touchdown = self.tick(flight.plant, u1, ref, force, dt)
         if touchdown is not None:
             self.touchdowns.append(touchdown)
         self._battery(dt, self.commander.armed)
