@@ -24,11 +24,13 @@ def start_vehicle(spawn, ports, k: int, clock: str, wait_heartbeat: bool = False
     nothing before the clock runs (as PX4 in lockstep, whose clock is the simulator's), about a second after
     its start here (its Zenoh session); MAVProxy started before that sends its first FTP request
     to nobody and retries after 1 s."""
+    started = []
     if clock == "wall":
         proc = spawn("sitl", *ports.sitl_args(k), "--zenoh", "none")
     else:
-        spawn("fleet", "clock", "--router", ports.router, "--speed", "1", "--quiet", name="clock")
+        started.append(spawn("fleet", "clock", "--router", ports.router, "--speed", "1", "--quiet", name="clock"))
         proc = spawn("sitl", *ports.sitl_args(k), "--lockstep", "--zenoh", ports.router)
+    started.append(proc)
     if wait_heartbeat:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1", ports.gcs_port))
@@ -38,6 +40,10 @@ def start_vehicle(spawn, ports, k: int, clock: str, wait_heartbeat: bool = False
                 data = sock.recv(65536)
                 if len(data) > 10 and data[0] == 0xFD and int.from_bytes(data[7:10], "little") == 30:
                     break  # ATTITUDE (msgid 30, MAVLink 2)
+        except TimeoutError:           # what the clock and the vehicle said, and whether they still run
+            raise AssertionError("no ATTITUDE at the GCS port in 30 s:\n" + "\n".join(
+                f"{p.args[0]} ({'running' if p.p.poll() is None else f'exit {p.p.returncode}'}): {p.output()[-1500:]}"
+                for p in started)) from None
         finally:
             sock.close()
     return proc
