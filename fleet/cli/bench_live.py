@@ -102,9 +102,9 @@ def measure(n: int, seconds: float, settle_s: float = 3.0, scenario: str = "live
         stalls0 = {v: s.counters.get("stalls", 0) for v, s in m.sim.items()}
         w0 = time.monotonic()
         t0 = m.clock.now_s if lockstep else None
-        if lockstep:
+        if lockstep:                # polled often: at 10-16x real time 50 ms of wall clock ran 0.5-0.8 sim s past
             while m.clock.now_s < t0 + seconds and thread.is_alive():
-                time.sleep(0.05)
+                time.sleep(0.002)
         else:
             time.sleep(seconds)
         wall = time.monotonic() - w0
