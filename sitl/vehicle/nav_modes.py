@@ -32,8 +32,11 @@ class NavModes:
         # the navigator's Home is the home point (HOME_POSITION's: where it spawned), config.home the
         # local frame's geodetic origin, which GLOBAL_POSITION_INT is reckoned from
         home = mn.Home(*frames.enu_to_geodetic(self.home_enu, h.lat_deg, h.lon_deg, h.alt_m), self.home_enu)
+        # PX4 Mission::update_mission resets the ROI when a mission is uploaded: it goes on only into the mission
+        # stored when it was set
+        roi = self.roi_enu if self._roi_mission is self.mission_items else None
         task = mn.Mission(self.mission_items, home, self.chi[10], self.config.commander.land_speed_m_s,
-                          mn.NavigatorState(roi=self.roi_enu))
+                          mn.NavigatorState(roi=roi))
         store = self.mission           # PX4 checkMissionRestart: a finished mission starts over
         return mn.start(task, self.pos, 0 if store.finished else store.current_seq)
 
@@ -119,7 +122,7 @@ class NavModes:
         """MAV_CMD_DO_SET_ROI_LOCATION (a point, ENU) or DO_SET_ROI_NONE (None): the navigator's one
         region of interest (PX4 navigator_main.cpp _vroi), which a mission's DO_SET_ROI_LOCATION sets
         too, and AUTO.MISSION heads towards where an item sets no yaw (MissionBase::heading_sp_update)."""
-        self.roi_enu = roi_enu
+        self.roi_enu, self._roi_mission = roi_enu, self.mission_items
         task = self.commander.task
         if isinstance(task, mn.Mission):            # the mission flown heads there from now on, on its trajectory
             self.commander = replace(self.commander, task=replace(task, nav=task.nav._replace(roi=roi_enu)))
@@ -169,7 +172,7 @@ class NavModes:
                 run = run._replace(task=nxt)
                 if isinstance(nxt, mn.Mission):     # MISSION_CURRENT / MISSION_ITEM_REACHED (mission_link.py)
                     self._report_mission(task, nxt)
-                    self.roi_enu = nxt.nav.roi          # its DO_SET_ROI_LOCATION is the navigator's ROI
+                    self.roi_enu, self._roi_mission = nxt.nav.roi, nxt.items   # its ROI item is the navigator's
                 if isinstance(nxt, mn.Mission) and nxt.nav.phase == "rtl":     # a RETURN_TO_LAUNCH item
                     self.set_mode(Mode.RTL)
                     return self._control()

@@ -94,7 +94,7 @@ class Vehicle(FastPath, NavModes):
         self._nav_ref = None                    # (time, AttitudeReference) of its last period
         self.sticks = nt.Sticks()               # the newest MANUAL_CONTROL
         self.cruise_override: float | None = None    # DO_CHANGE_SPEED's ground speed (None: MPC_XY_CRUISE)
-        self.roi_enu: tuple | None = None            # DO_SET_ROI_LOCATION's point (sitl/vehicle/nav_modes.py set_roi)
+        self.roi_enu, self._roi_mission = None, None  # DO_SET_ROI_LOCATION's point, the stored mission then (set_roi)
 
     def unix_time_s(self) -> float:
         """The vehicle's Unix time: the wall clock, or in lockstep the fleet's epoch plus sim time."""

@@ -226,8 +226,9 @@ def test_position_target_message_is_ned_with_ignore_bits_on_nan():
 def test_an_roi_set_by_command_heads_the_mission_towards_it_until_cleared(airborne):
     """GIVEN a vehicle hovering at 5 m and a stored mission of one waypoint 40 m north that sets no
     yaw WHEN MAV_CMD_DO_SET_ROI_LOCATION names a point 30 m east, 20 m north (before AUTO.MISSION,
-    as PX4's navigator keeps one ROI) THEN it is ACCEPTED and, on the leg, the heading follows the
-    bearing to the point within 3 deg while that bearing turns through more than 25 deg; WHEN
+    as PX4's navigator keeps one ROI; one set before the upload is reset by it) THEN it is ACCEPTED
+    and, on the leg, the heading follows the bearing to the point within 3 deg while that bearing
+    turns through more than 25 deg; WHEN
     DO_SET_ROI_NONE comes halfway THEN the mission heads nowhere in particular: the heading holds
     while the bearing to the point goes on turning. A point without a latitude is DENIED."""
     from flightcore import frames
@@ -239,8 +240,11 @@ def test_an_roi_set_by_command_heads_the_mission_towards_it_until_cleared(airbor
     assert nav_command(v, 195, (0.0, 0.0, 0.0, 0.0, NAN, lon, h.alt_m)) == cm.DENIED and v.roi_enu is None
     assert nav_command(v, 195, (0.0, 0.0, 0.0, 0.0, lat, lon, h.alt_m)) == cm.ACCEPTED
     assert v.roi_enu[:2] == pytest.approx((30.0, 20.0), abs=1e-6)
-    v.mission = replace(v.mission, stored=((_item(0, mi.NAV_WAYPOINT, 0.0, 40.0, 5.0, 0.0, 0.0, 0.0, NAN),), (), ()))
-    assert v.set_mode(Mode.MISSION) == cm.ACCEPTED
+    leg = (_item(0, mi.NAV_WAYPOINT, 0.0, 40.0, 5.0, 0.0, 0.0, 0.0, NAN),)
+    v.mission = replace(v.mission, stored=(leg, (), ()))      # an upload resets the ROI (Mission::update_mission)
+    assert v._mission_task().nav.roi is None
+    assert nav_command(v, 195, (0.0, 0.0, 0.0, 0.0, lat, lon, h.alt_m)) == cm.ACCEPTED
+    assert v.set_mode(Mode.MISSION) == cm.ACCEPTED and v.commander.task.nav.roi == v.roi_enu
 
     def bearing():
         return math.degrees(math.atan2(20.0 - v.pos[1], 30.0 - v.pos[0]))
