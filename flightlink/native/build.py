@@ -54,7 +54,9 @@ class KernelUnavailable(RuntimeError):
     pass
 
 
-def _cache_dir() -> Path:
+def cache_dir() -> Path:
+    """Where built kernels (and the test suite's own venvs) are kept: $XDG_CACHE_HOME/stt-fleet,
+    ~/.cache/stt-fleet, or a directory of this user's in the temp dir when neither can be written."""
     base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     try:
         d = base / "stt-fleet"
@@ -116,7 +118,7 @@ def build(source: Path) -> Path:
     digest = hashlib.sha256(b"".join([text] + [h.read_bytes() for h in _headers(source)]) +
                             " ".join([cc] + cflags).encode() +
                             resolved_target(cc, tuple(cflags)).encode()).hexdigest()[:16]
-    out = _cache_dir() / f"{source.stem}-{digest}.so"
+    out = cache_dir() / f"{source.stem}-{digest}.so"
     if out.exists():
         return out
     tmp = out.with_suffix(f".{os.getpid()}.tmp")

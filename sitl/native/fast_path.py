@@ -80,7 +80,7 @@ class FastPath:
         self.last_offboard_s = last_offboard_s
 
     def took_setpoints(self, n: int, tick: NativeTick) -> None:
-        """What take_attitude_target does after each of n setpoints C took into kernel_fit()'s fit."""
+        """After n setpoints C took into kernel_fit()'s fit (take_attitude_target's, the link reader's)."""
         self.flight.fit_changed()
         self.thrust_sp_n = tick.setpoint_thrust_n()
         self.last_offboard_s = self.t
@@ -96,14 +96,9 @@ class FastPath:
         fast = self.fast_entry()
         if fast is None:
             return False
-        thrust_n = fast.tick.take_setpoint(q_ned_frd, body_rates_frd, thrust, type_mask, sender_time_s, self.t)
-        if thrust_n is None:
+        if fast.tick.take_setpoint(q_ned_frd, body_rates_frd, thrust, type_mask, sender_time_s, self.t) is None:
             return False
-        self.flight.fit_changed()
-        self.thrust_sp_n = thrust_n
-        self.last_offboard_s = self.t
-        self.counters["setpoints_accepted"] += 1
-        self.counters["kernel_setpoints"] += 1
+        self.took_setpoints(1, fast.tick)
         return True
 
     def _enter_fast(self) -> None:
@@ -111,7 +106,6 @@ class FastPath:
         the commander, the wind and the tick are these very objects, Python wrote no flight state
         and the offboard stream stays fresh: then the slow step would run no commander tick
         (cm.quiet), fly the fit's reference extrapolated to t with the same thrust, and add no force."""
-        self.flight.take_back()
         tick, c, flight, wind = self.tick, self.commander, self.flight, self.wind
         if not (isinstance(tick, NativeTick) and self.onboard is None and c.armed and c.mode is Mode.OFFBOARD
                 and not self.offboard_is_position and flight.fit.fitted is not None and not wind.pulses

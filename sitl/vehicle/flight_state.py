@@ -31,8 +31,8 @@ from flightcore.control.refderiv import EstimatorState
 from flightcore.dynamics.plant import PlantState
 from sitl.vehicle.sensors import BatteryState
 
-_READS = {"plant": 0, "fit": 1, "reference": 2}      # FlightState._read's, and how each is read from the kernel
-_READERS = {"plant": "state", "fit": "estimator_state", "reference": "flown_reference"}
+# what the kernel holds besides u1: FlightState._read's index, and the NativeTick method that reads it
+_KERNEL_READS = {"plant": (0, "state"), "fit": (1, "estimator_state"), "reference": (2, "flown_reference")}
 
 
 class FlightState:
@@ -81,14 +81,15 @@ class FlightState:
         """plant, fit, reference or u1 while the kernel holds them: its value (kept as read, outside
         a batch, until it changes)."""
         tick = object.__getattribute__(self, "kernel")
-        if tick is None or name not in _READS and name != "u1":
-            raise AttributeError(name)
-        if name == "u1":                # the last setpoint's, clamped: what its next step flies (setpoint_fit.h)
+        if tick is not None and name == "u1":    # the last setpoint's, clamped: what its next step flies
             return tick.fit_u1()
-        i, read = _READS[name], self._read
+        if tick is None or name not in _KERNEL_READS:
+            raise AttributeError(name)
+        i, reader = _KERNEL_READS[name]
+        read = self._read
         value = read[i]
         if value is None:
-            value = getattr(tick, _READERS[name])()
+            value = getattr(tick, reader)()
             if self._slot is None:
                 read[i] = value
         return value
@@ -109,10 +110,6 @@ class FlightState:
         s = self._slot
         if s is not None:
             s.consumed_mah, s.current_a, s.charged = value.consumed_mah, value.current_a, 0
-
-    @property
-    def in_batch(self) -> bool:
-        return self._slot is not None
 
     def join_batch(self, slot) -> None:
         """A C batch steps the kernel from now on and charges the battery in `slot`: the charge goes

@@ -1,7 +1,8 @@
 """The integration tests' fixtures: a vehicle on the test's ports (the `sitl` MAVLink tests), a lone
 one for MAVSDK-Python's example scripts, the fleet's key files (the signing tests), and the secure
-Zenoh configs with the sessions a test opens (the Zenoh security tests). What they build on is in the *_helpers.py modules beside this file;
-the suite-wide fixtures (`ports`, `spawn`, `cli_env`, `detached_fleet`) are in tests/conftest.py."""
+Zenoh configs with the sessions a test opens (the Zenoh security tests). What they build on is in
+the *_helpers.py modules beside this file; the suite-wide fixtures (`ports`, `spawn`, `cli_env`,
+`detached_fleet`) are in tests/conftest.py."""
 from __future__ import annotations
 
 import shutil

@@ -129,20 +129,21 @@ MAVSDK3_ENV = "STT_FLEET_MAVSDK3_PYTHON"
 def mavsdk3_python() -> str:
     """The python of a venv holding MAVSDK-Python 3.17.4 (the gRPC package under its old name, with
     MAVSDK v3.17.4's mavsdk_server), which pip cannot install beside the clients extra's mavsdk 4.1:
-    $STT_FLEET_MAVSDK3_PYTHON (.ci/run builds one), else a venv built once in the user's cache
-    (under a lock, so two suites build it once). Skips the test, naming pip's answer, when pip
+    $STT_FLEET_MAVSDK3_PYTHON (.ci/run builds one), else a venv built once in the kernels' cache
+    (flightlink/native/build.py cache_dir; under a lock, so two suites build it once). Skips the test, naming pip's answer, when pip
     cannot install it here (no package index)."""
     import fcntl
 
     import pytest
+
+    from flightlink.native.build import cache_dir
     given = os.environ.get(MAVSDK3_ENV)
     if given:
         assert Path(given).is_file(), f"${MAVSDK3_ENV} names no file: {given}"
         return given
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "stt-fleet"
+    base = cache_dir()
     venv = base / "mavsdk-3.17.4-venv"
     python = venv / "bin" / "python"
-    base.mkdir(parents=True, exist_ok=True)
     with open(base / "mavsdk-3.17.4-venv.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         done = venv / "installed"           # written last: a build cut short is built again

@@ -49,7 +49,6 @@ def test_a_sample_read_after_the_round_began_is_flown_for_its_read_instant():
     agent.link._next_heartbeat = math.inf
     vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     vehicle.bind(("127.0.0.1", 0))
-    vehicle.settimeout(2.0)
     mav = mavlink.MAVLink(None, instance + 1, 1)
     to = ("127.0.0.1", ports.agent_port_base + instance)
     parser = mavlink.MAVLink(None)
