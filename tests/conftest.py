@@ -19,7 +19,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from flightlink.native import build as native_build  # noqa: E402
-from harness import BIN, FleetProcesses, Proc, TestPorts, allocate_ports, fleet_status  # noqa: E402
+from harness import BIN, FleetProcesses, HostShare, Proc, TestPorts, allocate_ports, fleet_status  # noqa: E402
 
 native_build.CHECK_CALLS = True     # in this process, every C kernel call converted by its argtypes
 
@@ -31,6 +31,20 @@ def pytest_collection_modifyitems(items):
             item.add_marker(pytest.mark.unit)
         elif "integration" in parts:
             item.add_marker(pytest.mark.integration)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def host_share(request, tmp_path_factory):
+    """With pytest-xdist, a module marked `exclusive` (a browser's software WebGL, a flood of
+    malformed input, a real-time fleet whose figures a neighbour's load would move) has the host to
+    itself, the run's other modules share it (tests/harness.py HostShare). Without xdist (`-n 0`)
+    modules run one at a time anyway."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        yield
+        return
+    exclusive = request.node.get_closest_marker("exclusive") is not None
+    with HostShare(tmp_path_factory.getbasetemp().parent, exclusive):
+        yield
 
 
 @pytest.fixture

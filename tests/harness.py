@@ -121,6 +121,31 @@ def next_instance() -> int:
     return allocate_ports().first_instance
 
 
+class HostShare:
+    """A module's share of the host among the workers of one run: shared by default, the whole host
+    for a module marked `exclusive` (it waits for the modules running beside it to end, and none
+    starts beside it until it ends). A readers-writer lock on two flocks in the run's directory: an
+    exclusive module holds the turnstile while it waits, so shared ones cannot keep it out."""
+
+    def __init__(self, run_dir: Path, exclusive: bool):
+        self.run_dir, self.exclusive = run_dir, exclusive
+        self._files: list = []
+
+    def __enter__(self) -> HostShare:
+        turnstile = open(self.run_dir / "host-turnstile.lock", "w")
+        host = open(self.run_dir / "host-share.lock", "w")
+        self._files = [host, turnstile]
+        fcntl.flock(turnstile, fcntl.LOCK_EX)
+        fcntl.flock(host, fcntl.LOCK_EX if self.exclusive else fcntl.LOCK_SH)
+        fcntl.flock(turnstile, fcntl.LOCK_UN)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for fh in self._files:
+            fh.close()                    # closing the file releases its flock
+        self._files = []
+
+
 def pid_alive(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat") as fh:

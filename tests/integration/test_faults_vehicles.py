@@ -23,6 +23,9 @@ from flightlink.wire import decode_json_object, encode_json
 from flightlink.zsession import open_client
 from waiting import wait_for
 
+# a real-time fleet held to centimetres through a lost leader: no neighbour's load in its figures
+pytestmark = pytest.mark.exclusive
+
 LEADER_NOTICE_S = 0.25               # README: followers holding ~0.1 s after the leader's sitl was killed
 
 

@@ -57,6 +57,9 @@ from fuzzing.verdicts import (
 from fuzzing.zenoh_fuzz import ZenohFuzz
 from harness import FleetProcesses, pid_alive
 
+# 1,600 malformed datagrams a second and a Zenoh flood: no neighbour's figures moved by it
+pytestmark = pytest.mark.exclusive
+
 N = 3
 DEFAULT_SEED = 18_2024          # fixed: a run replays the last one unless FUZZ_SEED says otherwise
 DEFAULT_SECONDS = 15.0

@@ -33,6 +33,9 @@ from flightlink.logs import CSV_COLUMNS
 from harness import fleet_status
 from waiting import WAIT_S
 
+# a browser's software WebGL takes a core and more while a page is open: the host to itself
+pytestmark = pytest.mark.exclusive
+
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
                  "--disable-sync", "--no-first-run"]
