@@ -130,8 +130,8 @@ def mavsdk3_python() -> str:
     """The python of a venv holding MAVSDK-Python 3.17.4 (the gRPC package under its old name, with
     MAVSDK v3.17.4's mavsdk_server), which pip cannot install beside the clients extra's mavsdk 4.1:
     $STT_FLEET_MAVSDK3_PYTHON (.ci/run builds one), else a venv built once in the kernels' cache
-    (flightlink/native/build.py cache_dir; under a lock, so two suites build it once). Skips the test, naming pip's answer, when pip
-    cannot install it here (no package index)."""
+    (flightlink/native/build.py cache_dir; under a lock, so two suites build it once). Skips the
+    test, naming pip's answer, when pip cannot install it here (no package index)."""
     import fcntl
 
     import pytest
