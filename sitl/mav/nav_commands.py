@@ -29,6 +29,7 @@ from sitl.vehicle import commander as cm
 NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
                 mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
                 mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_SET_ROI_LOCATION, mavlink.MAV_CMD_DO_SET_ROI_NONE)
+INT16_MAX = 32767       # MANUAL_CONTROL: this axis is not given
 
 
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:
@@ -89,10 +90,14 @@ def manual_control(ep, msg) -> None:
     if msg.target != ep.vehicle.sysid:
         ep.counters["other_system"] += 1
         return
-    axes = (msg.x / 1000.0, msg.y / 1000.0, msg.z / 1000.0, msg.r / 1000.0)
-    if all(math.isfinite(a) for a in axes):
-        x, y, z, r = (max(-1.0, min(1.0, a)) for a in axes)
-        ep.vehicle.manual_control(x, y, max(0.0, z), r)
+    # MAVLink: INT16_MAX marks an axis not given (centred here); anything else beyond +-1000 is
+    # malformed, dropped and counted (a stick input it was not would arm the stick-loss failsafe)
+    raw = (msg.x, msg.y, msg.z, msg.r)
+    if any(abs(v) > 1000 and v != INT16_MAX for v in raw):
+        ep.counters["ignored"] += 1
+        return
+    x, y, z, r = (c if v == INT16_MAX else v / 1000.0 for v, c in zip(raw, (0.0, 0.0, 0.5, 0.0)))
+    ep.vehicle.manual_control(x, y, max(0.0, z), r)
 
 
 def nav_target_due(ep) -> float:

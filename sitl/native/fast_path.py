@@ -12,6 +12,7 @@ from flightcore.control.refderiv import MAX_EXTRAPOLATION_S, MAX_LOOKBACK_S
 from flightlink.px4modes import Mode
 from sitl.native.step import NativeTick
 from sitl.vehicle import commander as cm
+from sitl.vehicle import manual_control_loss as mcl
 
 
 class FastEntry(NamedTuple):
@@ -103,14 +104,16 @@ class FastPath:
 
     def _enter_fast(self) -> None:
         """After a step: whether the next steps may take the fast path, and with what. It holds while
-        the commander, the wind and the tick are these very objects, Python wrote no flight state
-        and the offboard stream stays fresh: then the slow step would run no commander tick
-        (cm.quiet), fly the fit's reference extrapolated to t with the same thrust, and add no force."""
+        the commander, the wind and the tick are these very objects, Python wrote no flight state, no
+        stick loss is watched and the offboard stream stays fresh: then the slow step would run no
+        commander tick (cm.quiet), fly the fit's reference extrapolated to t with the same thrust,
+        and add no force."""
         tick, c, flight, wind = self.tick, self.commander, self.flight, self.wind
         if not (isinstance(tick, NativeTick) and self.onboard is None and c.armed and c.mode is Mode.OFFBOARD
                 and not self.offboard_is_position and flight.fit.fitted is not None and not wind.pulses
                 and wind.velocity_m_s is None and not flight.plant.landed and tick.holds(flight.plant)
-                and cm.quiet(c, self.t, False, self.last_offboard_s, True, self.config.commander)):
+                and cm.quiet(c, self.t, False, self.last_offboard_s, True, self.config.commander)
+                and not mcl.live(self.stick_watch)):
             return
         max_thrust = self.config.thrust.max_thrust_n
         flight.hand_to(tick, min(max(self.thrust_sp_n, 0.0), max_thrust), max_thrust, MAX_EXTRAPOLATION_S,

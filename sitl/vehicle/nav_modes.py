@@ -12,12 +12,16 @@ from flightcore.control.attitude import AttitudeReference, advance_reference
 from flightcore.mission import nav_control as nc
 from flightcore.mission import navigator as mn
 from flightcore.mission import tasks as nt
+from flightcore.mission.items import MISSION
 from flightcore.mission.nav_control import POSITION_PERIOD_S
+from flightcore.mission.store import progress
 from flightlink.px4modes import Mode
 from sitl.vehicle import commander as cm
+from sitl.vehicle import manual_control_loss as mcl
 
 NAV_TASKS = (nt.Loiter, nt.Orbit, nt.Rtl, nt.Sticks, mn.Mission)   # flown by PX4's position controller
 NAV_MODES = (Mode.HOLD, Mode.POSCTL, Mode.ALTCTL, Mode.RTL, Mode.MISSION)
+STICK_MODE_NAMES = {Mode.MANUAL: "Manual", Mode.ALTCTL: "Altitude", Mode.POSCTL: "Position"}
 
 
 class NavModes:
@@ -26,6 +30,17 @@ class NavModes:
     @property
     def flying(self) -> bool:
         return self.commander.armed and not self.plant_state.landed
+
+    @property
+    def mission_items(self) -> tuple:
+        """The stored mission AUTO.MISSION flies (MissionItem, seq order), as uploaded."""
+        return self.mission.items(MISSION)
+
+    def mission_progress(self, current_seq: int | None = None, reached_seq: int | None = None,
+                         finished: bool | None = None) -> None:
+        """The navigator's mission_result: the links then send MISSION_CURRENT on a new current item
+        and MISSION_ITEM_REACHED for an item reached (sitl/mav/mission_protocol.py tick)."""
+        self.mission = progress(self.mission, current_seq, reached_seq, finished)
 
     def _mission_task(self) -> mn.Mission:
         h = self.config.home
@@ -131,13 +146,51 @@ class NavModes:
         return cm.ACCEPTED
 
     def manual_control(self, x: float, y: float, z: float, r: float) -> None:
-        """MANUAL_CONTROL (x, y, r in -1..1, z throttle 0..1): the sticks POSCTL/ALTCTL fly."""
+        """MANUAL_CONTROL (x, y, r in -1..1, z throttle 0..1): the sticks POSCTL/ALTCTL fly, unless
+        COM_RC_IN_MODE takes no MAVLink sticks. Their loss is watched from now on (_watch_sticks)."""
+        if not mcl.accepts_mavlink_sticks(self.config.commander.rc_in_mode):
+            self.counters["sticks_ignored"] = self.counters.get("sticks_ignored", 0) + 1
+            return
         self.sticks = nt.Sticks(x, y, z, r, self.t)
+        self.stick_watch = self.stick_watch._replace(last_s=self.t)
+        self._fast = None                  # the slow step watches the sticks (the fast path does not)
         task = self.commander.task
         if isinstance(task, nt.Sticks):
             self.commander = replace(self.commander, task=replace(self.sticks, altitude_only=task.altitude_only))
             if self._nav is not None:
                 self._nav = self._nav._replace(task=self.commander.task)
+
+    def _stick_mode_refused(self, mode: Mode, arming: bool) -> bool:
+        """A stick mode without valid sticks cannot be armed in nor entered in flight (PX4 modeCheck.cpp;
+        any mode change is allowed while disarmed, UserModeIntention::change). True: refused, said why."""
+        if mcl.can_run(mode, self.stick_watch, self.t, self.config.commander) or not (arming or self.commander.armed):
+            return False
+        self.texts.append((cm.SEV_CRITICAL, "Arming denied: No manual control input" if arming else
+                           f"Switching to {STICK_MODE_NAMES[mode]} is currently not available"))
+        return True
+
+    def _watch_sticks(self) -> None:
+        """The stick link's failsafe (sitl/vehicle/manual_control_loss.py), carried out here."""
+        c = self.commander
+        self.stick_watch, d = mcl.watch(self.stick_watch, self.t, c.armed, c.mode, c.failsafe == "manual_control",
+                                        self.config.commander)
+        self.texts.extend(d.texts)
+        if d.do == "restore":
+            self.set_mode(d.mode)
+        elif d.do in ("hold", "rtl"):
+            self.set_mode(mcl.ACTION_MODE[d.do])
+        elif d.do == "land":
+            self.land()
+        elif d.do == "terminate":
+            self._apply(cm.terminate(self.commander, self.situation(), "manual control lost"))
+        elif d.do == "disarm":              # PX4's lockdown: motors off wherever it is
+            self.arm(False, force=True)
+        if d.do not in (None, "restore") and self.commander.armed:
+            self.commander = replace(self.commander, failsafe="manual_control", failsafe_since_s=self.t)
+        elif self.stick_watch.action is None and self.commander.failsafe == "manual_control":
+            # taken over, or back where it was (or refused that: it stays, out of the failsafe)
+            self.commander = replace(self.commander, failsafe=None, failsafe_since_s=None)
+        self.stick_watch = mcl.entered(self.stick_watch, self.commander.mode)
 
     @property
     def nav_setpoint(self):

@@ -32,6 +32,18 @@ class CommanderParams:
     # PX4 src/modules/navigator/geofence_params.c: 0 none, 1 warning, 2 Hold, 3 Return, 4 terminate, 5 Land
     geofence_action: int = param(2, "", 0, 5, "on a geofence breach: 0 none, 1 warn, 2 Hold, 3 Return, "
                                  "4 terminate, 5 Land", px4="GF_ACTION")
+    # manual control (stick) loss, sitl/vehicle/manual_control_loss.py (PX4 commander_params.c, navigator_params.c)
+    rc_loss_timeout_s: float = param(0.5, "s", 0.0, 35.0, "no valid MANUAL_CONTROL for this long: sticks lost",
+                                     px4="COM_RC_LOSS_T")
+    rc_loss_action: int = param(2, "", 1, 6, "on stick loss: 1 Hold, 2 Return, 3 Land, 5 terminate, 6 disarm "
+                                "(4: none)", px4="NAV_RCL_ACT")
+    rc_loss_exceptions: int = param(0, "", 0, 7, "modes that ignore a stick loss (bits): 1 Mission, 2 Hold and "
+                                    "takeoff, 4 Offboard", px4="COM_RCL_EXCEPT")
+    # PX4 declares 3; its SITL sets 1 (ROMFS/px4fmu_common/init.d-posix/rcS `param set-default COM_RC_IN_MODE 1`)
+    rc_in_mode: int = param(1, "", 0, 4, "stick input: 0 RC receiver only (none here), 1-3 MAVLink "
+                            "MANUAL_CONTROL, 4 none (no stick modes, no loss failsafe)", px4="COM_RC_IN_MODE")
+    failsafe_delay_s: float = param(5.0, "s", 0.0, 25.0, "a failsafe holds this long before its action "
+                                    "(a mode change takes over meanwhile)", px4="COM_FAIL_ACT_T")
     geofence_max_hor_dist_m: float = param(0.0, "m", 0.0, 10000.0,
                                            "geofence: farthest horizontal distance from home (0: no limit)",
                                            px4="GF_MAX_HOR_DIST")

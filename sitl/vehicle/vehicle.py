@@ -34,15 +34,16 @@ from flightcore.mission import geofence as gf
 from flightcore.mission import nav_control as nc
 from flightcore.mission import navigator as mn
 from flightcore.mission import tasks as nt
-from flightcore.mission.items import FENCE, MISSION
+from flightcore.mission.items import FENCE
 from flightcore.mission.nav_control import POSITION_PERIOD_S
-from flightcore.mission.store import MissionStore, progress
+from flightcore.mission.store import MissionStore
 from flightcore.sensors.models import MAG_FIELD_ENU_GAUSS
 from flightlink.px4modes import Mode
 from sitl.native.fast_path import FastPath
 from sitl.native.step import NativeTick, estimated_tick, make_tick
 from sitl.vehicle import commander as cm
 from sitl.vehicle import flight_tasks as ft
+from sitl.vehicle import manual_control_loss as mcl
 from sitl.vehicle.config import VehicleConfig
 from sitl.vehicle.flight_state import FlightState, flight_property
 from sitl.vehicle.nav_modes import NAV_MODES, NAV_TASKS, NavModes
@@ -93,6 +94,7 @@ class Vehicle(FastPath, NavModes):
         self._nav: nc.NavRun | None = None      # the navigation modes' trajectory and controller state
         self._nav_ref = None                    # (time, AttitudeReference) of its last period
         self.sticks = nt.Sticks()               # the newest MANUAL_CONTROL
+        self.stick_watch = mcl.StickWatch()     # their loss (sitl/vehicle/manual_control_loss.py)
         self.cruise_override: float | None = None    # DO_CHANGE_SPEED's ground speed (None: MPC_XY_CRUISE)
         self.roi_enu, self._roi_mission = None, None  # DO_SET_ROI_LOCATION's point, the stored mission then (set_roi)
 
@@ -181,18 +183,9 @@ class Vehicle(FastPath, NavModes):
 
     # -- commands (from MAVLink) ----------------------------------------------------------------
 
-    @property
-    def mission_items(self) -> tuple:
-        """The stored mission AUTO.MISSION flies (MissionItem, seq order), as uploaded."""
-        return self.mission.items(MISSION)
-
-    def mission_progress(self, current_seq: int | None = None, reached_seq: int | None = None,
-                         finished: bool | None = None) -> None:
-        """The navigator's mission_result: the links then send MISSION_CURRENT on a new current item
-        and MISSION_ITEM_REACHED for an item reached (sitl/mav/mission_protocol.py tick)."""
-        self.mission = progress(self.mission, current_seq, reached_seq, finished)
-
     def arm(self, arm_it: bool, force: bool = False) -> int:
+        if arm_it and not force and not self.commander.armed and self._stick_mode_refused(self.commander.mode, True):
+            return cm.TEMPORARILY_REJECTED
         result = self._apply(cm.arm(self.commander, self.situation(), arm_it, force, self.config.commander))
         if result == cm.ACCEPTED and arm_it and self.commander.mode is Mode.MISSION and self.mission_items \
                 and not isinstance(self.commander.task, mn.Mission):
@@ -202,6 +195,8 @@ class Vehicle(FastPath, NavModes):
     def set_mode(self, mode: Mode, task=None) -> int:
         if mode is Mode.MISSION and not self.mission_items:
             self.texts.append((cm.SEV_CRITICAL, "Mission rejected: no mission"))     # PX4: no valid mission
+            return cm.TEMPORARILY_REJECTED
+        if self._stick_mode_refused(mode, False):
             return cm.TEMPORARILY_REJECTED
         if task is None and mode in NAV_MODES:
             task = self._nav_task(mode)
@@ -343,6 +338,8 @@ class Vehicle(FastPath, NavModes):
     def step(self, dt: float) -> None:
         if self.t >= self._next_fence_s:
             self._geofence_check()
+        if self.stick_watch.last_s is not None:
+            self._watch_sticks()
         fast = self.fast_entry()
         if fast is not None and self.t - self.last_offboard_s <= fast.offboard_timeout_s:
             self._fast_step(fast, dt)

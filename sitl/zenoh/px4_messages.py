@@ -13,12 +13,14 @@ from flightcore import frames
 from flightlink.px4modes import Mode
 from flightlink.px4zenoh import msgdef, nav_state
 from sitl.vehicle import commander as cm
+from sitl.vehicle.manual_control_loss import STICK_MODES
 
 INF, NAN = math.inf, math.nan
 _ODOM = msgdef.load("VehicleOdometry").constants
 _STATUS = msgdef.load("VehicleStatus").constants
 
 MAV_TYPE_QUADROTOR = 2
+STICK_MODES_MASK = sum(1 << nav_state.IDS[m] for m in STICK_MODES if m in nav_state.IDS)   # mode_req_manual_control
 IMU_DT_US = 10_000          # the samples are the 100 Hz frame's (integral over one frame)
 
 
@@ -62,7 +64,7 @@ def status_key(vehicle) -> tuple:
     """What a VehicleStatus (and VehicleControlMode, FailsafeFlags) says that PX4 publishes at once
     when it changes (Commander.cpp)."""
     c = vehicle.commander
-    return c.armed, c.mode, c.failsafe, vehicle.offboard_is_position
+    return c.armed, c.mode, c.failsafe, vehicle.offboard_is_position, vehicle.stick_watch.lost
 
 
 def land_key(vehicle) -> tuple:
@@ -77,10 +79,11 @@ def vehicle_status(s) -> dict:
     vehicle = s.v
     c = vehicle.commander
     nav = nav_state.IDS[c.mode]
+    intended = vehicle.stick_watch.user_mode if c.failsafe == "manual_control" else None   # the mode it replaced
     armed_us = int(round(c.armed_at_s * 1e6)) if c.armed and c.armed_at_s is not None else 0
     return {"timestamp": s.time_usec, "armed_time": armed_us, "takeoff_time": armed_us if c.took_off else 0,
             "arming_state": nav_state.ARMED if c.armed else nav_state.DISARMED,
-            "nav_state_timestamp": s.time_usec, "nav_state_user_intention": nav, "nav_state": nav,
+            "nav_state_timestamp": s.time_usec, "nav_state_user_intention": nav if intended is None else nav_state.IDS[intended], "nav_state": nav,
             "valid_nav_states_mask": nav_state.MASK, "can_set_nav_states_mask": nav_state.MASK,
             "vehicle_type": int(_STATUS["VEHICLE_TYPE_ROTARY_WING"]), "failsafe": c.failsafe is not None,
             "system_type": MAV_TYPE_QUADROTOR, "system_id": vehicle.sysid, "component_id": 1,
@@ -127,7 +130,8 @@ def failsafe_flags(s) -> dict:
     return {"timestamp": s.time_usec, "mode_req_offboard_signal": 1 << nav_state.IDS[Mode.OFFBOARD],
             "local_position_invalid": no_estimate, "local_velocity_invalid": no_estimate,
             "global_position_invalid": no_estimate, "local_altitude_invalid": no_estimate,
-            "offboard_control_signal_lost": c.failsafe == "offboard"}
+            "offboard_control_signal_lost": c.failsafe == "offboard",
+            "mode_req_manual_control": STICK_MODES_MASK, "manual_control_signal_lost": vehicle.stick_watch.lost}
 
 
 def battery_status(s) -> dict:

@@ -21,9 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 
 from external_leader_helpers import M_PER_DEG_LAT, GroundStation, true_errors
 from fleet.analysis.report import read_fly_rows
+from flightlink import mission_client as mc
 from harness import run_fleet
 from mavsdk_example_helpers import (
     GRPC_PORT,
@@ -244,7 +246,6 @@ def test_mission_raw_uploads_its_two_waypoints(lone, tmp_path, cli_env):
     vehicle's stored mission, downloaded by a ground station, is those two: NAV_WAYPOINT, the first
     current, acceptance radius 10 m, their lat/lon ints and 30 m, in frame 6 (sent in frame 3,
     GLOBAL_RELATIVE_ALT: PX4 answers MISSION_REQUEST_INT in its _INT twin, mavlink_mission.cpp)."""
-    from pymavlink.dialects.v20 import common as mavlink
     inst = lone()
     lines_in(run_example("mission_raw.py", tmp_path, inst, cli_env, 120), "-- Uploading mission", "-- Done")
     items = download_items(inst, mavlink.MAV_MISSION_TYPE_MISSION)
@@ -258,7 +259,6 @@ def test_mission_import_uploads_the_plans_mission_and_rally_points(lone, tmp_pat
     imports it (QGroundControl's format) and uploads mission and rally points THEN it exits 0 and
     the vehicle holds as many mission items as the plan's items and as many rally points as its
     rallyPoints, at the plan's rally coordinates."""
-    from pymavlink.dialects.v20 import common as mavlink
     text = (Path(__file__).parent / "mavsdk_examples" / "example-mission.plan").read_text()
     plan, _ = json.loads(text), (tmp_path / "example-mission.plan").write_text(text)
     inst = lone()
@@ -278,8 +278,6 @@ def test_geofence_uploads_its_polygon_and_its_empty_circle(lone, tmp_path, cli_e
     says must be sent THEN it exits 0 and the vehicle's fence, downloaded by a ground station, is
     those five items: four NAV_FENCE_POLYGON_VERTEX_INCLUSION of param1 4 at the square's corners
     about SIM_HOME, then one NAV_FENCE_CIRCLE_INCLUSION of radius 0 at (0, 0)."""
-    from pymavlink.dialects.v20 import common as mavlink
-
     from flightcore.mission import items as mi
     python = mavsdk3_python()
     inst = lone()
@@ -311,9 +309,6 @@ def test_logfile_download_gets_the_vehicles_ulog_byte_for_byte(lone, tmp_path, c
     """GIVEN a vehicle with --log-dir, armed and disarmed once by a ground station (one ULog)
     WHEN logfile_download.py lists and downloads the logs into its folder THEN it exits 0 and the one
     file it wrote equals the vehicle's ULog byte for byte."""
-    from pymavlink.dialects.v20 import common as mavlink
-
-    from flightlink import mission_client as mc
     logs = tmp_path / "vehicle-logs"
     inst = lone("--log-dir", logs)
     link = mc.MissionLink(inst)
@@ -371,11 +366,11 @@ def test_send_status_message_reaches_the_ground_station(lone, tmp_path, cli_env,
 def test_manual_control_moves_the_vehicle_under_its_sticks(lone, tmp_path, cli_env):
     """GIVEN a vehicle WHEN manual_control.py takes off and, in Position mode, sends its random stick
     inputs every 0.1 s (until Ctrl-C, as it asks) THEN the vehicle flies POSCTL and moves under
-    them: its path over 12 s of sticks is metres long, and it stays airborne."""
-    from pymavlink.dialects.v20 import common as mavlink
-
-    from flightlink import mission_client as mc
-    inst = lone()
+    them: its path over 12 s of sticks is metres long, and it stays airborne. Its one input before
+    arming is lost 0.5 s later, which PX4 answers by holding the takeoff (test_manual_control_loss.py):
+    COM_RCL_EXCEPT bit 1 lets takeoff fly on without sticks, as a PX4 user of this script sets."""
+    (config := tmp_path / "takeoff_without_sticks.toml").write_text("[commander]\nrc_loss_exceptions = 2\n")
+    inst = lone("--config", str(config))
     script = Script(example_copy("manual_control.py", tmp_path, inst), cli_env)
     try:
         wait_for("the sticks", lambda: "-- Starting manual control" in script.output() or not script.running(), 120)

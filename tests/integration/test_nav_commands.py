@@ -1,6 +1,6 @@
 """The navigation commands over real UDP MAVLink (pymavlink), as PX4 takes them: DO_REPOSITION as
 COMMAND_INT (degE7), POSITION_TARGET_LOCAL_NED of the setpoint flown, DO_CHANGE_SPEED, MISSION_START
-without a mission, ALTCTL from MANUAL_CONTROL, NAV_RETURN_TO_LAUNCH. Waits in vehicle time (the
+without a mission, ALTCTL from MANUAL_CONTROL and the sticks' loss, NAV_RETURN_TO_LAUNCH. Waits in vehicle time (the
 telemetry's stamps); wall-clock numbers are timeouts only."""
 import math
 
@@ -43,8 +43,9 @@ def test_reposition_position_target_speed_altctl_and_rtl(vehicle):
     WHEN DO_REPOSITION (COMMAND_INT, degE7) to 12 m east THEN ACCEPTED, AUTO.LOITER, it gets there, and
          POSITION_TARGET_LOCAL_NED (NED, position/velocity/acceleration all given) ends on the point;
     DO_CHANGE_SPEED ground 2 m/s ACCEPTED, climb speed UNSUPPORTED; MISSION_START with no mission
-    TEMPORARILY_REJECTED with PX4's reason; ALTCTL with full forward stick moves it east; and
-    NAV_RETURN_TO_LAUNCH (RTL_RETURN_ALT 7 m) brings it home and disarms it there."""
+    TEMPORARILY_REJECTED with PX4's reason; ALTCTL refused without sticks, with full forward stick
+    moves it east; the sticks stopped, the stick-loss failsafe holds; and NAV_RETURN_TO_LAUNCH then
+    (RTL_RETURN_ALT 7 m) takes over, brings it home and disarms it there."""
     c = _hovering_at_5_m(vehicle)
 
     lat = HOME_LAT
@@ -64,6 +65,10 @@ def test_reposition_position_target_speed_altctl_and_rtl(vehicle):
     assert c.command(mavlink.MAV_CMD_MISSION_START, 0, 0) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     c.wait_text("Mission rejected: no mission", 10)
 
+    # a stick mode cannot run without sticks (PX4 modeCheck.cpp "No manual control input")
+    assert c.set_mode(ALTCTL) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    c.wait_text("Switching to Altitude is currently not available", 10)
+    c.send(c.mav.manual_control_encode(c.target, 0, 0, 500, 0, 0))
     assert c.set_mode(ALTCTL) == mavlink.MAV_RESULT_ACCEPTED
     x0 = c.wait("LOCAL_POSITION_NED").y
     for _ in range(40):       # 2 s of full forward stick (MANUAL_CONTROL at 20 Hz); heading east
@@ -72,9 +77,16 @@ def test_reposition_position_target_speed_altctl_and_rtl(vehicle):
     c.send(c.mav.manual_control_encode(c.target, 0, 0, 500, 0, 0))
     assert c.wait("LOCAL_POSITION_NED").y - x0 > 1.0
 
+    # the sticks stop: PX4's stick-loss failsafe (NAV_RCL_ACT 2, COM_RC_LOSS_T 0.5 s, COM_FAIL_ACT_T 5 s)
+    # holds first, a failsafe in force (system status CRITICAL)
+    c.wait_text("Manual control lost: Return in 5 seconds", 10)
+    hb = c.wait("HEARTBEAT", 10, lambda m: m.custom_mode == HOLD_MODE)
+    assert hb.system_status == mavlink.MAV_STATE_CRITICAL
+    # a mode change meanwhile is the user's takeover: the RTL asked for, no failsafe after it
     assert c.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
-    assert c.wait("HEARTBEAT", 10, lambda m: m.custom_mode == RTL_MODE)
+    assert c.wait("HEARTBEAT", 10, lambda m: m.custom_mode == RTL_MODE and m.system_status == mavlink.MAV_STATE_ACTIVE)
     c.wait("HEARTBEAT", 180, lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert "Manual control lost: switching to Return" not in c.texts, c.texts
     lp = c.wait("LOCAL_POSITION_NED")
     assert math.hypot(lp.x, lp.y) < 0.5 and lp.z > -0.1
 

@@ -173,9 +173,11 @@ def test_parameters_list_read_set_and_refuse(vehicle):
     assert names["COM_OF_LOSS_T"] == 1.0 and names["STT_K7"] == 5.0 and names["SR1_ATT"] == 100.0
     # PX4's types: INT32 for its integer and boolean parameters, bytewise in the float field
     ints = {m.param_id for m in values.values() if m.param_type == mavlink.MAV_PARAM_TYPE_INT32}
-    assert ints == {"SYS_FAILURE_EN", "BAT1_N_CELLS", "GF_ACTION", "SIM_MIXER_EN", "STT_ATT_FF"}
+    assert ints == {"SYS_FAILURE_EN", "BAT1_N_CELLS", "GF_ACTION", "SIM_MIXER_EN", "STT_ATT_FF", "NAV_RCL_ACT",
+                    "COM_RCL_EXCEPT", "COM_RC_IN_MODE"}
     assert {m.param_type for m in values.values() if m.param_id not in ints} == {mavlink.MAV_PARAM_TYPE_REAL32}
     assert struct.pack("<f", names["BAT1_N_CELLS"]) == struct.pack("<i", 4)
+    assert struct.pack("<f", names["COM_RC_IN_MODE"]) == struct.pack("<i", 1)       # PX4 SITL's rcS default
     c.send(c.mav.param_request_read_encode(inst + 1, 1, b"SIH_IZZ", -1))
     assert c.wait("PARAM_VALUE", 10, lambda m: m.param_id == "SIH_IZZ").param_value == pytest.approx(5.09e-3)
     c.send(c.mav.param_request_read_encode(inst + 1, 1, b"", 3))

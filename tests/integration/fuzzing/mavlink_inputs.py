@@ -65,7 +65,7 @@ class MavFuzzer:
             return False
         for m in msgs:
             t = m.get_type()
-            target = getattr(m, "target_system", None)
+            target = getattr(m, "target_system", getattr(m, "target", None))      # MANUAL_CONTROL: `target`
             if target not in self.fleet_sysids | {0}:
                 continue
             if t in ACTUATING:
