@@ -9,8 +9,9 @@ filter", 2017, sec. 7 with global angular errors). Prediction with omega = gyro 
     d(dv)/dt = -[R f]x dtheta - R db_a,   d(dtheta)/dt = -R db_g         (Sola (7.19), global errors)
 
 Corrections are sequential scalar updates with an innovation gate (y^2 / S <= gate^2, EKF2's test):
-GNSS horizontal position and 3-D velocity, fused against the estimate at the fix's sample time (a
-delayed fix, as EKF2's fusion horizon), baro height, and the magnetic heading (tilt-compensated).
+GNSS horizontal position and 3-D velocity (and its height with EKF2_HGT_REF 1), fused against the
+estimate at the fix's sample time (a delayed fix, as EKF2's fusion horizon), baro height, and the
+magnetic heading (tilt-compensated).
 Health: a sensor failing its gate for fault_timeout_s, a non-finite reading or a non-finite result
 latches `healthy = False` with the reason; the estimate then stays the last good one, never NaN.
 """
@@ -28,7 +29,8 @@ from flightcore.sensors.models import MAG_FIELD_ENU_GAUSS, Readings
 
 N_ERR = 15
 P_, V_, TH, BG, BA = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15)
-SENSORS = ("gnss position", "gnss velocity", "baro", "heading")
+SENSORS = ("gnss position", "gnss velocity", "baro", "heading", "gnss height")
+HGT_REF_BARO, HGT_REF_GNSS = 0, 1       # EKF2_HGT_REF
 
 
 class Estimate(NamedTuple):
@@ -182,6 +184,8 @@ def _measurements(s: EstimatorState, pos, vel, rot, history, r: Readings, p: Est
                     [p.gnss_pos_noise_m ** 2] * 2, p.gnss_pos_gate_sd))
         out.append((1, [_unit(3), _unit(4), _unit(5)], [r.gnss.vel_enu_m_s[i] - hv[i] for i in range(3)],
                     [p.gnss_vel_noise_m_s ** 2] * 3, p.gnss_vel_gate_sd))
+        if p.height_ref == HGT_REF_GNSS:
+            out.append((4, [_unit(2)], [r.gnss.pos_enu_m[2] - hp[2]], [p.gnss_alt_noise_m ** 2], p.gnss_pos_gate_sd))
     if r.baro_alt_m is not None:
         out.append((2, [_unit(2)], [r.baro_alt_m - pos[2]], [p.baro_noise_m ** 2], p.baro_gate_sd))
     if r.mag_flu_gauss is not None:

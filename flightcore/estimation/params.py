@@ -31,6 +31,14 @@ class EstimatorParams:
     gnss_vel_noise_m_s: float = param(0.3, "m/s", 1e-3, 100.0, "GNSS velocity noise; EKF2_GPS_V_NOISE 0.3",
                                       px4="EKF2_GPS_V_NOISE")
     baro_noise_m: float = param(3.5, "m", 1e-3, 100.0, "baro height noise; EKF2_BARO_NOISE 3.5", px4="EKF2_BARO_NOISE")
+    # PX4 EKF2_HGT_REF: 0 baro, 1 GNSS (the default), 2 range finder, 3 vision; with 1 EKF2 fuses the baro
+    # too (EKF2_BARO_CTRL 1), whose offset it estimates (HeightBiasEstimator; this baro has none). This
+    # vehicle has no range finder nor vision.
+    height_ref: int = param(1, "", 0, 1, "height reference: 0 the baro alone, 1 GNSS height fused with the baro",
+                            px4="EKF2_HGT_REF")
+    # PX4 fuses GNSS height with at least 1.5 EKF2_GPS_P_NOISE (ekf2 gnss_height_control.cpp: "1.5 as a
+    # typical ratio of vacc/hacc")
+    gnss_alt_noise_m: float = param(0.75, "m", 1e-3, 100.0, "GNSS height noise (1.5 EKF2_GPS_P_NOISE)")
     heading_noise_rad: float = param(0.3, "rad", 1e-3, 3.0, "magnetic heading noise; EKF2_HEAD_NOISE 0.3",
                                      px4="EKF2_HEAD_NOISE")
     gnss_pos_gate_sd: float = param(5.0, "SD", 1.0, 100.0, "GNSS position innovation gate; EKF2_GPS_P_GATE 5",
@@ -71,5 +79,6 @@ def matched_to(sensors: SensorParams, gravity_m_s2: float, base: EstimatorParams
         gnss_pos_noise_m=max(math.hypot(sensors.gnss_pos_noise_m, sensors.gnss_pos_bias_m), 0.01),
         gnss_vel_noise_m_s=max(math.hypot(sensors.gnss_vel_noise_m_s, sensors.gnss_vvel_noise_m_s) / math.sqrt(2.0),
                                0.01),
+        gnss_alt_noise_m=max(math.hypot(sensors.gnss_alt_noise_m, sensors.gnss_alt_bias_m), 0.01),
         baro_noise_m=max(sensors.baro_noise_m, 0.01),
         heading_noise_rad=max(sensors.mag_noise_gauss / horizontal_field, 0.01))

@@ -11,6 +11,7 @@
     [streams]    flightlink/px4_streams.py StreamRates (telemetry rates, Hz)
     [motors]     flightcore/dynamics/motors.py MotorParams (rotor lag tau_s; needs [mixer] enabled = true)
     [sensors]    flightcore/sensors/params.py: profile = "ideal" | "px4-sih" | "gazebo-iris", seed, overrides
+    [ekf]        sitl/vehicle/params.py EkfParams (EKF2_HGT_REF; the estimator's noises follow [sensors])
     [vehicle.model], [vehicle.sensors], ...: the same tables as a scenario writes them (not both spellings)
 
 Each key is validated against its declaration (unit, range) at load time; an error is one line naming
@@ -33,7 +34,7 @@ from flightcore.sensors import PROFILES, SensorParams, load_sensor_params
 from flightcore.thrust import ThrustParams
 from flightcore.vehicle_params import AIRFRAMES, DEFAULT_AIRFRAME, AttitudeGains, MixerParams, ModelParams
 from flightlink.px4_streams import StreamRates
-from sitl.vehicle.params import BatteryParams, CommanderParams, HomeParams
+from sitl.vehicle.params import BatteryParams, CommanderParams, EkfParams, HomeParams
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,7 @@ class VehicleConfig:
     trajectory: TrajectoryParams = field(default_factory=TrajectoryParams)
     navigator: NavigatorParams = field(default_factory=NavigatorParams)
     manual: ManualParams = field(default_factory=ManualParams)
+    ekf: EkfParams = field(default_factory=EkfParams)
 
     @property
     def realism(self) -> str | None:

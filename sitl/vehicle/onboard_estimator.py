@@ -45,9 +45,9 @@ def _body(chi, v) -> tuple:
 class Onboard:
     """The sensors and estimator of one vehicle, stepped after each physics step with the truth."""
 
-    def __init__(self, params: SensorParams, instance: int, chi0, coefficients):
+    def __init__(self, params: SensorParams, instance: int, chi0, coefficients, height_ref: int):
         self.params = dataclasses.replace(params, seed=params.seed + instance)
-        self.est_params = matched_to(params, coefficients.gravity)
+        self.est_params = dataclasses.replace(matched_to(params, coefficients.gravity), height_ref=height_ref)
         self.c = coefficients
         self.sensors = sensors_init(self.params)
         self.ekf = estimator_init(chi0, self.est_params)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from flightcore.estimation.params import EstimatorParams
 from flightcore.mission.params import SpeedLimits
 from flightcore.paramspec import declared_in, param
 
@@ -67,3 +68,11 @@ class BatteryParams:
     internal_resistance_ohm: float = param(0.02, "ohm", 0.0, 1.0, "pack internal resistance", px4="BAT1_R_INTERNAL")
     hover_current_a: float = param(12.0, "A", 0.0, 500.0, "current drawn at hover thrust", px4="SIM_BAT_HOVER_A")
     idle_current_a: float = param(0.5, "A", 0.0, 50.0, "current drawn disarmed", px4="SIM_BAT_IDLE_A")
+
+
+@dataclass(frozen=True)
+class EkfParams:
+    """The onboard estimator's tunables a vehicle serves as parameters; the rest are matched to its
+    sensors (flightcore/estimation/params.py matched_to). Only a vehicle with non-ideal sensors runs it."""
+
+    height_ref: int = declared_in(EstimatorParams, "height_ref")        # EKF2_HGT_REF

@@ -72,7 +72,8 @@ class Vehicle(FastPath, NavModes):
         self.home_enu = (float(x), float(y), float(z))     # home: where it spawned
         chi = (x, 0.0, y, 0.0, z, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_enu, 0.0)
         self.flight = FlightState(PlantState(chi, landed=z <= 0.0), AttitudeReference((0.0, 0.0, yaw_enu)))
-        self.onboard = None if config.sensors.ideal else Onboard(config.sensors, instance, chi, self.c)
+        self.onboard = None if config.sensors.ideal else Onboard(config.sensors, instance, chi, self.c,
+                                                                 config.ekf.height_ref)
         self._fault_told = self._lost_told = False
         self.commander = cm.CommanderState(task=None)
         self.thrust_sp_n = 0.0
@@ -106,6 +107,8 @@ class Vehicle(FastPath, NavModes):
 
     def configure(self, config: VehicleConfig) -> None:
         self.config = config
+        if getattr(self, "onboard", None) is not None:       # EKF2_HGT_REF set: fused from the next step on
+            self.onboard.est_params = replace(self.onboard.est_params, height_ref=config.ekf.height_ref)
         self.plant = Plant.create(config.model, config.mixer, ground=True, motors=config.motors)
         self.c = self.plant.coefficients
         self.tick = make_tick(self.plant, config.attitude, self.engine, config.realism)

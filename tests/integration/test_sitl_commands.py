@@ -174,7 +174,7 @@ def test_parameters_list_read_set_and_refuse(vehicle):
     # PX4's types: INT32 for its integer and boolean parameters, bytewise in the float field
     ints = {m.param_id for m in values.values() if m.param_type == mavlink.MAV_PARAM_TYPE_INT32}
     assert ints == {"SYS_FAILURE_EN", "BAT1_N_CELLS", "GF_ACTION", "SIM_MIXER_EN", "STT_ATT_FF", "NAV_RCL_ACT",
-                    "COM_RCL_EXCEPT", "COM_RC_IN_MODE"}
+                    "COM_RCL_EXCEPT", "COM_RC_IN_MODE", "EKF2_HGT_REF"}
     assert {m.param_type for m in values.values() if m.param_id not in ints} == {mavlink.MAV_PARAM_TYPE_REAL32}
     assert struct.pack("<f", names["BAT1_N_CELLS"]) == struct.pack("<i", 4)
     assert struct.pack("<f", names["COM_RC_IN_MODE"]) == struct.pack("<i", 1)       # PX4 SITL's rcS default

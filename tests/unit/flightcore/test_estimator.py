@@ -50,6 +50,18 @@ def test_one_gnss_fix_moves_the_estimate_by_the_kalman_gain():
     assert est.chi[2] == pytest.approx(0.0, abs=1e-12) and est.chi[1] == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.parametrize("height_ref, moved", [(1, 0.4 * 0.25 / (0.25 + 0.75 ** 2)), (0, 0.0)])
+def test_gnss_height_is_fused_with_ekf2_hgt_ref_1(height_ref, moved):
+    """GIVEN position sd 0.5 m at init and GNSS height noise 0.75 m (1.5 EKF2_GPS_P_NOISE) WHEN one fix
+    0.4 m up arrives THEN with EKF2_HGT_REF 1 (GNSS, PX4's default) the height moves by the gain,
+    0.4 x 0.25 / (0.25 + 0.5625) = 0.123 m; with 0 (baro) it does not move."""
+    p = EstimatorParams(gnss_pos_noise_m=0.5, gnss_alt_noise_m=0.75, init_pos_sd_m=0.5, height_ref=height_ref)
+    es = estimator_init((0.0,) * 12, p)
+    _, est = estimator_step(es, at_rest(0.0, GnssFix((0.0, 0.0, 0.4), (0.0, 0.0, 0.0), 0.0)), 0.0, p)
+    assert est.healthy and est.chi[4] == pytest.approx(moved, abs=1e-12)
+    assert est.chi[0] == pytest.approx(0.0, abs=1e-12) and est.chi[5] == pytest.approx(0.0, abs=1e-12)
+
+
 def test_at_rest_the_prediction_keeps_the_state():
     p = EstimatorParams()
     es = estimator_init((1.0, 0.0, 2.0, 0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.0), p)

@@ -26,9 +26,11 @@ pytestmark = pytest.mark.unit
 # GF_MAX_HOR_DIST / GF_MAX_VER_DIST FLOAT; mc_pos_control's MPC_*, navigator's NAV_ACC_RAD,
 # NAV_MC_ALT_RAD, RTL_RETURN_ALT / RTL_DESCEND_ALT / RTL_LAND_DELAY, MC_ORBIT_RAD_MAX: FLOAT;
 # src/modules/commander/commander_params.c PARAM_DEFINE_INT32(NAV_RCL_ACT, 2), (COM_RCL_EXCEPT, 0),
-# (COM_RC_IN_MODE, 3); PARAM_DEFINE_FLOAT(COM_RC_LOSS_T, 0.5f), (COM_FAIL_ACT_T, 5.f).
+# (COM_RC_IN_MODE, 3); PARAM_DEFINE_FLOAT(COM_RC_LOSS_T, 0.5f), (COM_FAIL_ACT_T, 5.f); src/modules/ekf2's
+# EKF2_HGT_REF type: enum (INT32), default 1.
 PX4_TYPES = {"SYS_FAILURE_EN": "INT32", "BAT1_N_CELLS": "INT32", "GF_ACTION": "INT32", "NAV_RCL_ACT": "INT32",
              "COM_RCL_EXCEPT": "INT32", "COM_RC_IN_MODE": "INT32", "COM_RC_LOSS_T": "REAL32", "COM_FAIL_ACT_T": "REAL32",
+             "EKF2_HGT_REF": "INT32",
              **{n: "REAL32" for n in ("BAT1_CAPACITY", "BAT1_V_CHARGED", "BAT1_V_EMPTY", "BAT1_R_INTERNAL",
                                       "COM_DISARM_LAND", "COM_DISARM_PRFLT", "COM_OF_LOSS_T", "MIS_TAKEOFF_ALT",
                                       "MPC_TKO_SPEED", "MPC_LAND_SPEED", "MPC_XY_VEL_MAX", "SIH_MASS", "SIH_IXX",

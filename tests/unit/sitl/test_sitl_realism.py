@@ -6,6 +6,7 @@ import time
 
 import pytest
 
+from flightcore.errors import ConfigError
 from flightlink.px4modes import Mode
 from sitl.native.step import NativeTick
 from sitl.vehicle import commander as cm
@@ -63,7 +64,7 @@ def test_a_gnss_failure_is_an_ekf_fault_then_a_descend_and_a_landing(failure, re
 def test_sensors_and_estimator_cost_per_step_is_bounded():
     cfg = load_vehicle_config(None, "px4-sih")
     v = Vehicle(0, cfg)
-    ob = Onboard(cfg.sensors, 0, v.plant_state.chi, v.c)
+    ob = Onboard(cfg.sensors, 0, v.plant_state.chi, v.c, cfg.ekf.height_ref)
     chi, acc = (0.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.3, 0.0), (0.0, 0.0, 0.0)
     n = 2000
     t0 = time.perf_counter()
@@ -73,3 +74,14 @@ def test_sensors_and_estimator_cost_per_step_is_bounded():
     us = (time.perf_counter() - t0) / n * 1e6
     print(f"sensors + estimator (250 Hz) + propagation: {us:.1f} us per 1 kHz step")
     assert us < 1000.0 and ob.healthy
+
+
+def test_ekf2_hgt_ref_set_in_flight_reaches_the_running_estimator():
+    """GIVEN a px4-sih vehicle (EKF2_HGT_REF 1, PX4's default: GNSS height fused) WHEN PARAM_SET makes it
+    0 THEN the running estimator fuses the baro alone from its next step; out of range is refused."""
+    v = Vehicle(0, load_vehicle_config(None, "px4-sih"))
+    assert v.onboard.est_params.height_ref == 1
+    v.configure(v.config.with_param("EKF2_HGT_REF", 0))
+    assert v.onboard.est_params.height_ref == 0
+    with pytest.raises(ConfigError, match="EKF2_HGT_REF"):
+        v.config.with_param("EKF2_HGT_REF", 2)
