@@ -34,6 +34,7 @@ STREAMS = (
     ("SYSTEM_TIME", "TIME", 0.0, 1.0),
     ("VFR_HUD", "HUD", 4.0, 10.0),
     ("GPS_RAW_INT", "GPS", 1.0, 10.0),
+    ("TIMESYNC", "TSYNC", 0.0, 10.0),      # requests (tc1 = 0): a companion's answers sync the clocks
 )
 LINKS = ("gcs", "api")
 STREAM_NAMES = tuple(name for name, *_ in STREAMS)
@@ -48,20 +49,21 @@ MODE_RATES = {
     "onboard": {"HIGHRES_IMU": 50.0, "LOCAL_POSITION_NED": 30.0, "ATTITUDE": 100.0, "ODOMETRY": 30.0,
                 "ATTITUDE_QUATERNION": 50.0, "ATTITUDE_TARGET": 10.0, "BATTERY_STATUS": 0.5,
                 "EXTENDED_SYS_STATE": 5.0, "GLOBAL_POSITION_INT": 50.0, "GPS_RAW_INT": GPS_HZ, "HOME_POSITION": 0.5,
-                "SYS_STATUS": 5.0, "SYSTEM_TIME": 1.0, "VFR_HUD": 10.0},
+                "SYS_STATUS": 5.0, "SYSTEM_TIME": 1.0, "VFR_HUD": 10.0, "TIMESYNC": 10.0},
     "onboard_low_bandwidth": {"LOCAL_POSITION_NED": 30.0, "ATTITUDE": 20.0, "ODOMETRY": 30.0, "ATTITUDE_TARGET": 2.0,
                               "BATTERY_STATUS": 0.5, "EXTENDED_SYS_STATE": 1.0, "GLOBAL_POSITION_INT": 10.0,
-                              "GPS_RAW_INT": GPS_HZ, "HOME_POSITION": 0.5, "SYS_STATUS": 5.0, "VFR_HUD": 4.0},
+                              "GPS_RAW_INT": GPS_HZ, "HOME_POSITION": 0.5, "SYS_STATUS": 5.0, "VFR_HUD": 4.0,
+                              "TIMESYNC": 10.0},
     "extvisionmin": {"LOCAL_POSITION_NED": 30.0, "ATTITUDE": 20.0, "ODOMETRY": 30.0, "ATTITUDE_TARGET": 2.0,
                      "BATTERY_STATUS": 0.5, "EXTENDED_SYS_STATE": 1.0, "GLOBAL_POSITION_INT": 5.0, "GPS_RAW_INT": 1.0,
-                     "HOME_POSITION": 0.5, "SYS_STATUS": 5.0, "VFR_HUD": 4.0},
+                     "HOME_POSITION": 0.5, "SYS_STATUS": 5.0, "VFR_HUD": 4.0, "TIMESYNC": 10.0},
     "osd": {"ATTITUDE": 25.0, "ATTITUDE_TARGET": 10.0, "BATTERY_STATUS": 0.5, "EXTENDED_SYS_STATE": 1.0,
             "GLOBAL_POSITION_INT": 10.0, "GPS_RAW_INT": 1.0, "HOME_POSITION": 0.5, "SYS_STATUS": 5.0,
             "SYSTEM_TIME": 1.0, "VFR_HUD": 25.0},
     "config": {"LOCAL_POSITION_NED": 30.0, "ODOMETRY": 30.0, "ATTITUDE": 50.0, "ATTITUDE_QUATERNION": 50.0,
                "ATTITUDE_TARGET": 8.0, "BATTERY_STATUS": 0.5, "EXTENDED_SYS_STATE": 2.0, "GLOBAL_POSITION_INT": 10.0,
                "GPS_RAW_INT": GPS_HZ, "HIGHRES_IMU": 50.0, "HOME_POSITION": 0.5, "SYS_STATUS": 1.0, "SYSTEM_TIME": 1.0,
-               "VFR_HUD": 20.0},
+               "VFR_HUD": 20.0, "TIMESYNC": 10.0},
     "minimal": {"ATTITUDE": 10.0, "EXTENDED_SYS_STATE": 0.1, "GLOBAL_POSITION_INT": 5.0, "GPS_RAW_INT": 0.5,
                 "HOME_POSITION": 0.1, "SYS_STATUS": 0.1, "VFR_HUD": 1.0},
     "gimbal": {},           # AUTOPILOT_STATE_FOR_GIMBAL_DEVICE, GIMBAL_DEVICE_SET_ATTITUDE: not ours

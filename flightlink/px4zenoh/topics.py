@@ -19,8 +19,9 @@
   commander publishes them on change and at least every 500 ms, Commander.cpp);
   vehicle_land_detected on change and at 1 Hz (land_detector); battery_status at 1 Hz;
   home_position at 0.5 Hz (its MAVLink stream's rate);
-  vehicle_command_ack once per vehicle_command, reliable (PX4's dds_topics.yaml: rel reliable).
-  timesync_status is not offered: this vehicle runs no time synchronisation to report.
+  vehicle_command_ack once per vehicle_command, reliable (PX4's dds_topics.yaml: rel reliable);
+  timesync_status once per TIMESYNC answer a MAVLink companion gives to the vehicle's 10 Hz requests
+  (PX4's mavlink Timesync publishes it, source MAVLINK: flightlink/timesync.py); none without one.
 """
 from __future__ import annotations
 
@@ -76,6 +77,7 @@ OUT = (
     Topic("battery_status", "BatteryStatus", "out", BATTERY_HZ, OUT_QOS),
     Topic("home_position", "HomePosition", "out", HOME_HZ, OUT_QOS),
     Topic("vehicle_command_ack", "VehicleCommandAck", "out", 0.0, ACK_QOS),
+    Topic("timesync_status", "TimesyncStatus", "out", 0.0, OUT_QOS),
 )
 IN = (
     Topic("offboard_control_mode", "OffboardControlMode", "in", 0.0, IN_QOS),

@@ -23,7 +23,7 @@ from flightlink.ports import GCS_REMOTE_PORT
 from flightlink.px4_streams import DEFAULT_MODES, Scheduler, mode_rates
 from flightlink.px4modes import CUSTOM_MODE_ENABLED, mode_from_px4
 from sitl.mav import nav_commands as nav
-from sitl.mav import telemetry
+from sitl.mav import telemetry, timesync
 from sitl.mav.deferral import Deferral
 from sitl.mav.failure_injection import inject_failure
 from sitl.mav.mission_link import MESSAGES as MISSION_MESSAGES
@@ -74,6 +74,7 @@ class VehicleMavlink:
         self.modes = {self.gcs: ("gcs", gcs_mode), self.api: ("api", api_mode), self.payload: ("payload", payload_mode)}
         self.schedulers = {link: Scheduler(self.mode_defaults(link)) for link in self.links}
         self.nav_target_next = {link: 0.0 for link in self.links}     # POSITION_TARGET_LOCAL_NED, sim s
+        self.timesync: dict = {}        # link -> its synchroniser's state (sitl/mav/timesync.py)
         self.params = ParamServer(vehicle)
         self.services = VehicleServices(vehicle, log_dir)      # calibration, flight log, log download
         self.recent_commands: dict = {}
@@ -89,7 +90,7 @@ class VehicleMavlink:
             "COMMAND_LONG": self._command_long, "COMMAND_INT": self._command_int,
             "SET_ATTITUDE_TARGET": self._attitude_target, "SET_POSITION_TARGET_LOCAL_NED": self._position_target,
             "PARAM_REQUEST_LIST": self._param_list, "PARAM_REQUEST_READ": self._param_read,
-            "PARAM_SET": self._param_set, "TIMESYNC": self._timesync, "PING": self._ping,
+            "PARAM_SET": self._param_set, "TIMESYNC": lambda link, m: timesync.handle(self, link, m), "PING": self._ping,
             "FILE_TRANSFER_PROTOCOL": self._ftp,
             "SET_MODE": self._set_mode_msg, "HEARTBEAT": lambda link, m: None,
             "STATUSTEXT": self._forward_statustext, **self.services.handlers(self._for_us),
@@ -314,10 +315,6 @@ class VehicleMavlink:
         for other in self.links:          # to every other link (PX4 forwards on each link started with -f)
             if other is not link.link:
                 forward(msg, self.vehicle.sysid, link.link is not self.gcs, other)
-
-    def _timesync(self, link, msg) -> None:
-        if msg.tc1 == 0:          # a request: answer with our clock (ns) and their stamp
-            link.send(link.mav.timesync_encode(int(self.vehicle.t * 1e9), msg.ts1))
 
     def _ping(self, link, msg) -> None:
         if msg.target_system == 0 and msg.target_component == 0:

@@ -97,6 +97,11 @@ def system_time(mav, s):
     return mav.system_time_encode(s.time_unix_usec, s.time_boot_ms)
 
 
+def timesync_request(mav, s):
+    """PX4's TIMESYNC stream: a request (tc1 = 0) stamped with the boot time in ns (streams/TIMESYNC.hpp)."""
+    return mav.timesync_encode(0, s.time_usec * 1000)
+
+
 def vfr_hud(mav, s):
     vn, ve, vd = s.vel_ned_m_s
     return mav.vfr_hud_encode(0.0, math.hypot(vn, ve), int(s.heading_deg) % 360, int(round(s.thrust_target * 100)),
@@ -145,6 +150,7 @@ ENCODERS = {
     "HIGHRES_IMU": highres_imu, "ODOMETRY": odometry, "SYS_STATUS": sys_status,
     "EXTENDED_SYS_STATE": extended_sys_state, "HOME_POSITION": home_position, "ATTITUDE_TARGET": attitude_target,
     "BATTERY_STATUS": battery_status, "SYSTEM_TIME": system_time, "VFR_HUD": vfr_hud, "GPS_RAW_INT": gps_raw_int,
+    "TIMESYNC": timesync_request,
 }
 MESSAGE_IDS = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in ENCODERS}
 NAMES_BY_ID = {v: k for k, v in MESSAGE_IDS.items()}

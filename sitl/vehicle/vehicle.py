@@ -84,6 +84,7 @@ class Vehicle(FastPath, NavModes):
         self.wind = WindState()
         self._battery_dt = 0.0
         self.texts: list[tuple[int, str]] = []                   # STATUSTEXT queue for the adapters
+        self.timesync_status: tuple | None = None    # (count, time_usec, TimesyncSample): the last TIMESYNC answer
         self.mission = MissionStore()    # mission, fence, rally as uploaded (sitl/mav/mission_protocol.py)
         self._fence = (None, gf.Fence())  # (the stored fence items, their areas)
         self._next_fence_s = 0.0

@@ -18,6 +18,7 @@ from sitl.vehicle.manual_control_loss import STICK_MODES
 INF, NAN = math.inf, math.nan
 _ODOM = msgdef.load("VehicleOdometry").constants
 _STATUS = msgdef.load("VehicleStatus").constants
+SOURCE_PROTOCOL_MAVLINK = int(msgdef.load("TimesyncStatus").constants["SOURCE_PROTOCOL_MAVLINK"])
 
 MAV_TYPE_QUADROTOR = 2
 STICK_MODES_MASK = sum(1 << nav_state.IDS[m] for m in STICK_MODES if m in nav_state.IDS)   # mode_req_manual_control
@@ -157,6 +158,13 @@ def vehicle_command_ack(time_usec: int, command: int, result: int, source_system
     """The ack of one vehicle_command (result: MAV_RESULT, which VEHICLE_CMD_RESULT_* mirrors), to its sender."""
     return {"timestamp": time_usec, "command": command, "result": result, "target_system": source_system,
             "target_component": source_component, "from_external": False}
+
+
+def timesync_status(time_usec: int, sample) -> dict:
+    """One TIMESYNC answer (flightlink/timesync.py TimesyncSample), from the MAVLink synchroniser."""
+    return {"timestamp": time_usec, "source_protocol": SOURCE_PROTOCOL_MAVLINK,
+            "remote_timestamp": sample.remote_timestamp_us, "observed_offset": sample.observed_offset_us,
+            "estimated_offset": sample.estimated_offset_us, "round_trip_time": sample.round_trip_time_us}
 
 
 BUILDERS = {"vehicle_odometry": vehicle_odometry, "vehicle_attitude": vehicle_attitude,

@@ -75,6 +75,7 @@ class Px4Plane:
         self.ocm_t: float | None = None
         self.setpoint_seen: set = set()
         self.last_ack: tuple | None = None   # (command, result) of the last vehicle_command
+        self._timesync_seen = 0              # the vehicle's TIMESYNC answers published (count)
         self.active = False                # a subscriber matches one of our publishers (the loop reads it)
         # lockstep with an agent on this interface: its frames are our vehicle_odometry instants,
         # its setpoints wait for theirs
@@ -146,6 +147,8 @@ class Px4Plane:
         publishes on change (vehicle_status, ...) goes out at the first frame after the change."""
         if not self.active:
             return
+        if vehicle.timesync_status is not None and vehicle.timesync_status[0] != self._timesync_seen:
+            self._publish_timesync(vehicle)
         names = self._sched.due(vehicle.t)
         if not names:              # most physics steps; changes go out on the next 100 Hz frame
             return
@@ -162,6 +165,13 @@ class Px4Plane:
                 self._put(base, msgs.BUILDERS[base](s), stamp_ns)
                 if base == "vehicle_odometry" and self.agent_frames:
                     self.frame_ms = s.time_boot_ms
+
+    def _publish_timesync(self, vehicle) -> None:
+        """A TIMESYNC answer's timesync_status (PX4 publishes one per answer), once."""
+        count, time_usec, sample = vehicle.timesync_status
+        self._timesync_seen = count
+        if self._matched.get("timesync_status"):
+            self._put("timesync_status", msgs.timesync_status(time_usec, sample), int(vehicle.unix_time_s() * 1e9))
 
     def publish_waiting(self, vehicle) -> None:
         """Lockstep, before the clock runs (t = 0): every matched topic, put again every WAITING_S of

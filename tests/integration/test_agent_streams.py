@@ -29,7 +29,7 @@ def intervals(msgs) -> list:
 
 def test_lost_stream_requests_are_asked_again_until_all_are_acknowledged(ports):
     """GIVEN an agent linked to a vehicle that acknowledges only the last of its SET_MESSAGE_INTERVAL
-    requests (the other twelve lost, as once under host freezes) WHEN the next heartbeat comes THEN
+    requests (the other thirteen lost, as once under host freezes) WHEN the next heartbeat comes THEN
     the agent asks for every rate again and is not ready for the lockstep clock; AND once all are
     acknowledged it is, and asks no more."""
     instance = ports.first_instance
@@ -53,9 +53,10 @@ def test_lost_stream_requests_are_asked_again_until_all_are_acknowledged(ports):
         assert link.peer == vehicle.getsockname()
         link.housekeeping(0.0)
         first = intervals(read_requests(vehicle))
-        assert len(first) == STREAM_REQUESTS == 13
+        assert len(first) == STREAM_REQUESTS == 14
         assert {(m.param1, m.param2) for m in first} >= {(mavlink.MAVLINK_MSG_ID_ODOMETRY, 10000.0),
-                                                        (mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 10000.0)}
+                                                        (mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 10000.0),
+                                                        (mavlink.MAVLINK_MSG_ID_TIMESYNC, -1.0)}     # it syncs no clock
         ack(1)
         say(tx.param_value_encode(b"SIM_THR_MAX_N", 20.0, mavlink.MAV_PARAM_TYPE_REAL32, 3, 0))
         assert not link.streams_set

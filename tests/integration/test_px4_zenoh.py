@@ -18,7 +18,7 @@ from waiting import wait_for
 STREAMED = ("vehicle_odometry", "vehicle_attitude", "vehicle_local_position", "vehicle_global_position",
             "sensor_combined", "vehicle_status", "vehicle_control_mode", "failsafe_flags", "vehicle_land_detected",
             "battery_status", "home_position")
-OUT = STREAMED + ("vehicle_command_ack",)         # the ack: once per vehicle_command
+OUT = STREAMED + ("vehicle_command_ack", "timesync_status")   # once per vehicle_command / TIMESYNC answer
 SLOW = {"vehicle_status": 2, "vehicle_control_mode": 2, "failsafe_flags": 2, "vehicle_land_detected": 1,
         "battery_status": 1, "home_position": 0.5}                       # Hz; the others at the 100 Hz frame
 IN = ("offboard_control_mode", "trajectory_setpoint", "vehicle_attitude_setpoint", "vehicle_rates_setpoint",
@@ -68,8 +68,8 @@ def test_a_vehicle_publishes_px4_topics_that_rosbags_decodes_and_mavlink_agrees_
     listener = None
     try:
         c.connect(30)
-        toks = wait_for("the vehicle's 18 liveliness tokens",
-                        lambda: (t := [k for k in tokens(session, domain) if f"/%px4_{inst}/" in k]) and len(t) == 18
+        toks = wait_for("the vehicle's 19 liveliness tokens",
+                        lambda: (t := [k for k in tokens(session, domain) if f"/%px4_{inst}/" in k]) and len(t) == 19
                         and t, 60)
         nodes = [t for t in toks if t.split("/")[5] == "NN"]
         assert len(nodes) == 1 and nodes[0].split("/")[6:8] == ["%", f"%px4_{inst}"], nodes
@@ -301,14 +301,14 @@ def _try_open(endpoint):
 
 
 def test_two_vehicles_of_one_process_are_two_nodes_in_their_px4_namespaces(spawn, session, router, ports):
-    """GIVEN `sitl --count 2` (one Zenoh session for both) THEN two nodes, /px4_I and /px4_I+1, 18 tokens
+    """GIVEN `sitl --count 2` (one Zenoh session for both) THEN two nodes, /px4_I and /px4_I+1, 19 tokens
     each, one zid, and every entity id distinct within it (as rmw_zenoh's ids within a context)."""
     inst = ports.instance(0)
     spawn("sitl", *ports.sitl_args(0), "--count", "2", "--zenoh", router)
-    toks = wait_for("36 tokens", lambda: (t := tokens(session, 0)) and len(t) == 36 and t, 60)
+    toks = wait_for("38 tokens", lambda: (t := tokens(session, 0)) and len(t) == 38 and t, 60)
     by_ns = {ns: [t for t in toks if t.split("/")[7] == f"%px4_{ns}"] for ns in (inst, inst + 1)}
-    assert all(len(v) == 18 for v in by_ns.values()), {k: len(v) for k, v in by_ns.items()}
+    assert all(len(v) == 19 for v in by_ns.values()), {k: len(v) for k, v in by_ns.items()}
     assert len({t.split("/")[2] for t in toks}) == 1
-    assert len({t.split("/")[4] for t in toks}) == 36
+    assert len({t.split("/")[4] for t in toks}) == 38
     nodes = [t for t in toks if t.split("/")[5] == "NN"]
     assert sorted(t.split("/")[3] == t.split("/")[4] for t in nodes) == [True, True]     # a node's nid is its id

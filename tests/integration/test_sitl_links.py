@@ -98,7 +98,7 @@ def _from_another_socket(c, msg, timeout: float = 10.0) -> int | None:
 def test_timesync_ping_ftp_nak_and_mission_count(vehicle):
     inst, _, c = vehicle()
     c.send(c.mav.timesync_encode(0, 123456789))
-    ts = c.wait("TIMESYNC", 10)
+    ts = c.wait("TIMESYNC", 10, lambda m: m.tc1 != 0)         # the answer, not the vehicle's own requests
     assert ts.ts1 == 123456789 and ts.tc1 > 0
     i = c.found_index
     lo, hi = c.stamp_before(i - 1), c.stamp_after(i + 1)          # the telemetry around the reply

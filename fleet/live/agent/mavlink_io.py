@@ -39,7 +39,8 @@ UNUSED_STREAMS = (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITU
                   mavlink.MAVLINK_MSG_ID_VFR_HUD, mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
                   mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
                   mavlink.MAVLINK_MSG_ID_SYS_STATUS, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-                  mavlink.MAVLINK_MSG_ID_BATTERY_STATUS)
+                  mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
+                  mavlink.MAVLINK_MSG_ID_TIMESYNC)       # PX4's requests: this companion does not sync clocks
 
 STREAM_REQUESTS = 2 + len(UNUSED_STREAMS)     # SET_MESSAGE_INTERVAL commands in one request burst
 STREAM_BURSTS_MAX = 5          # then the agent takes what the vehicle has (a lossy link may never ack all)
