@@ -1,8 +1,9 @@
 """PX4's MAVLink time synchroniser, as a pure function: PX4 src/lib/timesync/Timesync.{hpp,cpp}.
 
 PX4 streams TIMESYNC requests (tc1 = 0, ts1 = its boot time in ns) at 10 Hz on its onboard links
-(mavlink_main.cpp configure_streams_to_default: ONBOARD, EXTVISION, CONFIG); a companion answers
-with its own clock in tc1 and PX4's ts1 mirrored (MAVSDK and MAVROS do). Each answer gives
+(mavlink_main.cpp configure_streams_to_default: ONBOARD, ONBOARD_LOW_BANDWIDTH, EXTVISION, CONFIG);
+a companion answers with its own clock in tc1 and PX4's ts1 mirrored (MAVSDK and MAVROS do). Each
+answer gives
 
     offset = (ts1 + now - 2 tc1) / 2      (us: PX4's clock minus the companion's, a symmetric path)
     rtt    = now - ts1
@@ -27,15 +28,12 @@ MAX_RTT_SAMPLE_US = 10_000
 MAX_DEVIATION_SAMPLE_US = 100_000
 MAX_CONSECUTIVE_HIGH_RTT = 10
 MAX_CONSECUTIVE_HIGH_DEVIATION = 10
-REQUEST_HZ = 10.0            # PX4's TIMESYNC stream on its onboard links
 
 
 class TimesyncState(NamedTuple):
     sequence: int = 0                # samples taken into the filter
     offset_us: float = 0.0           # _time_offset
     skew_us: float = 0.0             # _time_skew (per sample)
-    alpha: float = ALPHA_GAIN_INITIAL
-    beta: float = BETA_GAIN_INITIAL
     high_deviation_count: int = 0
     high_rtt_count: int = 0
 
@@ -53,7 +51,10 @@ class TimesyncSample(NamedTuple):
 
 
 def _gains(sequence: int) -> tuple[float, float]:
-    """Gain scheduling: a sigmoid from the initial to the final gains over the convergence window."""
+    """Gain scheduling (PX4's _filter_alpha, _filter_beta, which follow from the sample count): a
+    sigmoid from the initial to the final gains over the convergence window, the final ones after."""
+    if sequence >= CONVERGENCE_WINDOW:
+        return ALPHA_GAIN_FINAL, BETA_GAIN_FINAL
     progress = sequence / CONVERGENCE_WINDOW
     p = 1.0 - math.exp(0.5 * (1.0 - 1.0 / (1.0 - progress)))
     return (p * ALPHA_GAIN_FINAL + (1.0 - p) * ALPHA_GAIN_INITIAL,
@@ -62,10 +63,10 @@ def _gains(sequence: int) -> tuple[float, float]:
 
 def _add_sample(s: TimesyncState, offset_us: int, alpha: float, beta: float) -> TimesyncState:
     if s.sequence == 0:                                # the first sample is the estimate
-        return s._replace(offset_us=float(offset_us), alpha=alpha, beta=beta)
+        return s._replace(offset_us=float(offset_us))
     offset = alpha * offset_us + (1.0 - alpha) * (s.offset_us + s.skew_us)
     skew = beta * (offset - s.offset_us) + (1.0 - beta) * s.skew_us
-    return s._replace(offset_us=offset, skew_us=skew, alpha=alpha, beta=beta)
+    return s._replace(offset_us=offset, skew_us=skew)
 
 
 def _halved(x: int) -> int:
@@ -89,8 +90,7 @@ def update(s: TimesyncState, now_us: int, remote_ns: int, originate_ns: int) -> 
             if s.high_deviation_count > MAX_CONSECUTIVE_HIGH_DEVIATION:
                 s = TimesyncState()                    # a time jump on the companion: start again
         else:
-            alpha, beta = (ALPHA_GAIN_FINAL, BETA_GAIN_FINAL) if s.converged else _gains(s.sequence)
-            s = _add_sample(s, offset_us, alpha, beta)
+            s = _add_sample(s, offset_us, *_gains(s.sequence))
             s = s._replace(sequence=s.sequence + 1, high_deviation_count=0, high_rtt_count=0)
     else:
         # PX4 warns "RTT too high for timesync" after MAX_CONSECUTIVE_HIGH_RTT of them and counts again

@@ -149,7 +149,7 @@ class NavModes:
         """MANUAL_CONTROL (x, y, r in -1..1, z throttle 0..1): the sticks POSCTL/ALTCTL fly, unless
         COM_RC_IN_MODE takes no MAVLink sticks. Their loss is watched from now on (_watch_sticks)."""
         if not mcl.accepts_mavlink_sticks(self.config.commander.rc_in_mode):
-            self.counters["sticks_ignored"] = self.counters.get("sticks_ignored", 0) + 1
+            self.counters["sticks_ignored"] += 1
             return
         self.sticks = nt.Sticks(x, y, z, r, self.t)
         self.stick_watch = self.stick_watch._replace(last_s=self.t)

@@ -89,7 +89,8 @@ class Vehicle(FastPath, NavModes):
         self._fence = (None, gf.Fence())  # (the stored fence items, their areas)
         self._next_fence_s = 0.0
         self.fence_breached = False
-        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0, "fast_steps": 0, "kernel_setpoints": 0}
+        self.counters = {"setpoints_accepted": 0, "setpoints_rejected": 0, "fast_steps": 0, "kernel_setpoints": 0,
+                         "sticks_ignored": 0}
         self._last_reject_text_s = -math.inf
         self.touchdowns: list[float] = []
         self.clock_epoch_unix_s: float | None = None   # lockstep: Unix time = this + t (SYSTEM_TIME)

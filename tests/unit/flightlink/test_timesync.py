@@ -52,7 +52,7 @@ def test_a_converged_filter_ignores_a_jump_then_starts_again_after_eleven():
     """GIVEN a converged filter at offset 0 WHEN answers 200 ms off come THEN the first ten are
     ignored (MAX_CONSECUTIVE_HIGH_DEVIATION 10) and the eleventh resets it; a good one between
     them clears the count."""
-    s = ts.TimesyncState(sequence=ts.CONVERGENCE_WINDOW, alpha=0.003, beta=0.003)
+    s = ts.TimesyncState(sequence=ts.CONVERGENCE_WINDOW)
     assert s.converged
 
     def jump(state, k):          # our 1 s + k * 0.1 s, the companion 200 ms behind, rtt 2 ms
