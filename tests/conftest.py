@@ -112,9 +112,10 @@ def px4_typestore():
     ROS 2 tool would build it from the same .msg texts: the independent decoder/encoder/hasher."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    from flightlink.px4zenoh.msgdef import msg_text
+    from flightlink.px4zenoh.msgdef import load, msg_text
     from flightlink.px4zenoh.topics import ALL
     store = get_typestore(Stores.EMPTY)
-    for name in sorted({t.type for t in ALL} | {"VehicleCommandAck"}):
+    names = {t.type for t in ALL} | {"VehicleCommandAck"}
+    for name in sorted(names | {n for m in names for n in load(m).nested}):    # nested types first is not needed
         store.register(get_types_from_msg(msg_text(name), f"px4_msgs/msg/{name}"))
     return store

@@ -1,7 +1,8 @@
 """A px4_msgs `.msg` text as a list of fields (ROS 2 .msg syntax: `type name`, `type[N] name`,
 constants `type NAME = value`, `#` comments). Only what px4_msgs uses on the interface is accepted:
-primitive types and fixed-size arrays of them; a string, a sequence or a nested type is a MsgDefError
-naming the file and line (no type we ship has one)."""
+primitive types, fixed-size arrays of them, and other px4_msgs messages named without a package (ROS 2:
+the same package's; PositionSetpointTriplet's PositionSetpoint); a string, a sequence, an array of
+messages or another package's type is a MsgDefError naming the file and line."""
 from __future__ import annotations
 
 import re
@@ -20,6 +21,7 @@ PRIMITIVES = {
 }
 
 _FIELD = re.compile(r"^([A-Za-z][A-Za-z0-9_/]*)(\[(\d*)\])?\s+([a-z][a-z0-9_]*)\s*(=.*)?$")
+_MESSAGE = re.compile(r"^[A-Z][A-Za-z0-9]*$")      # a message of this package, named without it
 _CONSTANT = re.compile(r"^([a-z][a-z0-9]*)\s+([A-Z][A-Z0-9_]*)\s*=\s*(\S+)")
 
 
@@ -30,8 +32,12 @@ class MsgDefError(ValueError):
 @dataclass(frozen=True)
 class Field:
     name: str
-    type: str            # a key of PRIMITIVES
+    type: str            # a key of PRIMITIVES, or a px4_msgs message's name (nested)
     length: int | None   # N for a fixed array type[N], None for a scalar
+
+    @property
+    def nested(self) -> bool:
+        return self.type not in PRIMITIVES
 
 
 @dataclass(frozen=True)
@@ -47,6 +53,18 @@ class MsgDef:
     @property
     def dds_type(self) -> str:          # the type as rmw_zenoh writes it in keys
         return f"{PACKAGE}::msg::dds_::{self.name}_"
+
+    @property
+    def nested(self) -> tuple[str, ...]:
+        """Every px4_msgs message this one holds, at any depth, sorted (rosidl's referenced types)."""
+        seen: set = set()
+        todo = [f.type for f in self.fields if f.nested]
+        while todo:
+            name = todo.pop()
+            if name not in seen:
+                seen.add(name)
+                todo.extend(f.type for f in load(name).fields if f.nested)
+        return tuple(sorted(seen))
 
     @property
     def version(self) -> int:           # PX4's MESSAGE_VERSION constant (0 when absent)
@@ -68,8 +86,10 @@ def parse(name: str, text: str, source: str = "") -> MsgDef:
         if not m:
             raise MsgDefError(f"{where}:{lineno}: cannot read {line!r}")
         base, is_array, n, fname, default = m[1], m[2], m[3], m[4], m[5]
-        if base not in PRIMITIVES:
-            raise MsgDefError(f"{where}:{lineno}: type {base!r} is not a primitive (unsupported)")
+        if base not in PRIMITIVES and not _MESSAGE.match(base):
+            raise MsgDefError(f"{where}:{lineno}: type {base!r} is not a primitive nor a px4_msgs message (unsupported)")
+        if base not in PRIMITIVES and is_array:
+            raise MsgDefError(f"{where}:{lineno}: {fname}: arrays of messages are unsupported")
         if is_array and not n:
             raise MsgDefError(f"{where}:{lineno}: {fname}: sequences are unsupported")
         if default:

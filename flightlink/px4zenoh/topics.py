@@ -18,7 +18,12 @@
   vehicle_status, vehicle_control_mode, failsafe_flags at 2 Hz and at once on a change (PX4
   commander publishes them on change and at least every 500 ms, Commander.cpp);
   vehicle_land_detected on change and at 1 Hz (land_detector); battery_status at 1 Hz;
-  home_position at 0.5 Hz (its MAVLink stream's rate);
+  home_position at 0.5 Hz (its MAVLink stream's rate); vehicle_gps_position at the simulated
+  receiver's fix rate (PX4 SensorGpsSim publishes each fix); estimator_status_flags on change and at
+  1 Hz (EKF2::PublishStatusFlags); position_setpoint_triplet on change (the navigator publishes it
+  when it updates it) and at 1 Hz, so a late subscriber of this volatile topic learns it too;
+  manual_control_setpoint once per stick input taken (PX4's ManualControl publishes the selected
+  input as it comes), at most once per 100 Hz frame;
   vehicle_command_ack once per vehicle_command, reliable (PX4's dds_topics.yaml: rel reliable);
   timesync_status once per TIMESYNC answer a MAVLink companion gives to the vehicle's 10 Hz requests
   (PX4's mavlink Timesync publishes it, source MAVLINK: flightlink/timesync.py); none without one.
@@ -27,6 +32,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from flightlink.px4_streams import GPS_HZ  # the simulated receiver's fix rate
 from flightlink.px4zenoh import msgdef
 from flightlink.px4zenoh.rmw import BEST_EFFORT, KEEP_LAST, RELIABLE, VOLATILE, Qos
 
@@ -63,6 +69,8 @@ STATUS_HZ = 2.0
 LAND_HZ = 1.0          # PX4 land_detector: on change and at least once a second
 BATTERY_HZ = 1.0       # the MAVLink BATTERY_STATUS-like slow stream; PX4's battery module is faster
 HOME_HZ = 0.5          # as the vehicle's HOME_POSITION stream (PX4 publishes home when it is set)
+FLAGS_HZ = 1.0         # EKF2 estimator_status_flags: on change and at ~1 Hz
+TRIPLET_HZ = 1.0
 
 OUT = (
     Topic("vehicle_odometry", "VehicleOdometry", "out", FRAME_HZ, OUT_QOS),
@@ -76,6 +84,10 @@ OUT = (
     Topic("vehicle_land_detected", "VehicleLandDetected", "out", LAND_HZ, OUT_QOS, on_change=True),
     Topic("battery_status", "BatteryStatus", "out", BATTERY_HZ, OUT_QOS),
     Topic("home_position", "HomePosition", "out", HOME_HZ, OUT_QOS),
+    Topic("vehicle_gps_position", "SensorGps", "out", GPS_HZ, OUT_QOS),
+    Topic("estimator_status_flags", "EstimatorStatusFlags", "out", FLAGS_HZ, OUT_QOS, on_change=True),
+    Topic("position_setpoint_triplet", "PositionSetpointTriplet", "out", TRIPLET_HZ, OUT_QOS, on_change=True),
+    Topic("manual_control_setpoint", "ManualControlSetpoint", "out", 0.0, OUT_QOS),
     Topic("vehicle_command_ack", "VehicleCommandAck", "out", 0.0, ACK_QOS),
     Topic("timesync_status", "TimesyncStatus", "out", 0.0, OUT_QOS),
 )
@@ -85,6 +97,7 @@ IN = (
     Topic("vehicle_attitude_setpoint", "VehicleAttitudeSetpoint", "in", 0.0, IN_QOS),
     Topic("vehicle_rates_setpoint", "VehicleRatesSetpoint", "in", 0.0, IN_QOS),
     Topic("vehicle_command", "VehicleCommand", "in", 0.0, COMMAND_QOS),
+    Topic("manual_control_input", "ManualControlSetpoint", "in", 0.0, IN_QOS),
 )
 ALL = OUT + IN
 BY_BASE = {t.base: t for t in ALL}

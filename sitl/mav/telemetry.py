@@ -7,6 +7,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore import frames
+from sitl.vehicle.sensors import GPS_FIX
 
 NAN = float("nan")
 # SYS_STATUS sensor bits present / enabled / healthy
@@ -113,9 +114,11 @@ def gps_raw_int(mav, s):
     if not all(math.isfinite(v) for v in (lat, lon, alt, vn, ve)):      # a garbage fix (failure injection)
         return mav.gps_raw_int_encode(s.time_usec, mavlink.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, UINT16_MAX, UINT16_MAX,
                                       UINT16_MAX, UINT16_MAX, 0)
+    r = GPS_FIX
     return mav.gps_raw_int_encode(s.time_usec, mavlink.GPS_FIX_TYPE_3D_FIX, _deg7(lat), _deg7(lon),
-                                  int(round(alt * 1000)), 70, 100, int(math.hypot(vn, ve) * 100),
-                                  int(math.degrees(math.atan2(ve, vn)) * 100) % 36000, 16)
+                                  int(round(alt * 1000)), round(r.hdop * 100), round(r.vdop * 100),
+                                  int(math.hypot(vn, ve) * 100), int(math.degrees(math.atan2(ve, vn)) * 100) % 36000,
+                                  r.satellites_used)
 
 
 def position_target_local_ned(mav, time_boot_ms: int, sp, yaw_enu: float, yaw_rate_enu: float = 0.0):

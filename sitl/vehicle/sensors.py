@@ -13,6 +13,24 @@ from sitl.vehicle.params import BatteryParams
 SEA_LEVEL_PA = 101325.0
 
 
+class GpsReceiver(NamedTuple):
+    """What the simulated receiver says of a fix beside its position and velocity (PX4
+    src/modules/simulation/sensor_gps_sim/SensorGpsSim.cpp: a 3D fix; its "no fix" values after a
+    garbage one). GPS_RAW_INT carries hdop/vdop x 100 (PX4's GPS_RAW_INT stream)."""
+    fix_type: int = 3
+    eph_m: float = 0.9
+    epv_m: float = 1.78
+    hdop: float = 0.7
+    vdop: float = 1.1
+    s_variance_m_s: float = 0.5
+    c_variance_rad: float = 0.1
+    satellites_used: int = 16
+
+
+GPS_FIX = GpsReceiver()
+GPS_NO_FIX = GpsReceiver(0, 100.0, 100.0, 100.0, 100.0, 100.0, 100.0, 0)
+
+
 def pressure_pa(altitude_amsl_m: float) -> float:
     """ISA troposphere."""
     return SEA_LEVEL_PA * (1.0 - 2.25577e-5 * altitude_amsl_m) ** 5.25588

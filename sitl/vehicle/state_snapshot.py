@@ -148,6 +148,16 @@ class Snapshot:
         return lat, lon, alt, vn, ve
 
     @property
+    def gps_vel_down_m_s(self) -> float:          # the fix's vertical velocity, NED
+        ob = self.v.onboard
+        return -(self.v.vel[2] if ob is None or ob.last_fix is None else ob.last_fix.vel_enu_m_s[2])
+
+    @property
+    def gps_sample_usec(self) -> int:             # when the fix was taken (now, ideal)
+        ob = self.v.onboard
+        return self.time_usec if ob is None or ob.last_fix is None else int(round(ob.last_fix.sample_t_s * 1e6))
+
+    @property
     def estimator_healthy(self) -> bool:          # False after an EKF fault (SYS_STATUS's AHRS health bit)
         return self.v.estimator_ok
 

@@ -14,11 +14,18 @@ from flightlink.px4modes import Mode
 from flightlink.px4zenoh import msgdef, nav_state
 from sitl.vehicle import commander as cm
 from sitl.vehicle.manual_control_loss import STICK_MODES
+from sitl.vehicle.sensors import GPS_FIX, GPS_NO_FIX
+from sitl.zenoh.setpoint_triplet import position_setpoint_triplet, triplet_key
 
 INF, NAN = math.inf, math.nan
 _ODOM = msgdef.load("VehicleOdometry").constants
 _STATUS = msgdef.load("VehicleStatus").constants
 SOURCE_PROTOCOL_MAVLINK = int(msgdef.load("TimesyncStatus").constants["SOURCE_PROTOCOL_MAVLINK"])
+_MANUAL = msgdef.load("ManualControlSetpoint").constants
+SOURCE_MAVLINK_0, SOURCE_MAVLINK_5 = int(_MANUAL["SOURCE_MAVLINK_0"]), int(_MANUAL["SOURCE_MAVLINK_5"])
+# PX4 DeviceId (src/lib/drivers/device/Device.hpp): devtype << 16 | address << 8 | bus << 3 | bus type;
+# SensorGpsSim's: DeviceBusType_SIMULATION (4), bus 0, address 0, DRV_GPS_DEVTYPE_SIM (0xAF, drv_sensor.h)
+GPS_DEVICE_ID = 0xAF << 16 | 4
 
 MAV_TYPE_QUADROTOR = 2
 STICK_MODES_MASK = sum(1 << nav_state.IDS[m] for m in STICK_MODES if m in nav_state.IDS)   # mode_req_manual_control
@@ -72,8 +79,18 @@ def land_key(vehicle) -> tuple:
     return (vehicle.plant_state.landed,)
 
 
+def _fusing(vehicle) -> tuple:
+    """(GNSS fused, GNSS fault, in air, at rest): what EKF2's control status says of this vehicle's
+    estimator (sitl/vehicle/onboard_estimator.py; an ideal vehicle's is a healthy EKF2 fusing all)."""
+    ob = vehicle.onboard
+    gnss = ob is None or (ob.fallback is None and ob.gnss_failure != "off")   # fused until a fault, if fixes come
+    landed = vehicle.plant_state.landed
+    return gnss, ob is not None and ob.fallback is not None, not landed, landed and not vehicle.commander.armed
+
+
 CHANGE_KEYS = {"vehicle_status": status_key, "vehicle_control_mode": status_key, "failsafe_flags": status_key,
-               "vehicle_land_detected": land_key}
+               "vehicle_land_detected": land_key, "estimator_status_flags": _fusing,
+               "position_setpoint_triplet": triplet_key}
 
 
 def vehicle_status(s) -> dict:
@@ -167,8 +184,54 @@ def timesync_status(time_usec: int, sample) -> dict:
             "estimated_offset": sample.estimated_offset_us, "round_trip_time": sample.round_trip_time_us}
 
 
+def vehicle_gps_position(s) -> dict:
+    """The receiver's last fix (GPS_RAW_INT's), as PX4's SensorGpsSim publishes it."""
+    lat, lon, alt, vn, ve = s.gps_fix
+    vd = s.gps_vel_down_m_s
+    good = all(math.isfinite(v) for v in (lat, lon, alt, vn, ve, vd))
+    r = GPS_FIX if good else GPS_NO_FIX
+    if not good:
+        lat = lon = alt = vn = ve = vd = 0.0
+    return {"timestamp": s.time_usec, "timestamp_sample": s.gps_sample_usec, "device_id": GPS_DEVICE_ID,
+            "latitude_deg": lat, "longitude_deg": lon, "altitude_msl_m": alt, "altitude_ellipsoid_m": alt,
+            "s_variance_m_s": r.s_variance_m_s, "c_variance_rad": r.c_variance_rad, "fix_type": r.fix_type,
+            "eph": r.eph_m, "epv": r.epv_m, "hdop": r.hdop, "vdop": r.vdop,
+            "vel_m_s": math.hypot(vn, ve), "vel_n_m_s": vn, "vel_e_m_s": ve, "vel_d_m_s": vd,
+            "cog_rad": math.atan2(ve, vn), "vel_ned_valid": good, "satellites_used": r.satellites_used,
+            "heading": NAN, "heading_offset": NAN}
+
+
+def estimator_status_flags(s) -> dict:
+    """EKF2's control status bits for what the estimator fuses: tilt and yaw aligned, GNSS position and
+    velocity (until a GNSS fault: the GNSS-less fallback), baro height, GNSS height with EKF2_HGT_REF 1,
+    the magnetometer's heading; in air / at rest from the land detector."""
+    vehicle = s.v
+    gnss, fault, in_air, at_rest = _fusing(vehicle)
+    return {"timestamp": s.time_usec, "timestamp_sample": s.time_usec, "cs_tilt_align": True, "cs_yaw_align": True,
+            "cs_gnss_pos": gnss, "cs_gnss_vel": gnss, "cs_gps_hgt": gnss and vehicle.config.ekf.height_ref == 1,
+            "cs_baro_hgt": True, "cs_mag_hdg": True, "cs_in_air": in_air, "cs_vehicle_at_rest": at_rest,
+            "cs_gnss_fault": fault, "cs_inertial_dead_reckoning": fault}
+
+
+def is_mavlink_source(source: int) -> bool:
+    """ManualControlSelector isMavlink: SOURCE_MAVLINK_0..5."""
+    return SOURCE_MAVLINK_0 <= source <= SOURCE_MAVLINK_5
+
+
+def manual_control_setpoint(time_usec: int, sticks, source: int, valid: bool) -> dict:
+    """The stick input taken (flightcore/mission/tasks.py Sticks: MANUAL_CONTROL's x forward, y right,
+    z throttle 0..1, r yaw) as PX4's manual_control_setpoint: roll = y, pitch = x, yaw = r,
+    throttle = 2 z - 1 (mavlink_receiver.cpp handle_message_manual_control)."""
+    return {"timestamp": time_usec, "timestamp_sample": int(round(sticks.t * 1e6)), "valid": valid,
+            "data_source": source, "roll": sticks.y, "pitch": sticks.x, "yaw": sticks.r,
+            "throttle": 2.0 * sticks.z - 1.0, "flaps": NAN, "aux1": NAN, "aux2": NAN, "aux3": NAN, "aux4": NAN,
+            "aux5": NAN, "aux6": NAN}
+
+
 BUILDERS = {"vehicle_odometry": vehicle_odometry, "vehicle_attitude": vehicle_attitude,
             "vehicle_local_position": vehicle_local_position, "sensor_combined": sensor_combined,
             "vehicle_status": vehicle_status, "vehicle_global_position": vehicle_global_position,
             "vehicle_land_detected": vehicle_land_detected, "vehicle_control_mode": vehicle_control_mode,
-            "failsafe_flags": failsafe_flags, "battery_status": battery_status, "home_position": home_position}
+            "failsafe_flags": failsafe_flags, "battery_status": battery_status, "home_position": home_position,
+            "vehicle_gps_position": vehicle_gps_position, "estimator_status_flags": estimator_status_flags,
+            "position_setpoint_triplet": position_setpoint_triplet}

@@ -23,6 +23,7 @@ one MS token per subscription, each with its real QoS."""
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 from collections import deque
 from dataclasses import replace
@@ -38,6 +39,7 @@ from sitl.vehicle import state_snapshot as snap
 from sitl.vehicle import vehicle_commands
 from sitl.vehicle.setpoints import Rejected
 from sitl.zenoh import px4_messages as msgs
+from sitl.zenoh.setpoint_triplet import TripletState
 
 MAX_PER_TICK = 64
 WAITING_S = 0.25
@@ -70,6 +72,11 @@ class Px4Plane:
         self._matched: dict = {}           # base -> bool (Zenoh threads write, the loop reads)
         self._sched = Scheduler({t.base: t.rate_hz for t in topics.OUT})
         self._seen: dict = {}              # base -> what an on-change topic said last (px4_messages.CHANGE_KEYS)
+        self._triplet = TripletState()
+        self._builders = dict(msgs.BUILDERS, position_setpoint_triplet=lambda s: msgs.position_setpoint_triplet(
+            s, self._triplet))
+        self._sticks_seen = -math.inf      # the stick input last published (its arrival time; none yet)
+        self._sticks_source: tuple | None = None   # (arrival time, data_source) of the last one taken from Zenoh
         # offboard: the last OffboardControlMode, when it came, which setpoints have come since
         self.ocm: dict | None = None
         self.ocm_t: float | None = None
@@ -149,10 +156,14 @@ class Px4Plane:
             return
         if vehicle.timesync_status is not None and vehicle.timesync_status[0] != self._timesync_seen:
             self._publish_timesync(vehicle)
+        if vehicle.sticks.t != self._sticks_seen:
+            self._publish_sticks(vehicle)
         names = self._sched.due(vehicle.t)
         if not names:              # most physics steps; changes go out on the next 100 Hz frame
             return
         for base, key_of in msgs.CHANGE_KEYS.items():
+            if not self._matched.get(base):       # nobody reads it: what it says is not worth working out
+                continue
             key = key_of(vehicle)
             if key != self._seen.get(base):
                 self._seen[base] = key
@@ -162,7 +173,7 @@ class Px4Plane:
         stamp_ns = int(vehicle.unix_time_s() * 1e9)
         for base in names:
             if self._matched.get(base):
-                self._put(base, msgs.BUILDERS[base](s), stamp_ns)
+                self._put(base, self._builders[base](s), stamp_ns)
                 if base == "vehicle_odometry" and self.agent_frames:
                     self.frame_ms = s.time_boot_ms
 
@@ -172,6 +183,16 @@ class Px4Plane:
         self._timesync_seen = count
         if self._matched.get("timesync_status"):
             self._put("timesync_status", msgs.timesync_status(time_usec, sample), int(vehicle.unix_time_s() * 1e9))
+
+    def _publish_sticks(self, vehicle) -> None:
+        """A stick input taken: manual_control_setpoint (PX4's ManualControl publishes each), once."""
+        sticks = vehicle.sticks
+        self._sticks_seen = sticks.t
+        if self._matched.get("manual_control_setpoint"):
+            src = self._sticks_source
+            source = src[1] if src is not None and src[0] == sticks.t else msgs.SOURCE_MAVLINK_0
+            msg = msgs.manual_control_setpoint(snap.time_usec(vehicle), sticks, source, not vehicle.stick_watch.lost)
+            self._put("manual_control_setpoint", msg, int(vehicle.unix_time_s() * 1e9))
 
     def publish_waiting(self, vehicle) -> None:
         """Lockstep, before the clock runs (t = 0): every matched topic, put again every WAITING_S of
@@ -185,7 +206,7 @@ class Px4Plane:
             return
         self._waiting_next = now + WAITING_S
         s, stamp_ns = snap.take(vehicle), int(vehicle.unix_time_s() * 1e9)
-        for base, builder in msgs.BUILDERS.items():
+        for base, builder in self._builders.items():
             if self._matched.get(base):
                 self._put(base, builder(s), stamp_ns)
 
@@ -226,6 +247,8 @@ class Px4Plane:
     def _apply(self, vehicle, base: str, msg: dict) -> bool:
         if base == "vehicle_command":
             return self._command(vehicle, msg)
+        if base == "manual_control_input":
+            return self._sticks(vehicle, msg)
         if base == "offboard_control_mode":
             self.ocm, self.ocm_t = msg, vehicle.t
             level = px4sp.control_level(msg)
@@ -284,6 +307,22 @@ class Px4Plane:
             ack = msgs.vehicle_command_ack(snap.time_usec(vehicle), int(msg["command"]), result,
                                            msg["source_system"], msg["source_component"])
             self._put("vehicle_command_ack", ack, int(vehicle.unix_time_s() * 1e9))
+        return True
+
+    def _sticks(self, vehicle, msg: dict) -> bool:
+        """/fmu/in/manual_control_input: a valid input from a source COM_RC_IN_MODE takes (PX4
+        ManualControlSelector::isInputValid: MAVLink sources here, the vehicle has no RC receiver)
+        flies as MANUAL_CONTROL does (roll = y, pitch = x, yaw = r, throttle = 2 z - 1)."""
+        axes = (msg["pitch"], msg["roll"], msg["throttle"], msg["yaw"])
+        if (not msg["valid"] or not msgs.is_mavlink_source(msg["data_source"])
+                or not all(math.isfinite(a) and abs(a) <= 1.0 for a in axes)):
+            self.counters["px4_in_rejected"] += 1
+            return False
+        before = vehicle.sticks
+        vehicle.manual_control(axes[0], axes[1], 0.5 * (axes[2] + 1.0), axes[3])
+        if vehicle.sticks is before:          # COM_RC_IN_MODE takes no sticks (counted by the vehicle)
+            return False
+        self._sticks_source = (vehicle.sticks.t, int(msg["data_source"]))
         return True
 
     def close(self) -> None:

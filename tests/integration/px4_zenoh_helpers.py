@@ -16,8 +16,11 @@ VERSIONS = {"vehicle_status": 1, "vehicle_local_position": 1, "vehicle_attitude_
             "home_position": 1}
 
 
+TYPES = {"vehicle_gps_position": "SensorGps", "manual_control_input": "ManualControlSetpoint"}   # dds_topics.yaml
+
+
 def ros_type(topic: str) -> str:
-    return "".join(p.capitalize() for p in topic.split("_"))
+    return TYPES.get(topic) or "".join(p.capitalize() for p in topic.split("_"))
 
 
 def key(store, domain: int, instance: int, direction: str, topic: str, hash_override: str | None = None) -> str:

@@ -17,12 +17,15 @@ from waiting import wait_for
 
 STREAMED = ("vehicle_odometry", "vehicle_attitude", "vehicle_local_position", "vehicle_global_position",
             "sensor_combined", "vehicle_status", "vehicle_control_mode", "failsafe_flags", "vehicle_land_detected",
-            "battery_status", "home_position")
-OUT = STREAMED + ("vehicle_command_ack", "timesync_status")   # once per vehicle_command / TIMESYNC answer
+            "battery_status", "home_position", "vehicle_gps_position", "estimator_status_flags",
+            "position_setpoint_triplet")
+# once per vehicle_command / TIMESYNC answer / stick input
+OUT = STREAMED + ("vehicle_command_ack", "timesync_status", "manual_control_setpoint")
 SLOW = {"vehicle_status": 2, "vehicle_control_mode": 2, "failsafe_flags": 2, "vehicle_land_detected": 1,
-        "battery_status": 1, "home_position": 0.5}                       # Hz; the others at the 100 Hz frame
+        "battery_status": 1, "home_position": 0.5, "vehicle_gps_position": 10, "estimator_status_flags": 1,
+        "position_setpoint_triplet": 1}                                  # Hz; the others at the 100 Hz frame
 IN = ("offboard_control_mode", "trajectory_setpoint", "vehicle_attitude_setpoint", "vehicle_rates_setpoint",
-      "vehicle_command")
+      "vehicle_command", "manual_control_input")
 
 
 @pytest.fixture
@@ -68,8 +71,8 @@ def test_a_vehicle_publishes_px4_topics_that_rosbags_decodes_and_mavlink_agrees_
     listener = None
     try:
         c.connect(30)
-        toks = wait_for("the vehicle's 19 liveliness tokens",
-                        lambda: (t := [k for k in tokens(session, domain) if f"/%px4_{inst}/" in k]) and len(t) == 19
+        toks = wait_for("the vehicle's 24 liveliness tokens",
+                        lambda: (t := [k for k in tokens(session, domain) if f"/%px4_{inst}/" in k]) and len(t) == 24
                         and t, 60)
         nodes = [t for t in toks if t.split("/")[5] == "NN"]
         assert len(nodes) == 1 and nodes[0].split("/")[6:8] == ["%", f"%px4_{inst}"], nodes
@@ -84,7 +87,7 @@ def test_a_vehicle_publishes_px4_topics_that_rosbags_decodes_and_mavlink_agrees_
                 assert parts[10:12] == [ros_type, ros_hash]
                 want = {"vehicle_command": "2:2:,10:,:,:,,", "vehicle_command_ack": ":2:,10:,:,:,,"}
                 assert parts[12] == want.get(topic, "2:2:,1:,:,:,,"), (topic, parts[12])
-        listener = Listener(session, store, domain, inst, STREAMED)
+        listener = Listener(session, store, domain, inst, STREAMED + ("manual_control_setpoint",))
         assert c.arm() == 0 and c.takeoff() == 0
         c.wait_text("Takeoff complete", 60)
         c.pump_vehicle(1.0)
@@ -148,6 +151,26 @@ def test_a_vehicle_publishes_px4_topics_that_rosbags_decodes_and_mavlink_agrees_
         rates = {t: (len(listener.all(t)) - 1) / ((listener.all(t)[-1][0].timestamp - listener.all(t)[0][0].timestamp) / 1e6)
                  for t in ("vehicle_odometry", "vehicle_attitude")}
         assert all(95 <= hz <= 101 for hz in rates.values()), rates      # per simulated second
+        # the navigator's triplet: holding after the takeoff (LOITER where it holds, AMSL); the receiver's fix
+        tri = listener.last("position_setpoint_triplet").current
+        lp = listener.last("vehicle_local_position")
+        assert tri.valid and tri.type == 2 and not listener.last("position_setpoint_triplet").next.valid
+        assert abs(tri.alt - (home.alt - lp.z)) < 0.5 and abs(tri.lat - home.lat) < 1e-5
+        gps = listener.last("vehicle_gps_position")
+        assert gps.fix_type == 3 and gps.device_id == 0xAF0004 and abs(gps.altitude_msl_m - (home.alt - lp.z)) < 0.5
+        flags = listener.last("estimator_status_flags")
+        assert flags.cs_in_air and flags.cs_gnss_pos and flags.cs_baro_hgt and not flags.cs_vehicle_at_rest
+        # sticks from a ROS 2 node (/fmu/in/manual_control_input, a MAVLink source): taken and published back
+        from px4_zenoh_helpers import cdr
+        stick_key = key(store, domain, inst, "in", "manual_control_input")
+        stick = cdr(store, "ManualControlSetpoint", valid=True, data_source=3, pitch=0.25, roll=0.0, yaw=0.0,
+                    throttle=0.0)
+
+        def taken():
+            session.put(stick_key, stick)
+            return [m for m, _, _ in listener.all("manual_control_setpoint") if m.data_source == 3]
+        got = wait_for("manual_control_setpoint of the stick input", taken, 30, poll_s=0.05)
+        assert got[-1].valid and got[-1].pitch == 0.25 and got[-1].throttle == 0.0
     finally:
         if listener is not None:
             listener.close()
@@ -301,14 +324,14 @@ def _try_open(endpoint):
 
 
 def test_two_vehicles_of_one_process_are_two_nodes_in_their_px4_namespaces(spawn, session, router, ports):
-    """GIVEN `sitl --count 2` (one Zenoh session for both) THEN two nodes, /px4_I and /px4_I+1, 19 tokens
+    """GIVEN `sitl --count 2` (one Zenoh session for both) THEN two nodes, /px4_I and /px4_I+1, 24 tokens
     each, one zid, and every entity id distinct within it (as rmw_zenoh's ids within a context)."""
     inst = ports.instance(0)
     spawn("sitl", *ports.sitl_args(0), "--count", "2", "--zenoh", router)
-    toks = wait_for("38 tokens", lambda: (t := tokens(session, 0)) and len(t) == 38 and t, 60)
+    toks = wait_for("48 tokens", lambda: (t := tokens(session, 0)) and len(t) == 48 and t, 60)
     by_ns = {ns: [t for t in toks if t.split("/")[7] == f"%px4_{ns}"] for ns in (inst, inst + 1)}
-    assert all(len(v) == 19 for v in by_ns.values()), {k: len(v) for k, v in by_ns.items()}
+    assert all(len(v) == 24 for v in by_ns.values()), {k: len(v) for k, v in by_ns.items()}
     assert len({t.split("/")[2] for t in toks}) == 1
-    assert len({t.split("/")[4] for t in toks}) == 38
+    assert len({t.split("/")[4] for t in toks}) == 48
     nodes = [t for t in toks if t.split("/")[5] == "NN"]
     assert sorted(t.split("/")[3] == t.split("/")[4] for t in nodes) == [True, True]     # a node's nid is its id

@@ -39,7 +39,7 @@ def test_only_the_fleets_credentials_command_a_vehicle_on_fmu_in(zdir, opened, p
     listener = Listener(operator, store, 0, inst, ("vehicle_status",))
     try:
         wait_for("the operator reads vehicle_status", lambda: listener.last("vehicle_status") is not None, 60)
-        assert len([t for t in tokens(operator, 0) if f"/%px4_{inst}/" in t]) == 19
+        assert len([t for t in tokens(operator, 0) if f"/%px4_{inst}/" in t]) == 24
         arm = cdr(store, "VehicleCommand", command=400, param1=1.0, target_system=inst + 1, target_component=1,
                   from_external=True)
         cmd_key = key(store, 0, inst, "in", "vehicle_command")

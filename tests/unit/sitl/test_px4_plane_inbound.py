@@ -106,3 +106,23 @@ def test_random_bytes_on_every_key_are_counted_never_raised():
     c = plane.counters
     assert c["px4_in"] + c["px4_in_bad_payload"] + c["px4_in_wrong_hash"] == sent
     assert c["px4_in_wrong_hash"] > 100 and c["px4_in_bad_payload"] > 100 and c["px4_in"] > 100
+
+
+def test_manual_control_input_flies_as_manual_control_from_a_mavlink_source_only():
+    """GIVEN /fmu/in/manual_control_input pitch 0.5, roll -0.25, throttle 0.5, yaw 0.1 from SOURCE_MAVLINK_1
+    THEN the vehicle's sticks are MANUAL_CONTROL's x 0.5, y -0.25, z 0.75, r 0.1 and stick loss is watched
+    from then; the same from SOURCE_RC (no RC receiver: COM_RC_IN_MODE 1 takes MAVLink), marked invalid,
+    or with an axis beyond +-1 is refused and counted, the sticks unchanged."""
+    v, plane = make()
+    v.step(0.001)
+    good = {"valid": True, "data_source": 3, "pitch": 0.5, "roll": -0.25, "throttle": 0.5, "yaw": 0.1}
+    for bad in ({"data_source": 1}, {"data_source": 0}, {"valid": False}, {"pitch": 1.5}, {"yaw": math.nan}):
+        arrive(plane, "manual_control_input", {**good, **bad})
+        plane.apply(v)
+        assert v.sticks.t == -math.inf, bad
+    assert plane.counters["px4_in_rejected"] == 5
+    arrive(plane, "manual_control_input", good)
+    plane.apply(v)
+    s = v.sticks
+    assert (s.x, s.y, s.z) == (0.5, -0.25, 0.75) and s.r == pytest.approx(0.1, abs=1e-8)     # float32 on the wire
+    assert s.t == v.t and v.stick_watch.last_s == v.t

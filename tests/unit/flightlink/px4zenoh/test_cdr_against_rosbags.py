@@ -9,7 +9,7 @@ import pytest
 from flightlink.px4zenoh import cdr, msgdef, typehash
 from flightlink.px4zenoh.topics import ALL
 
-TYPES = sorted({t.type for t in ALL} | {"VehicleCommandAck"})
+TYPES = sorted({t.type for t in ALL} | {"VehicleCommandAck"} | {"PositionSetpoint"})
 NUMPY = {"bool": np.bool_, "byte": np.uint8, "char": np.uint8, "int8": np.int8, "uint8": np.uint8,
          "int16": np.int16, "uint16": np.uint16, "int32": np.int32, "uint32": np.uint32, "int64": np.int64,
          "uint64": np.uint64, "float32": np.float32, "float64": np.float64}
@@ -32,6 +32,9 @@ def sample(name: str, seed: int) -> dict:
     rng = random.Random(f"{name}/{seed}")
     out = {}
     for f in msgdef.load(name).fields:
+        if f.nested:
+            out[f.name] = sample(f.type, rng.randrange(1 << 30))
+            continue
         out[f.name] = (_value(rng, f.type) if f.length is None
                        else tuple(_value(rng, f.type) for _ in range(f.length)))
     return out
@@ -39,7 +42,10 @@ def sample(name: str, seed: int) -> dict:
 
 def as_rosbags(store, name: str, msg: dict):
     types = {f.name: f for f in msgdef.load(name).fields}
-    kwargs = {k: (np.array(v, dtype=NUMPY[types[k].type]) if types[k].length else v) for k, v in msg.items()}
+    kwargs = {}
+    for k, v in msg.items():
+        f = types[k]
+        kwargs[k] = as_rosbags(store, f.type, v) if f.nested else (np.array(v, dtype=NUMPY[f.type]) if f.length else v)
     return store.types[f"px4_msgs/msg/{name}"](**kwargs)
 
 
@@ -47,6 +53,9 @@ def from_rosbags(obj, name: str) -> dict:
     out = {}
     for f in msgdef.load(name).fields:
         v = getattr(obj, f.name)
+        if f.nested:
+            out[f.name] = from_rosbags(v, f.type)
+            continue
         out[f.name] = tuple(x.item() for x in v) if f.length else (v.item() if hasattr(v, "item") else v)
     return out
 
@@ -126,8 +135,31 @@ def test_encoding_a_bad_message_names_the_field(msg, error):
         cdr.codec("TrajectorySetpoint").encode(msg)
 
 
-def test_a_msg_with_a_sequence_or_nested_type_is_refused_naming_the_line():
+def test_a_msg_with_a_sequence_or_another_packages_type_is_refused_naming_the_line():
     with pytest.raises(msgdef.MsgDefError, match=r"X.msg:2: .*sequences"):
         msgdef.parse("X", "uint64 timestamp\nfloat32[] values\n")
     with pytest.raises(msgdef.MsgDefError, match=r"X.msg:1: type 'geometry_msgs/Point'"):
         msgdef.parse("X", "geometry_msgs/Point p\n")
+    with pytest.raises(msgdef.MsgDefError, match=r"X.msg:1: s: arrays of messages"):
+        msgdef.parse("X", "PositionSetpoint[3] s\n")
+
+
+def test_a_nested_message_is_its_fields_in_place_aligned_from_the_header():
+    """GIVEN PositionSetpointTriplet (u64 timestamp, then 3 PositionSetpoint, each u64 timestamp, bool,
+    u8, 3 f32, 2 f64, ...) THEN `current` starts where `previous` ends, its timestamp aligned to 8
+    from the end of the header, and each decodes back to its own dict; the hash names the nested
+    type (FIELD_TYPE_NESTED_TYPE) and describes it among the referenced types."""
+    c, sp = cdr.codec("PositionSetpointTriplet"), cdr.codec("PositionSetpoint")
+    assert msgdef.load("PositionSetpointTriplet").nested == ("PositionSetpoint",)
+    one = sp.size - 4                        # PositionSetpoint's own bytes, past its header
+    assert one == 88                         # 8 +1+1 +2pad +3*4 +2*8 +4*4 +1 +3pad +4 +1 +3pad +3*4 +1 +3pad +4
+    second = 8 + one                         # previous ends here, on an 8-byte boundary: current's timestamp
+    b = c.encode({"timestamp": 1, "current": {"timestamp": 7, "lat": 47.5}})
+    assert b[4 + second:4 + second + 8] == (7).to_bytes(8, "little")
+    assert c.decode(b)["current"]["lat"] == 47.5 and c.decode(b)["previous"] == sp.zero()
+    desc = typehash.type_description(msgdef.load("PositionSetpointTriplet"))
+    current = desc["type_description"]["fields"][2]
+    assert current["type"]["type_id"] == 1 and current["type"]["nested_type_name"] == "px4_msgs/msg/PositionSetpoint"
+    assert [d["type_name"] for d in desc["referenced_type_descriptions"]] == ["px4_msgs/msg/PositionSetpoint"]
+    with pytest.raises(cdr.CdrError, match=r"PositionSetpointTriplet.current: unknown field"):
+        c.encode({"current": {"latitude": 1.0}})
