@@ -67,20 +67,22 @@ def summary(scenario: Scenario, runs: dict[str, Run]) -> dict:
 
 
 def mission_summary(scenario: Scenario, runs: dict[str, Run]) -> dict:
-    """A `fleet sim --mission` flight: the mission (file, items reached with their sim times, why it
-    ended) and each law's followers' `whole_flight` error, `fleet report --json`'s definition."""
+    """A `fleet sim --mission` flight: the mission (file, when it started, items reached with their
+    sim times, why it ended) and each law's followers' `whole_flight` error, `fleet report --json`'s
+    definition, over the mission from its start (the hover before it is not counted)."""
     first = next(iter(runs.values()))
     wf = {}
     for law, run in runs.items():
         err = np.linalg.norm(run.formation_errors(), axis=2)
+        err = err[np.asarray(run.t)[:len(err)] >= (run.mission or {}).get("started_at_s", 0.0) - 1e-9]
         wf[law] = {vid: whole_flight(err[:, i]) for i, vid in enumerate(scenario.follower_ids)}
     return {"mission": first.mission, "whole_flight": wf}
 
 
 def mission_table(doc: dict) -> str:
     m = doc["mission"]
-    lines = ["", f"mission {m['file']}: {len(m['reached'])} items reached, ended at {m['ended_at_s']:.3f} s: "
-                 f"{m['ended']}",
+    lines = ["", f"mission {m['file']}: started at {m.get('started_at_s', 0.0):.3f} s, {len(m['reached'])} items "
+                 f"reached, ended at {m['ended_at_s']:.3f} s: {m['ended']}",
              f"{'law':<9} {'follower':<9} {'whole-flight rms (m)':>21} {'whole-flight max (m)':>21}"]
     for law, followers in doc["whole_flight"].items():
         for vid, f in followers.items():

@@ -11,6 +11,7 @@ from fleet.analysis.summary import mission_summary, mission_table, summary, tabl
 from fleet.cli.progress import ProgressBar
 from fleet.planning.scenario import LIVE_SCENARIO as MISSION_SCENARIO  # fleet up's, as a live mission flies
 from fleet.planning.scenario import load_scenario
+from fleet.sim.live_path import live_path
 from fleet.sim.mission_leader import MAX_MISSION_S, load_mission
 from fleet.sim.simulate import simulate
 from fleet.sim.user_law import ExternalLaw, law_choices, law_key, law_params
@@ -63,7 +64,8 @@ def run(args) -> int:
             raise UserError(f"--out: {out} exists and is not a directory")
     runs, t0 = {}, time.monotonic()
     for law in laws:
-        runs[law_key(law)] = simulate(scenario, law, progress=ProgressBar(law_key(law)), mission=mission)
+        runs[law_key(law)] = simulate(scenario, law, progress=ProgressBar(law_key(law)), mission=mission,
+                                      live=live_path(scenario.dt_s) if mission is not None else None)
     if mission is not None:                  # the flight's own length: the mission ended it
         scenario = dataclasses.replace(scenario, duration_s=max(float(r.t[-1]) for r in runs.values()))
     doc = summary(scenario, runs)

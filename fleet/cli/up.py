@@ -16,7 +16,7 @@ from fleet.live import processes as procs
 from fleet.live.errors import FleetError
 from fleet.live.manager import FleetSettings, Manager
 from fleet.live.monitor import FORMED_M
-from fleet.planning.scenario import LIVE_SCENARIO, load_scenario
+from fleet.planning.scenario import AGENT_RATE_HZ, LIVE_SCENARIO, load_scenario
 from fleet.sim.user_law import ExternalLaw, law_choices, law_params
 from flightcore.errors import UserError
 from flightcore.laws.registry import LAW_NAMES
@@ -89,7 +89,8 @@ def add_up(p) -> None:
     p.add_argument("--zenoh", metavar="ENDPOINT", help="join this Zenoh router instead of embedding one")
     p.add_argument("--router", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT",
                    help=f"where the embedded router listens (default {keys.DEFAULT_ROUTER})")
-    p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
+    p.add_argument("--rate", type=float, default=AGENT_RATE_HZ,
+                   help=f"telemetry and setpoint rate, Hz (default {AGENT_RATE_HZ:g})")
     add_agent_processes(p)
     p.add_argument("--vehicles-per-sitl", type=int, metavar="K",
                    help="vehicles per sitl process (default: 1 up to 4 drones, else one process per core)")
@@ -177,7 +178,8 @@ def add_agent(p) -> None:
     p.add_argument("--vehicle", type=instance_list, required=True, metavar="I[,I...]",
                    help="the vehicle's instance number; several: their agents share this process's one thread")
     p.add_argument("--zenoh", default=keys.DEFAULT_ROUTER, metavar="ENDPOINT", help="the fleet's router")
-    p.add_argument("--rate", type=float, default=100.0, help="telemetry and setpoint rate, Hz (default 100)")
+    p.add_argument("--rate", type=float, default=AGENT_RATE_HZ,
+                   help=f"telemetry and setpoint rate, Hz (default {AGENT_RATE_HZ:g})")
     p.add_argument("--log-dir", metavar="DIR", help="write the vehicle's tlog and CSV here")
     add_law(p)
     p.add_argument("--motor-tau", type=float, default=0.0, metavar="S",

@@ -69,6 +69,7 @@ from flightlink.requests import MAX_YAW_RATE_RAD_S, ConfigureFollower
 
 SCENARIO_DIR = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 LIVE_SCENARIO = "live-circle"        # what `fleet up` flies by default (and `fleet sim --mission` forms)
+AGENT_RATE_HZ = 100.0                # fleet up's telemetry and setpoint rate (--rate), which fleet sim --mission flies
 FORMATION_FRAMES = ("world", "heading")
 
 

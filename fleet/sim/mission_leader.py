@@ -11,13 +11,15 @@ tracks at the physics rate on the scenario's plant. A RETURN_TO_LAUNCH item hand
 The followers see what a live external leader's agent publishes (fleet/live/agent/runner.py
 `publish`, phase "external"): its measured position, velocity and acceleration, and the jerk and
 snap flightcore/estimation/leader_derivatives.py derives from its attitude, acceleration and body
-rates, here every physics step.
+rates, at each sample `simulate` takes (every physics step, or the agents' telemetry rate on the
+live path, fleet/sim/live_path.py).
 
 Where the leader starts: hovering where `fleet up --leader external` releases it, at the scenario's
 start lifted so every slot is at least MIN_ALTITUDE_M up (fleet/planning/formation.py `lift`), its
 home on the ground below (the live spawn point). From the ground the followers' slots below the
 leader (d_z > 0) would be under ground; and the live figures this is compared with are flown from
-that hover too (the mission's takeoff item climbs from it).
+that hover too (the mission's takeoff item climbs from it). `hold_s` > 0 holds it there in Hold
+(AUTO.LOITER) that long before AUTO.MISSION starts, as a live operator starts it after form-up.
 
 State in, state out: `control(state, ...) -> (state, u1, attitude reference)`.
 """
@@ -81,6 +83,8 @@ class LeaderState(NamedTuple):
     derivatives: leader_derivatives.DerivativeState | None = None
     reached: tuple = ()                    # (seq, t) of every item reached (MISSION_ITEM_REACHED)
     done_at_s: float | None = None         # when the navigator passed the last item
+    pending: tuple | None = None           # (mission, home) to start at starts_at_s: holding until then
+    starts_at_s: float = 0.0               # when AUTO.MISSION starts
 
 
 def home_of(start_enu) -> tuple:
@@ -88,12 +92,22 @@ def home_of(start_enu) -> tuple:
     return (float(start_enu[0]), float(start_enu[1]), 0.0)
 
 
-def start(mission: MissionFile, own: OwnState, home_enu, cfg: NavConfig) -> LeaderState:
+def _mission_task(mission: MissionFile, own: OwnState, home_enu, cfg: NavConfig) -> mn.Mission:
     """AUTO.MISSION from its first item (sitl/vehicle/nav_modes.py `_mission_task`, `mn.start`)."""
     chi = own.chi
     home = mn.Home(*frames.enu_to_geodetic(home_enu, *mission.origin), tuple(home_enu))
     task = mn.Mission(mission.items, home, chi[10], cfg.speeds.land_speed_m_s)
-    return LeaderState(mn.start(task, (chi[0], chi[2], chi[4]), 0))
+    return mn.start(task, (chi[0], chi[2], chi[4]), 0)
+
+
+def start(mission: MissionFile, own: OwnState, home_enu, cfg: NavConfig, t_s: float = 0.0,
+          hold_s: float = 0.0) -> LeaderState:
+    """AUTO.MISSION at t_s, or after holding where it is for hold_s (Hold: AUTO.LOITER there)."""
+    if hold_s <= 0.0:
+        return LeaderState(_mission_task(mission, own, home_enu, cfg), starts_at_s=t_s)
+    chi = own.chi
+    return LeaderState(nt.Loiter((chi[0], chi[2], chi[4]), chi[10]), pending=(mission, tuple(home_enu)),
+                       starts_at_s=t_s + hold_s)
 
 
 def _reached(state: LeaderState, before, after, t: float) -> LeaderState:
@@ -110,6 +124,9 @@ def _reached(state: LeaderState, before, after, t: float) -> LeaderState:
 def control(state: LeaderState, t: float, own: OwnState, cfg: NavConfig, hover_thrust: float,
             max_thrust_n: float, home_enu) -> tuple[LeaderState, float, AttitudeReference]:
     """One physics step: the thrust (N) and the attitude reference to track (sitl's `_nav_control`)."""
+    if state.pending is not None and t >= state.starts_at_s - 1e-9:     # the operator starts the mission
+        mission, home = state.pending
+        state = state._replace(task=_mission_task(mission, own, home, cfg), pending=None)
     chi, acc = own.chi, own.acc
     pos, vel, yaw = (chi[0], chi[2], chi[4]), (chi[1], chi[3], chi[5]), chi[10]
     task, run, ref = state.task, state.run, state.ref

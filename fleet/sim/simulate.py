@@ -4,7 +4,8 @@ The leader flies STT along the scenario's trajectory (d = 0; STT-DOB when the fo
 flightcore/laws/registry.py `leader_law_name`); the law under comparison flies the followers,
 which see the leader's state (position, velocity, measured acceleration, and its commanded jerk
 and snap, Assumption 1). With a mission (`fleet sim --mission`, fleet/sim/mission_leader.py) the
-leader flies it through PX4's chain instead and the followers see its measured jerk and snap.
+leader flies it through PX4's chain instead and the followers see its measured jerk and snap;
+`fleet sim --mission` flies them as the live agents do (fleet/sim/live_path.py).
 Each vehicle: sensors -> estimator (fleet/sim/onboard.py; the truth itself with ideal sensors) ->
 law -> attitude control (36)-(44) -> plant step (mixer -> motors -> forces -> RK4 of (7) ->
 ground). Scalar float path throughout.
@@ -21,6 +22,7 @@ import numpy as np
 from fleet.planning import formation
 from fleet.planning.scenario import Scenario
 from fleet.sim import mission_leader as ml
+from fleet.sim.live_path import LeaderView, LivePath, SampledHeading
 from fleet.sim.onboard import Onboard
 from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_key
 from fleet.sim.wind_force import initial_airs, with_wind
@@ -152,15 +154,16 @@ class SetpointLink:
     estimated; with "angles" both are estimated.
     """
 
-    def __init__(self, period_steps: int, source: str):
-        self.period, self.source = period_steps, source
+    def __init__(self, period_steps: int, source: str, phase_steps: int = 0):
+        """phase_steps: the setpoints are for the steps k = phase_steps (mod period_steps)."""
+        self.period, self.source, self.phase = period_steps, source, phase_steps
         self.estimator = EstimatorState()
         self.held = None
 
     def command(self, k: int, t: float, fresh):
         if self.period == 1 and self.source == "analytic":
             return fresh()
-        if k % self.period == 0 or self.held is None:
+        if (k - self.phase) % self.period == 0 or self.held is None:
             cmd = fresh()
             ref = cmd.attitude
             self.estimator = add_sample(self.estimator, t, ref.angles, ref.rates if self.source == "rates" else None)
@@ -172,7 +175,8 @@ class SetpointLink:
 
 def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable[[float], None] | None = None,
              setpoint_period_steps: int = 1, feedforward: str = "analytic",
-             law_factory: Callable[..., Law] | None = None, mission: ml.MissionFile | None = None) -> Run:
+             law_factory: Callable[..., Law] | None = None, mission: ml.MissionFile | None = None,
+             live: LivePath | None = None) -> Run:
     """Fly the scenario with the leader on STT (STT-DOB with stt-dob) and the followers on `law_name`.
 
     By default every law runs at the physics rate with its analytic feed-forward; a larger
@@ -183,7 +187,13 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
     `law_name` may be a user law (fleet/sim/user_law.py ExternalLaw): a step where it fails ends
     the run with its LawFault, the sim time in the message. With `mission` the leader flies it
     (fleet/sim/mission_leader.py) from a hover in formation, and the run ends with the mission.
+    `live` (a mission's): the followers fly as the live agents do (fleet/sim/live_path.py), on the
+    leader's telemetry samples, their setpoints through the vehicle's fit, after a hover of live.hold_s.
     """
+    if live is not None:
+        if mission is None:
+            raise ValueError("the live setpoint path flies a mission's followers (mission=...)")
+        setpoint_period_steps, feedforward = live.telemetry_steps, "rates"
     plant = Plant.create(scenario.model, scenario.mixer, ground=scenario.ground, motors=scenario.motors)
     c = plant.coefficients
     if isinstance(law_name, ExternalLaw):
@@ -209,13 +219,16 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
         hover = c.mass_kg * c.gravity / max_thrust
         mstate, ended, heading = None, None, None     # heading: the formation's (heading_track.py)
         w = scenario.heading.heading_bandwidth_rad_s
+        sampled = SampledHeading(w)                   # the live path's: at the followers' instants
     try:
         law_states = [law.initial() for _ in offsets]
     except LawFault as fault:
         raise fault.at(0.0) from None
     lead_law = make_law(leader_law_name(law_name), gains, scenario.pid, c, dob=scenario.dob)
     lead_state = [lead_law.initial()]
-    links = [SetpointLink(setpoint_period_steps, feedforward) for _ in range(n)]
+    links = [SetpointLink(setpoint_period_steps, feedforward, live.delay_steps if live is not None else 0)
+             for _ in range(n)]
+    view = LeaderView()
     airs = initial_airs(scenario, n)
     onboard = Onboard(scenario, [s.chi for s in states], c)
     rows, times, refs = [], [], []
@@ -229,16 +242,28 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
             leader = seen[0]
             if mission is not None:             # PX4's chain flies the leader; followers see its measured state
                 if mstate is None:
-                    mstate = ml.start(mission, leader, home, nav_cfg)
+                    mstate = ml.start(mission, leader, home, nav_cfg, t, live.hold_s if live is not None else 0.0)
                 mstate, u1, attitude = ml.control(mstate, t, leader, nav_cfg, hover, max_thrust, home)
                 cmd = ml.LeaderCommand(u1, attitude)
-                mstate, leader_seen = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)
                 ref = Flat(ml.setpoint_position(mstate, leader))
-                if turning:                     # the heading frame turns with its yaw, tracked as live
-                    psi, rate = leader.chi[10], leader.chi[11]
-                    heading = ht.start(psi, rate, t) if heading is None else heading
-                    heading = ht.advance(heading, psi, rate, t, w)
-                    lead_yaw = ht.heading(heading, psi, rate, w)
+                psi, rate = leader.chi[10], leader.chi[11]
+                if live is None:                # the leader seen every step
+                    mstate, leader_seen = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)
+                    if turning:                 # the heading frame turns with its yaw, tracked as live
+                        heading = ht.start(psi, rate, t) if heading is None else heading
+                        heading = ht.advance(heading, psi, rate, t, w)
+                        lead_yaw = ht.heading(heading, psi, rate, w)
+                else:                           # its telemetry samples, brought to the followers' instant
+                    if k % live.telemetry_steps == 0:
+                        mstate, sample = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)
+                        view.take(t, sample)
+                        if turning:
+                            sampled.take(t, psi, rate)
+                    leader_seen = view.at(t)
+                    if turning:
+                        track, lead_yaw = sampled.at(t)
+                        if k % live.telemetry_steps == live.delay_steps:     # the followers fly on it
+                            sampled.commit(track)
             else:
                 ref = scenario.trajectory.sample(t)
                 lead_yaw = scenario.leader_yaw(t)
@@ -302,8 +327,9 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
         errors = (p[:, :1, :] - p[:, 1:, :]) - np.array(flown[:len(logs)], dtype=float).reshape(len(logs), -1, 3)
     flight = None
     if mission is not None:
-        flight = {"file": mission.source, "reached": [list(r) for r in mstate.reached],
-                  "ended": ended or "--duration", "ended_at_s": float(times[-1])}
+        flight = {"file": mission.source, "started_at_s": float(mstate.starts_at_s),
+                  "reached": [list(r) for r in mstate.reached], "ended": ended or "--duration",
+                  "ended_at_s": float(times[-1])}
     return Run(law_name, np.array(times), logs, offsets_enu,
                diverged_at is not None, diverged_at, np.array(refs), errors=errors, diverged_reason=why,
                estimates=onboard.estimates(), mission=flight)

@@ -207,3 +207,30 @@ def test_heading_frame_followers_hold_their_slots_through_the_missions_corners(c
         rms, peak = float((e ** 2).mean() ** 0.5), float(e.max())
         print(f"{ports.vid(k)}: heading frame, mission corners: rms {rms * 1000:.2f} mm, max {peak * 1000:.2f} mm")
         assert len(e) > 500 and rms <= 0.01 and peak <= 0.05
+    _fleet_sim_within_1_5x_of_live(scenario, plan, leader, [read_fly_rows(logs / f"{ports.vid(k)}.csv") for k in (1, 2)])
+
+
+def _fleet_sim_within_1_5x_of_live(scenario_path, plan, leader: dict, followers: list) -> None:
+    """`fleet sim --mission` on the same scenario and plan (its live path, fleet/sim/live_path.py):
+    each follower's error over the mission, from its start for as long as the simulated one lasts,
+    within 1.5x of the live flight's, either way."""
+    from fleet.planning.scenario import load_scenario
+    from fleet.sim.live_path import live_path
+    from fleet.sim.mission_leader import load_mission
+    from fleet.sim.simulate import simulate
+    sc = load_scenario(str(scenario_path))
+    run = simulate(sc, "stt", mission=load_mission(str(plan)), live=live_path(sc.dt_s))
+    started = run.mission["started_at_s"]
+    sim_e = np.linalg.norm(run.formation_errors(), axis=2)[run.t >= started - 1e-9]
+    t = leader["sim_s"]        # the live mission starts where the leader first turns or moves (a frame before)
+    live_t0 = t[np.nonzero((np.abs(leader["psi_rate"]) > 0.05) | (np.hypot(leader["vx"], leader["vy"]) > 0.05))[0][0]]
+    live_t0 -= 0.02
+    for i, f in enumerate(followers):
+        e = true_errors(leader, f)
+        tf = f["sim_s"][(f["sim_s"] >= t[0]) & (f["sim_s"] <= t[-1])]
+        window = e[(tf >= live_t0) & (tf <= live_t0 + run.t[-1] - started)]
+        live_rms, sim_rms = float(np.sqrt((window ** 2).mean())), float(np.sqrt((sim_e[:, i] ** 2).mean()))
+        print(f"follower {i + 1}: the mission's error, live rms {live_rms * 1000:.2f} mm (max "
+              f"{window.max() * 1000:.2f}), fleet sim --mission rms {sim_rms * 1000:.2f} mm (max "
+              f"{sim_e[:, i].max() * 1000:.2f})")
+        assert len(window) > 500 and 1 / 1.5 <= sim_rms / live_rms <= 1.5, (live_rms, sim_rms)

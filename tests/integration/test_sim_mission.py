@@ -94,9 +94,11 @@ def test_fleet_sim_mission_prints_the_whole_flight_figures(short_mission, cli_en
     assert doc["scenario"] == "live-circle" and doc["leader"]["law"] == "px4-mission"
     assert [s for s, _ in doc["mission"]["reached"]] == [0, 1, 2, 3]
     assert doc["duration_s"] == pytest.approx(doc["mission"]["ended_at_s"])
+    started = doc["mission"]["started_at_s"]
+    assert started == 1.0          # fleet sim --mission's hover before the mission (fleet/sim/live_path.py HOLD_S)
     for vid in ("uav1", "uav2"):
         wf = doc["whole_flight"]["stt"][vid]
-        assert wf["rows"] == round(doc["duration_s"] / doc["dt_s"]) + 1
+        assert wf["rows"] == round((doc["duration_s"] - started) / doc["dt_s"]) + 1     # from the mission's start
         assert 0.0 < wf["rms_m"] <= 0.01 and wf["rms_m"] <= wf["max_m"] <= 0.05, wf
 
 

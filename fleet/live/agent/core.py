@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat, own_now
+from fleet.live.agent.estimate import OwnEstimate, leader_flat, own_now
 from fleet.live.agent.leader_samples import FormationHeading, LeaderSamples
 from fleet.live.agent.native.stt import native_stt
 from fleet.planning.trajectories import AscendingCircle, Blend, Delayed, Hover, Lifted, RampedStart
@@ -30,7 +30,7 @@ from fleet.sim.user_law import ExternalLaw, LawFault, bind, law_choices, law_key
 from flightcore import frames
 from flightcore.dynamics.model import Coefficients
 from flightcore.estimation import leader_derivatives
-from flightcore.flat import REST, Flat
+from flightcore.flat import REST, Flat, flat_now
 from flightcore.gains import BacksteppingGains, PidGains
 from flightcore.heading_track import BANDWIDTH_RAD_S
 from flightcore.laws.registry import leader_law_name, make_law

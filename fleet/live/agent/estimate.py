@@ -63,16 +63,6 @@ def own_now(est: OwnEstimate, tau: float, jerk=(0.0, 0.0, 0.0)) -> tuple[tuple, 
     return chi, acc
 
 
-def flat_now(flat: Flat, tau: float) -> Flat:
-    """A Flat advanced tau seconds along its own Taylor series (snap held)."""
-    t2, t3, t4 = tau * tau / 2.0, tau ** 3 / 6.0, tau ** 4 / 24.0
-    p, v, a, j, s = flat
-    return Flat(tuple(p[i] + v[i] * tau + a[i] * t2 + j[i] * t3 + s[i] * t4 for i in range(3)),
-                tuple(v[i] + a[i] * tau + j[i] * t2 + s[i] * t3 for i in range(3)),
-                tuple(a[i] + j[i] * tau + s[i] * t2 for i in range(3)),
-                tuple(j[i] + s[i] * tau for i in range(3)), s)
-
-
 def leader_flat(state) -> Flat:
     """The leader's Flat from its VehicleState (pos, vel, measured acc, commanded jerk and snap)."""
     return Flat(state.pos_enu_m, state.vel_enu_m_s, state.acc_enu_m_s2, state.jerk_enu_m_s3, state.snap_enu_m_s4)

@@ -64,7 +64,8 @@ def test_a_late_leader_is_flown_on_along_its_derivatives_up_to_its_timeout():
          at the command's instant, up to LEADER_TIMEOUT_S and no further; the leader counts as
          late after LEADER_STALE_S, lost after LEADER_TIMEOUT_S"""
     from fleet.live.agent import core as core_mod
-    from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat
+    from fleet.live.agent.estimate import OwnEstimate, leader_flat
+    from flightcore.flat import flat_now
     core = _flying_follower()
     leader = VehicleState("uav0", 1, 20.0, 100.0, (0.0, 0.0, 2.0), (1.2, 0.3, 0.0), (0.1, -0.7, 0.0),
                           (-0.2, 0.05, 0.0), (0.01, 0.02, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), True, "OFFBOARD",

@@ -5,9 +5,9 @@ import math
 import pytest
 
 from fleet.live.agent.core import AgentCore
-from fleet.live.agent.estimate import OwnEstimate, flat_now, leader_flat
+from fleet.live.agent.estimate import OwnEstimate, leader_flat
 from fleet.live.agent.leader_samples import leader_yaw
-from flightcore.flat import Flat
+from flightcore.flat import Flat, flat_now
 from flightcore.frames import heading_offset
 from flightlink.wire import VehicleState
 

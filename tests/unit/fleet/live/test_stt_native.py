@@ -134,8 +134,9 @@ def test_the_follow_call_is_the_python_composition_with_any_yaw_reference():
     follow runs THEN it is own_now, flat_now, stt_law and attitude_target's frames composed in Python."""
     if not native_build.available(SOURCE):
         pytest.skip("no C compiler here")
-    from fleet.live.agent.estimate import OwnEstimate, flat_now, own_now
+    from fleet.live.agent.estimate import OwnEstimate, own_now
     from fleet.live.agent.setpoint import attitude_target
+    from flightcore.flat import flat_now
     gains, c = BacksteppingGains(), Coefficients.from_params(ModelParams())
     native, rnd = NativeStt(gains, c), random.Random(5)
     for leader, offset, own, yaw in cases(rnd, 5000):
