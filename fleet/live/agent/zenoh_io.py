@@ -2,7 +2,10 @@
 a liveliness token. Callbacks only queue and wake the agents' loop (a pipe).
 
 A leader's state is subscribed once per process and decoded once (LeaderFeeds), then handed to
-every follower of that process: thirty followers cost one decode per sample, not thirty."""
+every follower of that process: thirty followers cost one decode per sample, not thirty. A leader
+whose agent runs in the same process hands its state to them directly, before the put (Zenoh's
+callback thread is off that path; Zenoh's own local delivery of the same sample is recognised by
+its bytes and dropped), while Zenoh carries it to everyone else."""
 from __future__ import annotations
 
 import time
@@ -16,6 +19,7 @@ from flightlink.zsession import undeclare_all
 
 LEADER_GONE = b"__leader_gone__"     # queued when a leader's liveliness token disappears
 QUERY_QUEUE = 64                     # control queries held per agent (older ones go unanswered beyond)
+LOCAL_KEPT = 16                      # a leader's states handed over here, which Zenoh's local delivery then repeats
 
 
 class LeaderFeeds:
@@ -29,7 +33,7 @@ class LeaderFeeds:
     def subscribe(self, leader: str, bus: "AgentBus") -> None:
         feed = self.feeds.get(leader)
         if feed is None:
-            feed = {"buses": set()}
+            feed = {"buses": set(), "local": deque(maxlen=LOCAL_KEPT)}
             feed["sub"] = self.session.declare_subscriber(keys.state(leader), lambda s: self._on_state(feed, s))
             feed["alive"] = self.session.liveliness().declare_subscriber(
                 keys.alive_any(leader), lambda s: self._on_alive(feed, s))
@@ -50,10 +54,31 @@ class LeaderFeeds:
             bus.leader_inbox.append(item)
             self.wake(bus.owner)
 
-    def _on_state(self, feed, sample) -> None:
+    def local(self, leader: str, state: bytes) -> None:
+        """The leader's agent is in this process: its followers here get `state` now (the hub's thread)."""
+        feed = self.feeds.get(leader)
+        if feed is None:
+            return
+        feed["local"].append(state)
         t0 = time.perf_counter_ns()
         try:
-            item = VehicleState.decode(sample.payload.to_bytes())
+            item = VehicleState.decode(state)
+        except WireError as exc:
+            item = exc
+        self.decode_ns += time.perf_counter_ns() - t0
+        self._deliver(feed, item)
+
+    def _on_state(self, feed, sample) -> None:
+        payload = sample.payload.to_bytes()
+        try:
+            seen = payload in feed["local"]   # delivered already, from this process's own put
+        except RuntimeError:                  # the hub's thread added one meanwhile: a repeat is harmless
+            seen = False
+        if seen:
+            return
+        t0 = time.perf_counter_ns()
+        try:
+            item = VehicleState.decode(payload)
         except WireError as exc:
             item = exc                     # each follower counts it as a bad payload
         self.decode_ns += time.perf_counter_ns() - t0
@@ -91,7 +116,9 @@ class AgentBus:
             self.feeds.subscribe(leader, self)
 
     def publish(self, state: bytes) -> None:
-        """A VehicleState's binary form (flightlink/wire.py encode_state), 100 Hz per vehicle."""
+        """A VehicleState's binary form (flightlink/wire.py encode_state), 100 Hz per vehicle: to this
+        process's followers of it first, then on Zenoh."""
+        self.feeds.local(self.vid, state)
         self.publisher.put(state)
 
     def _on_query(self, query) -> None:
