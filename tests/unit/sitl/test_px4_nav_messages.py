@@ -167,3 +167,36 @@ def test_manual_control_setpoint_maps_mavlink_axes_as_px4s_receiver():
     m = msgs.manual_control_setpoint(snap.time_usec(v), v.sticks, msgs.SOURCE_MAVLINK_0, True)
     assert (m["pitch"], m["roll"], m["throttle"], m["yaw"]) == (0.5, -0.25, 0.5, 0.1)
     assert m["data_source"] == 2 and m["timestamp_sample"] == 10_000
+
+
+def test_rtl_climbs_from_where_it_began_then_heads_home():
+    """GIVEN a vehicle hovering at 5 m, 6 m east of home WHEN AUTO.RTL (RTL_RETURN_ALT 8 m) THEN while it
+    climbs current is POSITION at the point RTL began, 8 m above home, the same on every frame (the
+    triplet does not change as the vehicle moves, so it is not republished); then over home (this
+    close, RTL descends towards it at once: no return leg)."""
+    cfg = VehicleConfig()
+    cfg = replace(cfg, navigator=replace(cfg.navigator, rtl_return_alt_m=8.0, rtl_descend_alt_m=4.0))
+    v = Vehicle(0, cfg)
+    assert v.arm(True) == cm.ACCEPTED and v.takeoff(5.0) == cm.ACCEPTED
+    _run(v, 7.0)
+    v.reposition((6.0, 0.0, 5.0), math.nan, None)
+    _run(v, 6.0)
+    began = (v.pos[0], v.pos[1])
+    assert v.set_mode(Mode.RTL) == cm.ACCEPTED
+    state, keys, climbs, returns = st.TripletState(), set(), [], []
+    for _ in range(400):
+        _run(v, 0.05)
+        phase = v.commander.task.phase if v.commander.mode is Mode.RTL else None
+        tri = msgs.position_setpoint_triplet(snap.take(v), state)
+        if phase == "climb":
+            keys.add(st.triplet_key(v))
+            climbs.append(tri["current"])
+        elif phase is not None:
+            returns.append(tri["current"])
+    assert climbs and returns and len(keys) == 1
+    lat, lon, alt = frames.enu_to_geodetic((began[0], began[1], 8.0), cfg.home.lat_deg, cfg.home.lon_deg,
+                                           cfg.home.alt_m)
+    assert all(c["type"] == POSITION and abs(c["lat"] - lat) < 1e-6 and abs(c["lon"] - lon) < 1e-6 for c in climbs)
+    assert climbs[-1]["alt"] == pytest.approx(alt, abs=1e-3) and climbs[0] == {**climbs[-1], "timestamp": climbs[0]["timestamp"]}
+    hlat, hlon, _ = frames.enu_to_geodetic((0.0, 0.0, 0.0), cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_m)
+    assert abs(returns[0]["lat"] - hlat) < 1e-6 and abs(returns[0]["lon"] - hlon) < 1e-6
