@@ -80,6 +80,12 @@ def advance(track: HeadingTrack, psi: float, psi_rate: float, t: float, w: float
     return HeadingTrack(t, x)
 
 
+def follow(track: HeadingTrack, psi: float, psi_rate: float, t: float, w: float) -> tuple[HeadingTrack, tuple]:
+    """(state, heading) at t: `advance` to t, then `heading` there, the leader's yaw at t being psi."""
+    track = advance(track, psi, psi_rate, t, w)
+    return track, heading(track, psi, psi_rate, w)
+
+
 def heading(track: HeadingTrack, psi: float, psi_rate: float, w: float) -> tuple:
     """(psi_f, psi_f', psi_f'', psi_f''', psi_f'''') at track.t, with the leader's (psi, psi') as
     its input there: what heading_offset turns the slots by."""

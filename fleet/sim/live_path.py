@@ -75,9 +75,7 @@ class SampledHeading:
     def at(self, t_s: float) -> tuple[ht.HeadingTrack, tuple]:
         """(track, heading) at t_s: what a follower computing at t_s would fly with."""
         ts, psi, rate = self.sample
-        psi_now = psi + rate * (t_s - ts)
-        track = ht.advance(self.track, psi_now, rate, t_s, self.w)
-        return track, ht.heading(track, psi_now, rate, self.w)
+        return ht.follow(self.track, psi + rate * (t_s - ts), rate, t_s, self.w)
 
     def commit(self, track: ht.HeadingTrack) -> None:
         """A follower flew its law with `track`: the filter goes on from there."""

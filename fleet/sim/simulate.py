@@ -251,8 +251,7 @@ def simulate(scenario: Scenario, law_name: str | ExternalLaw, progress: Callable
                     mstate, leader_seen = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)
                     if turning:                 # the heading frame turns with its yaw, tracked as live
                         heading = ht.start(psi, rate, t) if heading is None else heading
-                        heading = ht.advance(heading, psi, rate, t, w)
-                        lead_yaw = ht.heading(heading, psi, rate, w)
+                        heading, lead_yaw = ht.follow(heading, psi, rate, t, w)
                 else:                           # its telemetry samples, brought to the followers' instant
                     if k % live.telemetry_steps == 0:
                         mstate, sample = ml.seen_by_followers(mstate, t, leader, c.gravity, scenario.sensors.ideal)

@@ -7,7 +7,8 @@ accepted on reading, as CycloneDDS (PX4's zenoh module: dds_cdrstream) pads a sa
 
 A message is a dict of field name -> value (a tuple for an array, a dict for a nested message).
 `decode` never trusts the bytes: a wrong header, a wrong size or a bool that is not 0/1 is a
-CdrError (readers count and drop it). NaN is a value, not an error: PX4 setpoints use it for "not controlled"."""
+CdrError (readers count and drop it). NaN is a value, not an error: PX4 setpoints use it for
+"not controlled"."""
 from __future__ import annotations
 
 import struct

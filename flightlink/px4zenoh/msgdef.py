@@ -87,7 +87,8 @@ def parse(name: str, text: str, source: str = "") -> MsgDef:
             raise MsgDefError(f"{where}:{lineno}: cannot read {line!r}")
         base, is_array, n, fname, default = m[1], m[2], m[3], m[4], m[5]
         if base not in PRIMITIVES and not _MESSAGE.match(base):
-            raise MsgDefError(f"{where}:{lineno}: type {base!r} is not a primitive nor a px4_msgs message (unsupported)")
+            raise MsgDefError(f"{where}:{lineno}: type {base!r} is not a primitive nor a px4_msgs message "
+                              "(unsupported)")
         if base not in PRIMITIVES and is_array:
             raise MsgDefError(f"{where}:{lineno}: {fname}: arrays of messages are unsupported")
         if is_array and not n:

@@ -23,7 +23,7 @@
   1 Hz (EKF2::PublishStatusFlags); position_setpoint_triplet on change (the navigator publishes it
   when it updates it) and at 1 Hz, so a late subscriber of this volatile topic learns it too;
   manual_control_setpoint once per stick input taken (PX4's ManualControl publishes the selected
-  input as it comes), at most once per 100 Hz frame;
+  input as it comes), at the physics step after it;
   vehicle_command_ack once per vehicle_command, reliable (PX4's dds_topics.yaml: rel reliable);
   timesync_status once per TIMESYNC answer a MAVLink companion gives to the vehicle's 10 Hz requests
   (PX4's mavlink Timesync publishes it, source MAVLINK: flightlink/timesync.py); none without one.

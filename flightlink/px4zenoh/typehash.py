@@ -2,7 +2,8 @@
 (rosidl_generator_type_description: the TypeDescription message as JSON, default values removed,
 json.dumps(..., separators=(', ', ': ')) in declaration order), for the px4_msgs types of msgdef.py:
 a nested message is a field of FIELD_TYPE_NESTED_TYPE naming its type, and its description (and
-theirs, at any depth) goes in referenced_type_descriptions, sorted by type name. rmw_zenoh puts it in every key: `RIHS01_<64 hex digits>`."""
+theirs, at any depth) goes in referenced_type_descriptions, sorted by type name. rmw_zenoh puts it
+in every key: `RIHS01_<64 hex digits>`."""
 from __future__ import annotations
 
 import hashlib

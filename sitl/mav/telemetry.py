@@ -111,7 +111,7 @@ def vfr_hud(mav, s):
 
 def gps_raw_int(mav, s):
     lat, lon, alt, vn, ve = s.gps_fix
-    if not all(math.isfinite(v) for v in (lat, lon, alt, vn, ve)):      # a garbage fix (failure injection)
+    if not s.gps_fix_valid:      # a garbage fix (failure injection)
         return mav.gps_raw_int_encode(s.time_usec, mavlink.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, UINT16_MAX, UINT16_MAX,
                                       UINT16_MAX, UINT16_MAX, 0)
     r = GPS_FIX

@@ -148,6 +148,10 @@ class Snapshot:
         return lat, lon, alt, vn, ve
 
     @property
+    def gps_fix_valid(self) -> bool:              # False for a garbage fix (failure injection: NaN)
+        return all(math.isfinite(v) for v in self.gps_fix)
+
+    @property
     def gps_vel_down_m_s(self) -> float:          # the fix's vertical velocity, NED
         ob = self.v.onboard
         return -(self.v.vel[2] if ob is None or ob.last_fix is None else ob.last_fix.vel_enu_m_s[2])

@@ -188,7 +188,7 @@ def vehicle_gps_position(s) -> dict:
     """The receiver's last fix (GPS_RAW_INT's), as PX4's SensorGpsSim publishes it."""
     lat, lon, alt, vn, ve = s.gps_fix
     vd = s.gps_vel_down_m_s
-    good = all(math.isfinite(v) for v in (lat, lon, alt, vn, ve, vd))
+    good = s.gps_fix_valid            # a garbage fix is NaN throughout, its vertical velocity too
     r = GPS_FIX if good else GPS_NO_FIX
     if not good:
         lat = lon = alt = vn = ve = vd = 0.0

@@ -82,5 +82,5 @@ class FormationHeading:
         track = self.track
         if track is None or t_vehicle < track.t - 1.0:
             track = ht.start(psi, rate, t_vehicle)
-        self.track = track = ht.advance(track, psi, rate, t_vehicle, self.w)
-        return ht.heading(track, psi, rate, self.w)
+        self.track, yaw = ht.follow(track, psi, rate, t_vehicle, self.w)
+        return yaw

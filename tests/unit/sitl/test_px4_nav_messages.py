@@ -197,6 +197,7 @@ def test_rtl_climbs_from_where_it_began_then_heads_home():
     lat, lon, alt = frames.enu_to_geodetic((began[0], began[1], 8.0), cfg.home.lat_deg, cfg.home.lon_deg,
                                            cfg.home.alt_m)
     assert all(c["type"] == POSITION and abs(c["lat"] - lat) < 1e-6 and abs(c["lon"] - lon) < 1e-6 for c in climbs)
-    assert climbs[-1]["alt"] == pytest.approx(alt, abs=1e-3) and climbs[0] == {**climbs[-1], "timestamp": climbs[0]["timestamp"]}
+    assert climbs[-1]["alt"] == pytest.approx(alt, abs=1e-3)
+    assert climbs[0] == {**climbs[-1], "timestamp": climbs[0]["timestamp"]}
     hlat, hlon, _ = frames.enu_to_geodetic((0.0, 0.0, 0.0), cfg.home.lat_deg, cfg.home.lon_deg, cfg.home.alt_m)
     assert abs(returns[0]["lat"] - hlat) < 1e-6 and abs(returns[0]["lon"] - hlon) < 1e-6
