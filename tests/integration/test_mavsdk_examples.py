@@ -115,8 +115,9 @@ def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, 
     WHEN offboard_velocity_ned.py arms it (accepted: already armed), starts offboard and steps its
     velocity (up 2 m/s 4 s, north, south, west, east 2 m/s 4 s each, down 1 m/s 4 s), stops offboard,
     and a ground station then lands the leader
-    THEN the script exits 0 having printed every step; the leader rose ~8 m, went ~8 m north and back,
-    ~8 m west and back; the followers stay within 1 cm rms, 5 cm max of their slots; the fleet lands."""
+    THEN the script exits 0 having printed every step; the leader held 2 m/s up, north, south, west and
+    east (within 5 %, one axis at a time, in that order on the sim clock); the followers stay within 1 cm
+    rms, 5 cm max of their slots; the fleet lands."""
     script = example_copy("offboard_velocity_ned.py", tmp_path, ports.instance(0))
 
     def flight(gs, origin):
@@ -133,11 +134,26 @@ def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, 
 
     logs, _, _ = _fly(cli_env, tmp_path, ports, flight)
     leader = read_fly_rows(logs / f"{ports.vid(0)}.csv")
-    x, y, z = leader["x"] - leader["x"][0], leader["y"] - leader["y"][0], leader["z"] - leader["z"][0]
-    north_at = int(y.argmax())
-    print(f"offboard leader: up {z.max():.2f} m, north {y.max():.2f} m, west {-x.min():.2f} m")
-    assert 6.0 < z.max() < 10.0 and 6.0 < y.max() < 10.0 and 6.0 < -x.min() < 10.0
-    assert y[north_at:].min() < 2.0 and x[int(x.argmin()):].max() > -2.0     # back south, back east
+    # The script times its steps on the wall clock; lockstep at --speed 1 paces the sim to it, but a host
+    # freeze inside a step shortens that step in sim time (the script wakes late and sends the next one
+    # while the sim catches up), so the distances flown depend on the host. The velocities held do not:
+    # each step's commanded NED velocity, seen in ENU, in the script's order.
+    vx, vy, vz, t = leader["vx"], leader["vy"], leader["vz"], leader["sim_s"]
+    up, north = int(vz.argmax()), int(vy.argmax())
+    south = north + int(vy[north:].argmin())
+    west = south + int(vx[south:].argmin())
+    east = west + int(vx[west:].argmax())
+    def held(v, peak):          # the speed held through a step: its median where past 1.5 m/s (the peak overshoots)
+        seg = v[max(peak - 600, 0):peak + 600] * np.sign(v[peak])
+        return float(np.median(seg[seg > 1.5]))
+
+    speeds = {"up": held(vz, up), "north": held(vy, north), "south": held(vy, south), "west": held(vx, west),
+              "east": held(vx, east)}
+    print("offboard leader held speeds (m/s): " + ", ".join(f"{k} {v:.3f}" for k, v in speeds.items())
+          + f"; peaks at sim {t[up]:.1f}, {t[north]:.1f}, {t[south]:.1f}, {t[west]:.1f}, {t[east]:.1f} s")
+    assert all(1.9 <= v <= 2.1 for v in speeds.values()), speeds
+    assert up < north < south < west < east, (up, north, south, west, east)
+    assert max(abs(vx[north]), abs(vx[south]), abs(vy[west]), abs(vy[east])) < 0.3     # one axis at a time
     _assert_followers_held(logs, ports, cli_env, "offboard_velocity_ned.py")
 
 
