@@ -1,7 +1,8 @@
 """A ground station's few commands for the external-leader tests: COMMAND_INT / COMMAND_LONG to one
 vehicle's GCS link (UDP 18570+I) from an ephemeral port, as QGroundControl or MAVSDK send them,
 and the vehicle's answers; plus the formation errors rebuilt from the vehicles' own CSV rows
-(fleet/analysis/report.py read_fly_rows: the fly and external phases)."""
+(fleet/analysis/report.py read_fly_rows: the fly and external phases) and the speeds a velocity-step
+script's leader held."""
 from __future__ import annotations
 
 import math
@@ -57,3 +58,27 @@ def true_errors(leader: dict, follower: dict) -> np.ndarray:
     e = np.stack([np.interp(t[m], leader["sim_s"], leader[a]) - follower[a][m] - follower["d" + a][m]
                   for a in "xyz"], axis=1)
     return np.linalg.norm(e, axis=1)
+
+
+def held_speeds(leader: dict) -> tuple[dict, tuple]:
+    """offboard_velocity_ned.py's steps (up, north, south, west, east at 2 m/s) in the leader's rows:
+    the speed held through each (its median where past 1.5 m/s: a reversal's peak overshoots, as
+    PX4's velocity loop does) and the row of each step's peak, in the script's order.
+
+    The script times its steps on the wall clock; lockstep at --speed 1 paces the sim to it, but a
+    host freeze inside a step shortens that step in sim time (the script wakes late and sends the
+    next one while the sim catches up), so the distances flown depend on the host. The velocities
+    held do not: each step's commanded NED velocity, seen in ENU."""
+    vx, vy, vz = leader["vx"], leader["vy"], leader["vz"]
+    up, north = int(vz.argmax()), int(vy.argmax())
+    south = north + int(vy[north:].argmin())
+    west = south + int(vx[south:].argmin())
+    east = west + int(vx[west:].argmax())
+
+    def held(v, peak):
+        seg = v[max(peak - 600, 0):peak + 600] * np.sign(v[peak])
+        return float(np.median(seg[seg > 1.5])) if (seg > 1.5).any() else float("nan")   # nan: never reached
+
+    speeds = {"up": held(vz, up), "north": held(vy, north), "south": held(vy, south), "west": held(vx, west),
+              "east": held(vx, east)}
+    return speeds, (up, north, south, west, east)

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from external_leader_helpers import M_PER_DEG_LAT, GroundStation, true_errors
+from external_leader_helpers import M_PER_DEG_LAT, GroundStation, held_speeds, true_errors
 from fleet.analysis.report import read_fly_rows
 from flightlink import mission_client as mc
 from harness import run_fleet
@@ -134,25 +134,13 @@ def test_offboard_velocity_ned_flies_the_leader_and_the_followers_hold(cli_env, 
 
     logs, _, _ = _fly(cli_env, tmp_path, ports, flight)
     leader = read_fly_rows(logs / f"{ports.vid(0)}.csv")
-    # The script times its steps on the wall clock; lockstep at --speed 1 paces the sim to it, but a host
-    # freeze inside a step shortens that step in sim time (the script wakes late and sends the next one
-    # while the sim catches up), so the distances flown depend on the host. The velocities held do not:
-    # each step's commanded NED velocity, seen in ENU, in the script's order.
-    vx, vy, vz, t = leader["vx"], leader["vy"], leader["vz"], leader["sim_s"]
-    up, north = int(vz.argmax()), int(vy.argmax())
-    south = north + int(vy[north:].argmin())
-    west = south + int(vx[south:].argmin())
-    east = west + int(vx[west:].argmax())
-    def held(v, peak):          # the speed held through a step: its median where past 1.5 m/s (the peak overshoots)
-        seg = v[max(peak - 600, 0):peak + 600] * np.sign(v[peak])
-        return float(np.median(seg[seg > 1.5]))
-
-    speeds = {"up": held(vz, up), "north": held(vy, north), "south": held(vy, south), "west": held(vx, west),
-              "east": held(vx, east)}
+    speeds, order = held_speeds(leader)
     print("offboard leader held speeds (m/s): " + ", ".join(f"{k} {v:.3f}" for k, v in speeds.items())
-          + f"; peaks at sim {t[up]:.1f}, {t[north]:.1f}, {t[south]:.1f}, {t[west]:.1f}, {t[east]:.1f} s")
+          + "; peaks at sim " + ", ".join(f"{leader['sim_s'][i]:.1f}" for i in order) + " s")
     assert all(1.9 <= v <= 2.1 for v in speeds.values()), speeds
-    assert up < north < south < west < east, (up, north, south, west, east)
+    assert all(a < b for a, b in zip(order, order[1:])), order       # up, north, south, west, east
+    vx, vy = leader["vx"], leader["vy"]
+    north, south, west, east = order[1:]
     assert max(abs(vx[north]), abs(vx[south]), abs(vy[west]), abs(vy[east])) < 0.3     # one axis at a time
     _assert_followers_held(logs, ports, cli_env, "offboard_velocity_ned.py")
 

@@ -31,6 +31,7 @@ from flightlink.px4modes import STATE_CRITICAL, decode_custom_mode
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # a companion computer's ids
 NAN = float("nan")
+ACK_TIMEOUT_S = 2.0            # a command waits this long for its ACK (sent 4 times, as MAVSDK does)
 MAX_DATAGRAMS = 256
 # every stream a vehicle sends that the agent does not read (HOME_POSITION stays: it backs up the
 # REQUEST_MESSAGE for the home altitude on a lossy link)
@@ -56,6 +57,7 @@ TELEMETRY_READER = TelemetryReader([
 
 class VehicleLink(ClockedLink):
     kind = "mavlink"
+    home_wait_s = ACK_TIMEOUT_S      # REQUEST_MESSAGE(HOME_POSITION) is answered at once, as a command is
 
     def __init__(self, instance: int, rate_hz: float, gravity: float, bind_host: str = "127.0.0.1",
                  tlog_path=None, signing_key: bytes | None = None, port_base: int = PAYLOAD_REMOTE_BASE):

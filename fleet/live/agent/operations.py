@@ -10,8 +10,6 @@ from flightlink import requests as rq
 from flightlink.px4modes import Mode
 from flightlink.replies import AgentReply
 
-ACK_TIMEOUT_S = 2.0
-
 
 def operate(agent, req: rq.AgentRequest) -> AgentReply:
     """One typed request (flightlink/requests.py), already validated, acted on."""
@@ -46,7 +44,7 @@ def operate(agent, req: rq.AgentRequest) -> AgentReply:
         case rq.Takeoff():
             if not agent.await_home():       # NAV_TAKEOFF's altitude is AMSL: home + the height asked for
                 return {"ok": False, "error": f"{agent.vid}: no HOME_POSITION from the vehicle in "
-                                              f"{ACK_TIMEOUT_S:.0f} s (the takeoff altitude is above home)"}
+                                              f"{agent.link.home_wait_s:.0f} s (the takeoff altitude is above home)"}
             home = agent.link.home_alt_m
             r = agent.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, NAN)
             if r != 0:

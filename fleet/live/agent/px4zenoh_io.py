@@ -49,6 +49,9 @@ NODE_ID_OFFSET = 500
 
 class Px4ZenohLink(ClockedLink):
     kind = "px4-zenoh"
+    # home_position is put at HOME_HZ, not on request (PX4's commander publishes it when home is
+    # set; no uORB topic answers MAV_CMD_REQUEST_MESSAGE): two periods, so one put lost is waited out
+    home_wait_s = 2.0 / topics.HOME_HZ
 
     def __init__(self, instance: int, session, gravity: float, domain: int = 0, lockstep: bool = False):
         """lockstep: its setpoints and commands are reliable (a lost one is a frame the vehicle waits

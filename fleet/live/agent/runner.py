@@ -20,9 +20,8 @@ from fleet.live.agent.core import AgentCore
 from fleet.live.agent.estimate import own_now
 from fleet.live.agent.hub import AgentHub
 from fleet.live.agent.latency import LatencyLog
-from fleet.live.agent.mavlink_io import NAN, RECEIVE_BATCH, TELEMETRY_READER, VehicleLink
+from fleet.live.agent.mavlink_io import ACK_TIMEOUT_S, NAN, RECEIVE_BATCH, TELEMETRY_READER, VehicleLink
 from fleet.live.agent.native.follower import FastFollower
-from fleet.live.agent.operations import ACK_TIMEOUT_S
 from fleet.live.agent.setpoint import attitude_target
 from fleet.live.agent.ulog_log import AgentLog
 from fleet.live.agent.zenoh_io import LEADER_GONE, AgentBus
@@ -307,11 +306,12 @@ class Agent:
         return None
 
     def await_home(self) -> bool:
-        """The vehicle's home altitude, asked for at link-up, is known, or comes within ACK_TIMEOUT_S
-        (asked again): a takeoff requested before the answer came flew to MIS_TAKEOFF_ALT instead."""
+        """The vehicle's home altitude, asked for at link-up, is known, or comes within the link's
+        home_wait_s (asked again): a takeoff requested before the answer came flew to MIS_TAKEOFF_ALT
+        instead."""
         if self.link.home_alt_m is None:
             self.link.command_long(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
-            self._iterate_until(lambda: self.link.home_alt_m is not None, ACK_TIMEOUT_S)
+            self._iterate_until(lambda: self.link.home_alt_m is not None, self.link.home_wait_s)
         return self.link.home_alt_m is not None
 
     def set_mode(self, main: int, sub: int = 0) -> int | None:

@@ -80,6 +80,7 @@ class ClockedLink:
     `telemetry_clock`: this module's TelemetryClock or its C twin."""
 
     telemetry_clock: TelemetryClock
+    home_wait_s: float          # how long the vehicle's home may take to come once asked for
 
     @property
     def sim_clock(self) -> bool:
