@@ -123,7 +123,11 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
     twice WHEN every process of the second run is frozen 100 ms every 500 ms THEN each vehicle's CSV
     is the same row for row (the frames are vehicle_odometry's, the setpoints fly at their stamped
     instants), each follower flew every sample (a setpoint per 10 ms frame of its fly phase), and
-    the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm)."""
+    the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm).
+    AND a third run with each agent in a process of its own (`--agent-processes`: a `fleet agent`
+    that reaches its vehicle through the router alone, as on another machine) flies the same fly
+    phase: row for row within 1e-6 (its agents come up later, so the flight starts at another sim
+    instant and the last digits of what is reckoned on absolute time differ)."""
     runs = []
     for k, frozen in enumerate((False, True)):
         logs = tmp_path / f"run{k}"
@@ -149,6 +153,16 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
         t = read_fly_rows(runs[1] / f"{vid}.csv")["sim_s"]
         assert len(t) > 500 and np.allclose(np.diff(t), 0.01, atol=1e-6), \
             f"{vid}: fly rows {len(t)}, steps {sorted(set(np.round(np.diff(t), 4)))} s: not one setpoint a frame"
+    apart = tmp_path / "agent-processes"
+    r, _ = run_fleet(["fleet", "up", "--drones", "3", "--scenario", "paper-6pi-10s", "--duration", "10", "--lockstep",
+                      "--speed", "2", "--link", "px4-zenoh", "--agent-processes", "--log-dir", apart,
+                      *ports.fleet_args()], cli_env, 300, ports.router)
+    assert r.returncode == 0 and r.leftovers == [], r.stdout + r.stderr
+    for k in range(3):
+        a, b = (read_fly_rows(d / f"{ports.vid(k)}.csv") for d in (runs[0], apart))
+        assert len(a["x"]) > 500 and len(a["x"]) == len(b["x"]), (len(a["x"]), len(b["x"]))
+        for col in ("x", "y", "z", "vx", "phi", "theta", "thrust_n", "ex", "ey", "ez"):
+            np.testing.assert_allclose(b[col], a[col], rtol=1e-6, atol=1e-9, err_msg=f"{ports.vid(k)} {col}")
     rep = json.loads(subprocess.run(["fleet", "report", str(runs[1]), "--json"], capture_output=True, text=True,
                                     env=cli_env, timeout=60).stdout)
     sim = json.loads(subprocess.run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"],
