@@ -185,6 +185,9 @@ class ConfigureFollower:
 class Takeoff:
     """Arm and climb to altitude_m above home (PX4's NAV_TAKEOFF)."""
     OP: ClassVar[str] = "takeoff"
+    # the agent may first wait for its vehicle's home (over px4-zenoh two 0.5-Hz periods, 4 s), then
+    # for two ACKs (arm, takeoff: 2 s each): the caller waits for all of it
+    REPLY_S: ClassVar[float] = 10.0
     altitude_m: float
 
     def __post_init__(self):

@@ -10,8 +10,9 @@ from flightlink.wire import WireError, decode_json_object, encode_json
 
 def call_each(session, reqs: dict, timeout: float = 5.0) -> dict:
     """{vid: request} sent at once, so the agents answer side by side; {vid: reply}, or FleetError
-    naming the first that did not answer within timeout."""
-    pending = {vid: session.get(keys.agent(vid), payload=encode_json(rq.agent_wire(req)), timeout=timeout)
+    naming the first that did not answer within timeout (or the request's REPLY_S, if longer)."""
+    waits = {vid: max(timeout, getattr(req, "REPLY_S", 0.0)) for vid, req in reqs.items()}
+    pending = {vid: session.get(keys.agent(vid), payload=encode_json(rq.agent_wire(req)), timeout=waits[vid])
                for vid, req in reqs.items()}
     out = {}
     for vid, replies in pending.items():
@@ -25,5 +26,5 @@ def call_each(session, reqs: dict, timeout: float = 5.0) -> dict:
         if vid not in out:
             if refused is not None:
                 raise FleetError(f"{vid}: the agent's answer to {reqs[vid].OP!r} could not be read: {refused}")
-            raise FleetError(f"{vid}: the agent did not answer {reqs[vid].OP!r} within {timeout:.0f} s")
+            raise FleetError(f"{vid}: the agent did not answer {reqs[vid].OP!r} within {waits[vid]:.0f} s")
     return out
