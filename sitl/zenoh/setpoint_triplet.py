@@ -12,7 +12,7 @@ Orbit: FlightTaskOrbit) it publishes the triplet once reset, every setpoint inva
     Loiter / Hold   LOITER at the point held
     Takeoff         TAKEOFF at the takeoff point
     Land            LAND where it descends
-    Rtl             POSITION over the climb point, then home at the return altitude, home at the descend
+    Rtl             POSITION over where RTL began, then home at the return altitude, home at the descend
                     altitude; LOITER over home; LAND at home
 The previous setpoint is the last current one that was different (the navigator moves current to
 previous when it takes the next item). cruising_speed is DO_CHANGE_SPEED's / DO_REPOSITION's, else -1
@@ -54,10 +54,11 @@ def _mission(task: mn.Mission, pos, acc_rad: float) -> tuple:
         None if nxt is None else (POSITION, nxt), speed, radius
 
 
-def _rtl(task: nt.Rtl, climb_xy) -> tuple:
+def _rtl(task: nt.Rtl, pos) -> tuple:
     hx, hy, _ = task.home
     if task.phase == "climb":           # straight up from where RTL began (rtl_direct.cpp: the position then)
-        return POSITION, (climb_xy[0], climb_xy[1], task.return_alt)
+        x, y = task.start_xy if task.start_xy is not None else (pos[0], pos[1])
+        return POSITION, (x, y, task.return_alt)
     if task.phase == "return":
         return POSITION, (hx, hy, task.return_alt)
     if task.phase == "descend":
@@ -65,20 +66,15 @@ def _rtl(task: nt.Rtl, climb_xy) -> tuple:
     return (LOITER if task.phase == "loiter" else LAND), (hx, hy, task.descend_alt)
 
 
-def _climbing(vehicle) -> bool:
-    c = vehicle.commander
-    return c.mode is Mode.RTL and isinstance(c.task, nt.Rtl) and c.task.phase == "climb"
-
-
-def targets(vehicle, climb_xy=None) -> tuple:
+def targets(vehicle) -> tuple:
     """(current, next, cruising speed, acceptance radius) in ENU: current and next are (type, point) or
-    None. climb_xy: where an RTL climb began (default: here)."""
+    None."""
     c, pos = vehicle.commander, vehicle.pos
     task, acc_rad = c.task, vehicle.config.navigator.acceptance_radius_m
     if c.mode is Mode.MISSION and isinstance(task, mn.Mission):
         return _mission(task, pos, acc_rad)
     if c.mode is Mode.RTL and isinstance(task, nt.Rtl):
-        return _rtl(task, climb_xy or (pos[0], pos[1])), None, -1.0, acc_rad
+        return _rtl(task, pos), None, -1.0, acc_rad
     if c.mode is Mode.HOLD and isinstance(task, nt.Loiter):
         return (LOITER, task.target), None, task.speed or -1.0, acc_rad
     if c.mode is Mode.HOLD and isinstance(task, ft.Hold):
@@ -91,11 +87,7 @@ def targets(vehicle, climb_xy=None) -> tuple:
 
 
 def triplet_key(vehicle) -> tuple:
-    """What the triplet says (PX4 publishes it when the navigator updates it); an RTL climb's point
-    is where it began, which does not move as the vehicle climbs."""
-    if _climbing(vehicle):
-        task = vehicle.commander.task
-        return "rtl climb", task.return_alt, task.home
+    """What the triplet says (PX4 publishes it when the navigator updates it)."""
     return targets(vehicle)
 
 
@@ -114,26 +106,17 @@ def _setpoint(vehicle, time_usec: int, target, speed: float, radius: float, yaw:
 
 
 class TripletState:
-    """The current setpoint last built and the one before it (the triplet's `previous`), and where
-    an RTL climb began."""
+    """The current setpoint last built and the one before it (the triplet's `previous`)."""
 
     def __init__(self):
         self.current = None
         self.previous = None
-        self.climb_xy = None
 
 
 def position_setpoint_triplet(s, state: TripletState | None = None) -> dict:
     """The vehicle's triplet at the Snapshot's instant; `state` (the publisher's) keeps `previous`."""
     vehicle = s.v
-    climb_xy = None
-    if state is not None:
-        if not _climbing(vehicle):
-            state.climb_xy = None
-        elif state.climb_xy is None:
-            state.climb_xy = (vehicle.pos[0], vehicle.pos[1])
-        climb_xy = state.climb_xy
-    cur, nxt, speed, radius = targets(vehicle, climb_xy)
+    cur, nxt, speed, radius = targets(vehicle)
     if state is not None and cur != state.current:
         state.previous, state.current = state.current, cur
     previous = state.previous if state is not None else None
