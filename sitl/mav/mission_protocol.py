@@ -38,6 +38,7 @@ from sitl.mav.mission_items import (
     download_position,
     parse_item,
 )
+from sitl.mav.sentinels import UINT16_MAX
 
 # PX4 mavlink_mission.h
 IDLE, SENDLIST, GETLIST = 0, 1, 2                 # MAVLINK_WPM_STATES
@@ -54,7 +55,6 @@ OPERATION_CANCELLED = 15                          # MAV_MISSION_RESULT (the rest
 # MISSION_STATE (common.xml), PX4 get_mission_state()
 STATE_UNKNOWN, STATE_NOT_STARTED, STATE_ACTIVE, STATE_PAUSED, STATE_COMPLETE = 0, 2, 3, 4, 5
 SEV_CRITICAL, SEV_INFO = 2, 6                     # MAV_SEVERITY of mavlink_log_critical / _info
-UINT16_MAX = 65535
 MAV_COMP_ID_MISSIONPLANNER = 190
 
 # -- state ---------------------------------------------------------------------------------------

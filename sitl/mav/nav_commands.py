@@ -24,12 +24,12 @@ from flightcore import frames
 from flightlink.px4_streams import NAV_TARGET_HZ
 from flightlink.px4modes import Mode
 from sitl.mav import telemetry
+from sitl.mav.sentinels import INT16_MAX
 from sitl.vehicle import commander as cm
 
 NAV_COMMANDS = (mavlink.MAV_CMD_DO_REPOSITION, mavlink.MAV_CMD_DO_ORBIT, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
                 mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_MISSION_START, mavlink.MAV_CMD_DO_SET_MISSION_CURRENT,
                 mavlink.MAV_CMD_DO_SET_HOME, mavlink.MAV_CMD_DO_SET_ROI_LOCATION, mavlink.MAV_CMD_DO_SET_ROI_NONE)
-INT16_MAX = 32767       # MANUAL_CONTROL: this axis is not given
 
 
 def _target_enu(v, lat: float, lon: float, alt_amsl: float) -> tuple:

@@ -7,6 +7,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightcore import frames
+from sitl.mav.sentinels import UINT16_MAX
 from sitl.vehicle.sensors import GPS_FIX
 
 NAN = float("nan")
@@ -20,7 +21,6 @@ SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR
            mavlink.MAV_SYS_STATUS_SENSOR_BATTERY | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
 AHRS_BIT = mavlink.MAV_SYS_STATUS_AHRS          # cleared in the health after an estimator fault (PX4)
 IMU_FIELDS = 0b1_1111_1111_1111      # acc, gyro, mag, abs/diff pressure, pressure alt, temperature
-UINT16_MAX = 65535
 
 
 def _deg7(v: float) -> int:
