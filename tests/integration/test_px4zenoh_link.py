@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from fleet.live.agent.px4zenoh_io import AGENT_SYSID, Px4ZenohLink
+from fleet.live.agent.setpoint import AttitudeTarget
 from flightlink import zsession
 from px4_zenoh_helpers import cdr, key
 from waiting import wait_for
@@ -114,3 +115,29 @@ def test_commands_go_to_this_vehicle_and_its_ack_is_read(wired):
         target_system=AGENT_SYSID)
     wait_for("the ack", lambda: link.poll() or 400 in link.acks, 10.0, 0.05)
     assert link.acks[400] == 0
+
+
+def test_real_time_setpoints_carry_their_instant_to_the_us_and_never_step_back(wired):
+    """GIVEN the link and the vehicle's subscription to /fmu/in/vehicle_attitude_setpoint WHEN real-time
+    setpoints go for the vehicle's instants 10.798973 s, 10.793783 s (the agent's estimate of the
+    vehicle's clock stepped back 5 ms) and 10.808651 s THEN the vehicle reads the first and the last,
+    rosbags-decoded, with their stamps to the us (the vehicle differentiates q_d along them: whole ms
+    were up to 10 % off a 10 ms step), and not the one that stepped back, which is counted: placed
+    after the newer one it flipped the sign of the vehicle's fitted rates. A vehicle clock that
+    restarted (a stamp far back) is followed."""
+    link, vehicle, inst, store = wired
+    got = []
+    vehicle.declare_subscriber(key(store, 0, inst, "in", "vehicle_attitude_setpoint"),
+                               lambda s: got.append(store.deserialize_cdr(s.payload.to_bytes(),
+                                                                          "px4_msgs/msg/VehicleAttitudeSetpoint")))
+    target = AttitudeTarget(YAW_90, (0.0, 0.0, 0.0), 0.6, 7)
+    warm = iter(range(1_000_000, 2_000_000, 10_000))
+    wait_for("a setpoint to reach the vehicle", lambda: (lambda t: link.attitude_target(target, t // 1000, t))(
+        next(warm)) or got, 10.0, 0.05)
+    sent = link.counters["setpoints"]
+    for t_us in (10_798_973, 10_793_783, 10_808_651, 250_000):
+        link.attitude_target(target, t_us // 1000, t_us)
+    wait_for("the vehicle to read the restarted clock's setpoint", lambda: got[-1].timestamp == 250_000, 10.0, 0.05)
+    assert [m.timestamp for m in got if not 1_000_000 <= m.timestamp < 2_000_000] == [10_798_973, 10_808_651, 250_000]
+    assert link.counters["out_of_order"] == 1 and link.counters["setpoints"] == sent + 3
+    assert np.allclose(got[-1].q_d, YAW_90) and np.allclose(got[-1].thrust_body, (0.0, 0.0, -0.6))

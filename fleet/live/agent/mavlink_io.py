@@ -317,7 +317,9 @@ class VehicleLink(ClockedLink):
         self.acks.pop(command, None)
         self.send(self.mav.command_long_encode(self.sysid, 1, command, 0, *p))
 
-    def attitude_target(self, target, time_boot_ms: int) -> None:
+    def attitude_target(self, target, time_boot_ms: int, time_usec: int | None = None) -> None:
+        """SET_ATTITUDE_TARGET for the vehicle's instant time_boot_ms (the wire has no finer field:
+        time_usec is not sent)."""
         fast = self._setpoints
         if fast is not None and self.peer is not None:
             sent = fast.send(self.peer, time_boot_ms, self.mav.seq, target.type_mask, target.q_ned_frd,

@@ -39,6 +39,11 @@ from flightlink.zsession import undeclare_all
 
 AGENT_SYSID, AGENT_COMPID = 245, 191          # as the MAVLink link's: a companion computer's ids
 OCM_PERIOD_MS = 100
+# A real-time setpoint stamped this little (or less) before the last one sent is not sent: the
+# agent's estimate of the vehicle's clock stepped back (a faster sample came), and the vehicle, which
+# differentiates the q_d stream along the stamps, would place it after the newer one (its fit's
+# rates flipped sign for 50 ms). Further back is a vehicle that restarted: its clock is new.
+STAMP_BACK_MAX_US = 200_000
 INBOX_MAX = 4096
 PENDING_MAX = 2            # odometries that wait for their accelerometer (a burst after a stall)
 READ = ("vehicle_odometry", "sensor_combined", "vehicle_status", "home_position", "vehicle_command_ack")
@@ -64,13 +69,14 @@ class Px4ZenohLink(ClockedLink):
         self.acks: dict[int, int] = {}
         self.params: dict[str, int | float] = {}          # PX4's zenoh module offers none
         self.home_alt_m: float | None = None
-        self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0, "dropped": 0}
+        self.counters = {"rx": 0, "bad": 0, "refused": 0, "setpoints": 0, "dropped": 0, "out_of_order": 0}
         self._poll_in_c, self._setpoints = False, None      # no C path: FastFollower stays off
         self._armed, self._mode, self._status_seen, self._odometry_seen = False, "UNKNOWN", False, False
         self._failsafe = False
         self._pending: deque = deque()       # odometries waiting for their instants' accelerometer
         self._last_sample_us: int | None = None
         self._ocm_ms: int | None = None
+        self._last_stamp_us: int | None = None     # the last real-time setpoint's timestamp
         self._seq = 0
         self.inbox: deque = deque()
         self._wake = WakePipe()             # the hub waits on its read end (AgentHub.add)
@@ -126,6 +132,7 @@ class Px4ZenohLink(ClockedLink):
         self.telemetry_clock.reset()
         self._pending.clear()
         self._last_sample_us = None
+        self._last_stamp_us = None
 
     # -- receive ------------------------------------------------------------------------------------
 
@@ -237,10 +244,18 @@ class Px4ZenohLink(ClockedLink):
                    source_system=AGENT_SYSID, source_component=AGENT_COMPID, confirmation=0, from_external=True)
         self._put("vehicle_command", msg)
 
-    def attitude_target(self, target, time_boot_ms: int) -> None:
+    def attitude_target(self, target, time_boot_ms: int, time_usec: int | None = None) -> None:
         """setpoint.AttitudeTarget as vehicle_attitude_setpoint (q_d NED<-FRD, thrust_body FRD z up
-        = negative), stamped for the vehicle's instant it is for."""
-        t_us = max(0, int(time_boot_ms)) * 1000
+        = negative), stamped for the vehicle's instant it is for: time_usec where the agent knows it
+        (real time), else time_boot_ms. The vehicle differentiates the q_d stream along these stamps
+        (VehicleAttitudeSetpoint has no rates): a stamp cut to the ms, up to 1 ms off in the 10 ms
+        between setpoints, was a rate error of up to 10 %; one placed after a newer one flips it."""
+        t_us = max(0, int(time_usec if time_usec is not None else int(time_boot_ms) * 1000))
+        if time_usec is not None:
+            if self._last_stamp_us is not None and 0 <= self._last_stamp_us - t_us < STAMP_BACK_MAX_US:
+                self.counters["out_of_order"] += 1
+                return
+            self._last_stamp_us = t_us
         if self._ocm_ms is None or not 0 <= time_boot_ms - self._ocm_ms < OCM_PERIOD_MS:
             self._ocm_ms = time_boot_ms
             self._put("offboard_control_mode", {"timestamp": t_us, "attitude": True})

@@ -236,11 +236,14 @@ class Agent:
         if self.core.last_latency_s is not None:
             self.latencies_ms.append(self.core.last_latency_s * 1000.0)
         own = self.core.own
-        if time_boot_ms is None:
-            time_boot_ms = self.lockstep.apply_ms if self.lockstep is not None else \
-                int((own.sim_time_s + self.core.law_t - own.stamp_unix_s) * 1000)   # law_t: stamp_at(now)
+        time_usec = None
+        if time_boot_ms is None and self.lockstep is not None:
+            time_boot_ms = self.lockstep.apply_ms
+        elif time_boot_ms is None:            # the vehicle's instant of law_t (stamp_at(now)): MAVLink's
+            t = own.sim_time_s + self.core.law_t - own.stamp_unix_s      # time_boot_ms has the ms, PX4's
+            time_boot_ms, time_usec = int(t * 1000), int(t * 1e6)       # timestamp the us
         t2 = time.perf_counter_ns()
-        self.link.attitude_target(target, time_boot_ms)
+        self.link.attitude_target(target, time_boot_ms, time_usec)
         self.cost_ns[2] += time.perf_counter_ns() - t2
         if self.log:
             self._log(now, cmd)
