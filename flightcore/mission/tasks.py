@@ -63,10 +63,10 @@ class Rtl:
     return_alt: float                 # ENU z of the return leg
     descend_alt: float                # ENU z at which it loiters before landing
     yaw: float
+    start_xy: tuple                   # ENU x, y where RTL began: its climb goes straight up there
     land_speed: float = 0.7           # MPC_LAND_SPEED
     phase: str = "climb"              # climb, return, descend, loiter, land
     since_s: float = 0.0
-    start_xy: tuple | None = None     # ENU x, y where RTL began: its climb goes straight up there
 
 
 @dataclass(frozen=True)
@@ -100,7 +100,7 @@ def rtl(pos, home, yaw: float, p: NavigatorParams, t: float, land_speed: float) 
     """RTL from pos: return at RTL_RETURN_ALT above home, or higher if already higher (rtl.cpp)."""
     ret = max(home[2] + p.rtl_return_alt_m, pos[2])
     descend = home[2] + min(p.rtl_descend_alt_m, ret - home[2])
-    return Rtl(tuple(home), ret, descend, yaw, land_speed, "climb", t, (pos[0], pos[1]))
+    return Rtl(tuple(home), ret, descend, yaw, (pos[0], pos[1]), land_speed, "climb", t)
 
 
 def orbit(center, radius: float, velocity: float, yaw_behaviour: int, yaw: float, acc_hor: float,

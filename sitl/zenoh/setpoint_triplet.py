@@ -54,11 +54,10 @@ def _mission(task: mn.Mission, pos, acc_rad: float) -> tuple:
         None if nxt is None else (POSITION, nxt), speed, radius
 
 
-def _rtl(task: nt.Rtl, pos) -> tuple:
+def _rtl(task: nt.Rtl) -> tuple:
     hx, hy, _ = task.home
     if task.phase == "climb":           # straight up from where RTL began (rtl_direct.cpp: the position then)
-        x, y = task.start_xy if task.start_xy is not None else (pos[0], pos[1])
-        return POSITION, (x, y, task.return_alt)
+        return POSITION, (*task.start_xy, task.return_alt)
     if task.phase == "return":
         return POSITION, (hx, hy, task.return_alt)
     if task.phase == "descend":
@@ -74,7 +73,7 @@ def targets(vehicle) -> tuple:
     if c.mode is Mode.MISSION and isinstance(task, mn.Mission):
         return _mission(task, pos, acc_rad)
     if c.mode is Mode.RTL and isinstance(task, nt.Rtl):
-        return _rtl(task, pos), None, -1.0, acc_rad
+        return _rtl(task), None, -1.0, acc_rad
     if c.mode is Mode.HOLD and isinstance(task, nt.Loiter):
         return (LOITER, task.target), None, task.speed or -1.0, acc_rad
     if c.mode is Mode.HOLD and isinstance(task, ft.Hold):
