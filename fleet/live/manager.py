@@ -250,7 +250,7 @@ class Manager:
             s.ready_timeout_s, on_clock=False)
         if self.clock is not None:               # linked up before the clock runs: every run starts alike
             self._wait("every agent linked to its vehicle", lambda: all(
-                st.get("clock_ready") for st in self._statuses().values()), s.ready_timeout_s, on_clock=False)
+                timebase.linked(st) for st in self._statuses().values()), s.ready_timeout_s, on_clock=False)
         self._wait("telemetry from every vehicle", lambda: all(
             st.get("connected") and st.get("pos_enu_m") for st in self._statuses().values()), s.ready_timeout_s)
         gcpause.settle()                         # every agent is set up (flightlink/gc_freeze.py)

@@ -22,6 +22,16 @@ def elapsed(clock) -> float:
     return time.monotonic() if clock is None else clock.now_s
 
 
+def linked(status: dict) -> bool:
+    """Lockstep, before the clock runs: the agent (its Status reply) is linked to its vehicle and has
+    answered the vehicle's t = 0 frame. Then every check the manager makes on the clock, from the
+    first one at t = 0 ("telemetry from every vehicle"), sees the same thing in every run: an agent
+    linked but not yet holding its first state (an odometry waiting for its accelerometer, a grant
+    not yet heard) failed that check at t = 0 in one run in several, and the whole flight started
+    0.1 s later."""
+    return bool(status.get("clock_ready") and (status.get("lockstep") or {}).get("frames_answered"))
+
+
 def pass_time(clock, dt: float, serve, live_vids, read_states) -> None:
     """Let dt go by: sleep, or in lockstep move the clock dt on and wait until the whole fleet
     stands there, its states included (each left its agent before the agent's FrameDone, but on

@@ -17,7 +17,11 @@ import time
 
 from flightlink.lockstep import SETPOINT_WAIT_S, STUCK_AFTER_S, FrameGate
 from sitl.loop.realtime import RtfMeter, unit_counters
+from sitl.mav import telemetry
 from sitl.mav.deferral import Deferral
+from sitl.vehicle import state_snapshot as snap
+
+WAITING_S = 0.25        # before the clock runs, the agent link's t = 0 frame goes again this often (wall)
 
 
 class LockstepLoop:
@@ -147,6 +151,7 @@ class LockstepLoop:
         next_status = time.monotonic()
         idle_poll = max(1, int(round(0.01 * self.rate)))     # no agent to wait on: read the links every 10 ms
         wait_start = None
+        waiting_next = time.monotonic() + WAITING_S
         self._events()
         for u in self.units:          # t = 0: the first frame to the agent, so it learns its vehicle before
             u.mavlink.send_due((u.mavlink.agent_link,))   # the clock runs (a ground station hears it from the first step)
@@ -167,6 +172,10 @@ class LockstepLoop:
                     for u in self.units:
                         if u.px4 is not None:
                             u.px4.publish_waiting(u.vehicle)
+                    if time.monotonic() >= waiting_next:
+                        waiting_next = time.monotonic() + WAITING_S
+                        for u in self.units:
+                            send_first_frame_again(u.mavlink)
                 next_status = self._status(next_status)
                 continue
             who = self._blocked(t_ms) if t_ms >= self._due_ms else None
@@ -238,6 +247,20 @@ class LockstepLoop:
             if u.zenoh is not None:
                 u.zenoh.publish_status(u.vehicle, self.rtf, self.counters(u))
         return now + 1.0
+
+
+def send_first_frame_again(mav) -> None:
+    """Before the clock runs (t = 0): the agent link's t = 0 frame once more. The first went as the loop
+    started, maybe before the agent had bound its port (a `fleet agent` process takes longer to start
+    than a `sitl`), and an agent that never hears its vehicle never links: the fleet waited for it
+    until it timed out. px4_plane.py's publish_waiting does the same on PX4's Zenoh interface; the
+    agent drops the repeats (fleet/live/agent/lockstep.py). The schedulers are not touched: the
+    streams' instants stay what they are in every run."""
+    link = mav.agent_link
+    names = [name for name, hz in mav.schedulers[link].rates_hz.items() if hz > 0]
+    if names:
+        s = snap.take(mav.vehicle)
+        link.send_frames([telemetry.ENCODERS[name](link.tx, s) for name in names])
 
 
 def _also(first, then):

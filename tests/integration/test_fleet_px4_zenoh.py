@@ -125,9 +125,10 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
     instants), each follower flew every sample (a setpoint per 10 ms frame of its fly phase), and
     the followers' final rms is within the MAVLink lockstep bound, max(2x fleet sim, 1 cm).
     AND a third run with each agent in a process of its own (`--agent-processes`: a `fleet agent`
-    that reaches its vehicle through the router alone, as on another machine) flies the same fly
-    phase: row for row within 1e-6 (its agents come up later, so the flight starts at another sim
-    instant and the last digits of what is reckoned on absolute time differ)."""
+    that reaches its vehicle through the router alone, as on another machine) logs the same rows
+    too. (It was held only within 1e-6, as its flight could start 0.1 s later: an agent linked but
+    not yet holding its t = 0 state missed the manager's first check. One CI run in several then
+    read a float32 position a bit apart: 1.2e-7 m in ex.)"""
     runs = []
     for k, frozen in enumerate((False, True)):
         logs = tmp_path / f"run{k}"
@@ -159,10 +160,11 @@ def test_lockstep_over_px4_zenoh_is_the_same_run_under_host_freezes_and_within_t
                       *ports.fleet_args()], cli_env, 300, ports.router)
     assert r.returncode == 0 and r.leftovers == [], r.stdout + r.stderr
     for k in range(3):
-        a, b = (read_fly_rows(d / f"{ports.vid(k)}.csv") for d in (runs[0], apart))
-        assert len(a["x"]) > 500 and len(a["x"]) == len(b["x"]), (len(a["x"]), len(b["x"]))
-        for col in ("x", "y", "z", "vx", "phi", "theta", "thrust_n", "ex", "ey", "ez"):
-            np.testing.assert_allclose(b[col], a[col], rtol=1e-6, atol=1e-9, err_msg=f"{ports.vid(k)} {col}")
+        a, b = rows(runs[0] / f"{ports.vid(k)}.csv"), rows(apart / f"{ports.vid(k)}.csv")
+        diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
+        assert len(a) == len(b) and diff is None, \
+            f"{ports.vid(k)}: the agent processes' run differs at row {diff}: " \
+            f"{a[diff] if diff is not None else len(a)} / {b[diff] if diff is not None else len(b)}"
     rep = json.loads(subprocess.run(["fleet", "report", str(runs[1]), "--json"], capture_output=True, text=True,
                                     env=cli_env, timeout=60).stdout)
     sim = json.loads(subprocess.run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"],

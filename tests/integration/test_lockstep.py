@@ -34,12 +34,17 @@ def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_th
     """GIVEN `fleet up --drones 3 --scenario paper-6pi-10s --duration 10 --lockstep --speed max` twice,
     WHEN every process of the second run is frozen 100 ms every 500 ms (SIGSTOP / SIGCONT)
     THEN each vehicle's uav<I>.csv is the same row for row (sim time, states, errors, latency),
-    the followers' final rms is within max(2x fleet sim, 1 cm), and nothing is left running."""
+    the followers' final rms is within max(2x fleet sim, 1 cm), and nothing is left running.
+    AND a third run with every agent in a process of its own (`--agent-processes`: the leader's
+    states reach its followers through the router, as across machines) logs the same rows too.
+    (It never linked: each vehicle's t = 0 frame went before its agent had bound its port. Once
+    linked, a follower that missed a leader state dropped on a full queue flew that frame on the
+    one before, and one run in three differed.)"""
     runs, walls = [], []
-    for k, frozen in enumerate((False, True)):
+    for k, frozen in enumerate((False, True, False)):
         logs = tmp_path / f"run{k}"
         args = ["fleet", "up", "--drones", "3", *SCENARIO, "--lockstep", "--speed", "max", "--log-dir", logs,
-                *ports.fleet_args()]
+                *ports.fleet_args(), *(["--agent-processes"] if k == 2 else [])]
         t0 = time.monotonic()
         if frozen:
             with Freezer(ports.router) as fz:
@@ -51,15 +56,17 @@ def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_th
         assert r.returncode == 0, r.stdout + r.stderr
         assert r.leftovers == [], r.leftovers
         runs.append(logs)
-    print(f"lockstep paper-6pi-10s: wall {walls[0]:.1f} s quiet, {walls[1]:.1f} s with {freezes} freezes")
+    print(f"lockstep paper-6pi-10s: wall {walls[0]:.1f} s quiet, {walls[1]:.1f} s with {freezes} freezes, "
+          f"{walls[2]:.1f} s with the agents in processes of their own")
     assert freezes >= 3, f"only {freezes} freezes landed in the run: it did not test anything"
-    for k in range(3):
-        a, b = rows(runs[0] / f"{ports.vid(k)}.csv"), rows(runs[1] / f"{ports.vid(k)}.csv")
-        assert len(a) > 900, f"{ports.vid(k)}: {len(a)} rows, expected a 100 Hz log of >= 10 s"
-        diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
-        assert len(a) == len(b) and diff is None, \
-            f"{ports.vid(k)}: the runs differ at row {diff}: {a[diff] if diff is not None else len(a)} / " \
-            f"{b[diff] if diff is not None else len(b)}"
+    for other in runs[1:]:
+        for k in range(3):
+            a, b = rows(runs[0] / f"{ports.vid(k)}.csv"), rows(other / f"{ports.vid(k)}.csv")
+            assert len(a) > 900, f"{ports.vid(k)}: {len(a)} rows, expected a 100 Hz log of >= 10 s"
+            diff = next((i for i, (x, y) in enumerate(zip(a, b)) if x != y), None)
+            assert len(a) == len(b) and diff is None, \
+                f"{other.name} {ports.vid(k)}: the runs differ at row {diff}: " \
+                f"{a[diff] if diff is not None else len(a)} / {b[diff] if diff is not None else len(b)}"
     rep = json.loads(run(["fleet", "report", runs[1], "--json"], cli_env).stdout)
     sim = json.loads(run(["fleet", "sim", "--scenario", "paper-6pi-10s", "--law", "stt", "--json"], cli_env).stdout)
     sim_rms = sim["laws"]["stt"]["followers"]["uav1"]["final_rms_m"]
@@ -109,6 +116,45 @@ def test_a_dead_follower_does_not_hang_a_lockstep_fleet_and_a_stuck_one_is_named
 def _status_or_none(ep):
     from fleet.cli.up import query_status
     return query_status(ep, timeout=3.0)
+
+
+def test_a_lockstep_vehicle_waiting_for_its_clock_repeats_its_first_frame_for_a_late_agent(spawn, ports):
+    """GIVEN `sitl --lockstep` with no clock running (it stands at t = 0) and nobody on its payload
+    link's agent port (14030+I) when it sent its t = 0 frame
+    WHEN an agent binds that port a second later
+    THEN the t = 0 frame reaches it (HEARTBEAT and an ODOMETRY of time_usec 0), again and again
+    while the vehicle waits: the agent learns its vehicle and links up. (A `fleet agent` process
+    starts later than its `sitl`: `fleet up --lockstep --agent-processes` waited for an agent that
+    never heard its vehicle, and timed out.)"""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from flightlink.ports import PAYLOAD_REMOTE_BASE
+    vehicle = spawn("sitl", *ports.sitl_args(0), "--lockstep", "--zenoh", ports.router)
+    wait_for("the vehicle's banner", lambda: "sitl " in vehicle.output(), 60)
+    time.sleep(1.0)                              # its first frame is gone, to nobody
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", PAYLOAD_REMOTE_BASE + ports.instance(0)))
+    sock.settimeout(0.5)
+    rx = mavlink.MAVLink(None)
+    rx.robust_parsing = True
+    seen: dict[str, list] = {"HEARTBEAT": [], "ODOMETRY": []}
+    try:
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and len(seen["ODOMETRY"]) < 2:
+            try:
+                data, _ = sock.recvfrom(65536)
+            except socket.timeout:
+                continue
+            for m in rx.parse_buffer(data) or []:
+                if m.get_type() in seen and m.get_srcSystem() == ports.instance(0) + 1:
+                    seen[m.get_type()].append(m)
+    finally:
+        sock.close()
+    assert seen["HEARTBEAT"], "no HEARTBEAT on the agent port: an agent bound late never learns its vehicle"
+    assert len(seen["ODOMETRY"]) >= 2 and {m.time_usec for m in seen["ODOMETRY"]} == {0}, \
+        [m.time_usec for m in seen["ODOMETRY"]]
 
 
 def test_a_lockstep_vehicle_reports_the_simulation_clock_in_system_time_and_timesync(spawn, ports):

@@ -39,7 +39,8 @@ class AgentLockstep:
         self._gone_told = False
         self.now_s = 0.0                      # the agent's clock: the last frame answered + d
         self.apply_ms = 0                     # time_boot_ms a setpoint sent now is for
-        self.counters = {"frames_answered": 0, "frames_announced": 0, "clock_bad_payloads": 0}
+        self.counters = {"frames_answered": 0, "frames_announced": 0, "frames_repeated": 0, "clock_bad_payloads": 0}
+        self._last_frame_ms: int | None = None
         self._unannounced: tuple | None = None      # (frame_ms, setpoint_ms, wall time answered)
         # only a MAVLink setpoint answers for itself: on PX4's Zenoh interface anyone may publish one
         self._setpoint_answers = not isinstance(agent.link, Px4ZenohLink)
@@ -67,7 +68,12 @@ class AgentLockstep:
 
     def on_estimates(self, estimates) -> None:
         for est in estimates:
-            self.frames.append((ms_of(est.sim_time_s), est))
+            f = ms_of(est.sim_time_s)
+            if f == self._last_frame_ms:      # a repeat: the vehicle's t = 0 frame while the clock waits
+                self.counters["frames_repeated"] += 1
+                continue
+            self._last_frame_ms = f
+            self.frames.append((f, est))
         self.drive()
 
     def on_leader_items(self, items) -> None:

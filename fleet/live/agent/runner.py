@@ -62,7 +62,8 @@ class Agent:
                                     port_base=port_base)
         self.core.accel_noisy = sensors not in (None, "ideal")   # not differenced into a leader's jerk
         self.hub = hub or AgentHub()
-        self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session), on_query=lambda: self.hub.asked(self))
+        self.bus = AgentBus(session, self.vid, self.hub.feeds_for(session), on_query=lambda: self.hub.asked(self),
+                            lockstep=lockstep)
         self.bus.owner = self
         self.log = AgentLog(Path(log_dir), self) if log_dir else None    # uav<I>.csv and .ulg, from the same rows
         self.seq = 0

@@ -15,7 +15,7 @@ import zenoh
 
 from flightlink import keys
 from flightlink.wire import VehicleState, WireError
-from flightlink.zsession import undeclare_all
+from flightlink.zsession import CLOCK_QOS, undeclare_all
 
 LEADER_GONE = b"__leader_gone__"     # queued when a leader's liveliness token disappears
 QUERY_QUEUE = 64                     # control queries held per agent (older ones go unanswered beyond)
@@ -90,9 +90,13 @@ class LeaderFeeds:
 
 
 class AgentBus:
-    def __init__(self, session: zenoh.Session, vid: str, feeds: LeaderFeeds, on_query=None):
+    def __init__(self, session: zenoh.Session, vid: str, feeds: LeaderFeeds, on_query=None, lockstep: bool = False):
         """on_query(): from Zenoh's thread, a control query is queued (the hub then serves this agent's
-        queries, instead of asking every agent's queryable at each of its ~700 wake-ups a second)."""
+        queries, instead of asking every agent's queryable at each of its ~700 wake-ups a second).
+        lockstep: the states are never dropped (CLOCK_QOS). In real time a state dropped on a full queue
+        is one a newer one replaces; in lockstep a follower in another process that missed its leader's
+        state of a frame flew that frame on the one before (10 ms old), and the run's numbers were the
+        host's: `fleet up --lockstep --agent-processes` differed from run to run by up to 0.1 mm."""
         self.session, self.vid = session, vid
         self.feeds = feeds
         self.owner = None                  # the agent, set by the agent
@@ -100,8 +104,9 @@ class AgentBus:
         self.queries: deque = deque(maxlen=QUERY_QUEUE)
         self._on_query_queued = on_query
         self.control = session.declare_queryable(keys.agent(vid), self._on_query)
-        self.publisher = session.declare_publisher(keys.state(vid), congestion_control=zenoh.CongestionControl.DROP, express=True,
-                                                   priority=zenoh.Priority.REAL_TIME)
+        qos = CLOCK_QOS if lockstep else {"congestion_control": zenoh.CongestionControl.DROP, "express": True,
+                                          "priority": zenoh.Priority.REAL_TIME}
+        self.publisher = session.declare_publisher(keys.state(vid), **qos)
         self.token = session.liveliness().declare_token(keys.alive("agent", vid))
         self.leader = None
 
