@@ -21,6 +21,7 @@ from flightlink.ports import PAYLOAD_REMOTE_BASE
 from flightlink.px4zenoh import rmw, topics
 from harness import run_fleet
 from mcap_reader import decode_all
+from waiting import wait_for
 
 pytestmark = pytest.mark.integration
 GARBAGE = 40
@@ -82,6 +83,9 @@ def test_fleet_up_over_px4_zenoh_flies_the_formation_without_mavlink(cli_env, tm
                 odom = topics.BY_BASE["vehicle_odometry"]
                 key = rmw.topic_key(0, odom.path(topics.namespace(ports.instance(1))), odom.type)
                 pub = session.declare_publisher(key, reliability=zenoh.Reliability.RELIABLE)
+                # a put made before this new session knows the key's subscribers goes nowhere (one
+                # CI run counted 0 of the 40): first the match, as the vehicle's own publishers wait
+                wait_for("the garbage publisher's match", lambda: pub.matching_status.matching, 10)
                 for k in range(GARBAGE):
                     pub.put(b"\x00\x01\x00\x00" + bytes(k % 7))           # a CDR header, then too short
                 time.sleep(0.5)
