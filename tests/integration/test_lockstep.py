@@ -35,16 +35,18 @@ def test_two_lockstep_runs_one_under_host_freezes_log_the_same_rows_and_match_th
     WHEN every process of the second run is frozen 100 ms every 500 ms (SIGSTOP / SIGCONT)
     THEN each vehicle's uav<I>.csv is the same row for row (sim time, states, errors, latency),
     the followers' final rms is within max(2x fleet sim, 1 cm), and nothing is left running.
-    AND a third run with every agent in a process of its own (`--agent-processes`: the leader's
-    states reach its followers through the router, as across machines) logs the same rows too.
+    AND a third run at --speed 2 with every agent in a process of its own (`--agent-processes`: the
+    leader's states reach its followers through the router, as across machines) logs the same rows.
     (It never linked: each vehicle's t = 0 frame went before its agent had bound its port. Once
     linked, a follower that missed a leader state dropped on a full queue flew that frame on the
     one before, and one run in three differed.)"""
     runs, walls = [], []
     for k, frozen in enumerate((False, True, False)):
         logs = tmp_path / f"run{k}"
-        args = ["fleet", "up", "--drones", "3", *SCENARIO, "--lockstep", "--speed", "max", "--log-dir", logs,
-                *ports.fleet_args(), *(["--agent-processes"] if k == 2 else [])]
+        # the third at --speed 2, not max: the same rows at any speed, and the real-time tests beside it
+        # on the other core keep their share of the CPU
+        speed = ["--speed", "2", "--agent-processes"] if k == 2 else ["--speed", "max"]
+        args = ["fleet", "up", "--drones", "3", *SCENARIO, "--lockstep", *speed, "--log-dir", logs, *ports.fleet_args()]
         t0 = time.monotonic()
         if frozen:
             with Freezer(ports.router) as fz:
