@@ -36,6 +36,8 @@ DEFAULT_LINK_DELAY_MS = 1      # real time, leader sample -> follower setpoint p
 GRANT_REPEAT_S = 0.05          # the clock republishes its grant this often (wall) while it holds
 STUCK_AFTER_S = 2.0            # a participant waited on this long (wall) is named in `fleet status`
 SETPOINT_WAIT_S = 0.5          # a setpoint announced by FrameDone but not read by then is lost (UDP)
+WAITING_S = 0.25               # before the clock runs, a vehicle's t = 0 frame goes again this often (wall),
+                               # for an agent that was not there for the first (MAVLink and PX4's Zenoh interface)
 
 
 def ms_of(t_s: float) -> int:

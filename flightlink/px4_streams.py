@@ -126,6 +126,11 @@ class Scheduler:
     def _streams_on(self) -> list[str]:
         return [name for name, hz in self.rates_hz.items() if hz > 0.0]     # rates_hz's order: due's order
 
+    @property
+    def streams_on(self) -> tuple[str, ...]:
+        """The streams with a rate, in due()'s order."""
+        return tuple(self._active)
+
     def set_rate(self, name: str, hz: float, now: float) -> None:
         """New rate from `now`, phase-aligned to multiples of the period in sim time, so streams of
         the same rate go out on the same tick (a client pairing them sees one instant)."""

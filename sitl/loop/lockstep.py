@@ -15,13 +15,11 @@ import select
 import threading
 import time
 
-from flightlink.lockstep import SETPOINT_WAIT_S, STUCK_AFTER_S, FrameGate
+from flightlink.lockstep import SETPOINT_WAIT_S, STUCK_AFTER_S, WAITING_S, FrameGate
 from sitl.loop.realtime import RtfMeter, unit_counters
 from sitl.mav import telemetry
 from sitl.mav.deferral import Deferral
 from sitl.vehicle import state_snapshot as snap
-
-WAITING_S = 0.25        # before the clock runs, the agent link's t = 0 frame goes again this often (wall)
 
 
 class LockstepLoop:
@@ -257,7 +255,7 @@ def send_first_frame_again(mav) -> None:
     agent drops the repeats (fleet/live/agent/lockstep.py). The schedulers are not touched: the
     streams' instants stay what they are in every run."""
     link = mav.agent_link
-    names = [name for name, hz in mav.schedulers[link].rates_hz.items() if hz > 0]
+    names = mav.schedulers[link].streams_on
     if names:
         s = snap.take(mav.vehicle)
         link.send_frames([telemetry.ENCODERS[name](link.tx, s) for name in names])

@@ -30,6 +30,7 @@ from dataclasses import replace
 
 import zenoh
 
+from flightlink.lockstep import WAITING_S
 from flightlink.px4_streams import Scheduler
 from flightlink.px4zenoh import cdr, rmw, topics, typehash
 from flightlink.zsession import undeclare_all
@@ -42,7 +43,6 @@ from sitl.zenoh import px4_messages as msgs
 from sitl.zenoh.setpoint_triplet import TripletState
 
 MAX_PER_TICK = 64
-WAITING_S = 0.25
 DEFAULT_DOMAIN = 0
 IN_BY_NAME = {t.name: t.base for t in topics.IN}     # versioned topic name -> uORB name
 NODE_ID_BASE = 1000        # node id 1000*instance, its endpoints' 1000*instance + k: unique in the process's session
